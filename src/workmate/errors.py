@@ -1,0 +1,28 @@
+"""The error hierarchy: one root, subclasses that also inherit the matching builtin."""
+
+from __future__ import annotations
+
+
+class WorkmateError(Exception):
+    """Root of every error workmate raises on purpose."""
+
+
+class TaskFileError(WorkmateError, ValueError):
+    """A task file (or a task built in Python) is malformed.
+
+    The message names the source (file path or ``<python>``), the field, what was given and what is allowed.
+    """
+
+    def __init__(self, source: str, field: str, message: str) -> None:
+        self.source = source
+        self.field = field
+        self.detail = message
+        super().__init__(f"{source}: {field}: {message}")
+
+
+class UnknownActionError(WorkmateError, ValueError):
+    """An observed action names a motion, object or action the task does not have."""
+
+
+class ConfigError(WorkmateError, ValueError):
+    """A configuration value is outside what is allowed."""

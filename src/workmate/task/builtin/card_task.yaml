@@ -1,0 +1,31 @@
+# The card-making task of the card_task recordings (Abuduweili, Li and Liu, arXiv:1909.05089; described in
+# ../shared/data/card_task/README.md). Action names are the recording's 12 labels (ids 0..11 in this order).
+# Three groups; within each, the "take" actions come first (each followed by its retraction, labelled
+# "bring item back"), then the remaining actions in their fixed order. No robot actions: the recordings are of
+# a person alone. The groups may be done in any order: 3! = 6 plans.
+name: card_task
+description: >-
+  Make a Baymax birthday card: form the base, stick Baymax on, write "Happy Birthday!", in any order.
+motions: [taking, bringing_back, drawing, cutting, gluing, sticking, writing]
+objects: [card, red_sharpie, baymax, scissors, glue_stick, black_sharpie, held_item]
+actions:
+  take_card: {motion: taking, object: card, description: take card}
+  take_red_sharpie: {motion: taking, object: red_sharpie, description: take red sharpie}
+  draw_lines: {motion: drawing, object: card, description: draw lines}
+  take_baymax: {motion: taking, object: baymax, description: take Baymax}
+  take_scissors: {motion: taking, object: scissors, description: take scissors}
+  cut_out_baymax: {motion: cutting, object: baymax, description: cut out Baymax}
+  take_glue_stick: {motion: taking, object: glue_stick, description: take glue stick}
+  put_glue_on_baymax: {motion: gluing, object: baymax, description: put glue on Baymax}
+  stick_baymax_on_card: {motion: sticking, object: card, description: stick Baymax on card}
+  take_black_sharpie: {motion: taking, object: black_sharpie, description: take black sharpie}
+  write_words: {motion: writing, object: card, description: write words}
+  bring_item_back: {motion: bringing_back, object: held_item, description: bring item back (retraction after any take)}
+subtasks:
+  form_the_base:
+    steps: [take_card, bring_item_back, take_red_sharpie, bring_item_back, draw_lines]
+  stick_baymax_on:
+    steps: [take_baymax, bring_item_back, take_scissors, bring_item_back, take_glue_stick, bring_item_back,
+            cut_out_baymax, put_glue_on_baymax, stick_baymax_on_card]
+  write_happy_birthday:
+    steps: [take_black_sharpie, bring_item_back, write_words]

@@ -1,0 +1,152 @@
+"""Loading task files (YAML) and the built-in tasks.
+
+The file format (see ``builtin/desktop_assembly.yaml`` for a complete example)::
+
+    name: my_task
+    description: free text
+    motions: [fetching, screwing]            # names, each once
+    objects: [part, screwdriver]
+    actions:                                 # human actions: name -> motion and object
+      fetch_part: {motion: fetching, object: part}
+      screw_part: {motion: screwing, object: part, description: screwing the part}
+    robot_actions:                           # optional
+      deliver_screwdriver: {motion: delivering, object: screwdriver}
+    subtasks:                                # in order; each an ordered list of steps
+      mount_part:
+        steps:
+          - fetch_part                       # a step is an action name ...
+          - {action: screw_part, needs: deliver_screwdriver}   # ... or an action and the robot action it needs
+    precedence:                              # optional: [before, after] pairs of subtasks
+      - [mount_part, other_subtask]
+    max_plans: 100000                        # optional limit on the generated plan library
+
+Files are read with ``yaml.safe_load`` semantics (plus a check for duplicate keys, which plain YAML silently
+drops). Every problem raises :class:`~workmate.errors.TaskFileError` naming the file and the field.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from workmate.errors import TaskFileError
+from workmate.task.model import DEFAULT_MAX_PLANS, Action, RobotAction, Step, Subtask, Task
+
+BUILTIN_TASKS = ("desktop_assembly", "card_task")
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """SafeLoader that rejects duplicate mapping keys instead of keeping the last one."""
+
+
+def _construct_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+    seen: set[Any] = set()
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        if key in seen:
+            raise yaml.constructor.ConstructorError(
+                None, None, f"duplicate key {key!r} (each name may appear once)", key_node.start_mark
+            )
+        seen.add(key)
+    return dict(loader.construct_mapping(node, deep=deep))
+
+
+_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class _ActionSpec(_Strict):
+    motion: str
+    object: str
+    description: str = ""
+
+
+class _RobotActionSpec(_Strict):
+    motion: str = "delivering"
+    object: str
+    description: str = ""
+
+
+class _StepSpec(_Strict):
+    action: str
+    needs: str | None = None
+
+
+class _SubtaskSpec(_Strict):
+    steps: list[str | _StepSpec]
+    description: str = ""
+
+
+class _TaskSpec(_Strict):
+    name: str
+    description: str = ""
+    motions: list[str]
+    objects: list[str]
+    actions: dict[str, _ActionSpec]
+    robot_actions: dict[str, _RobotActionSpec] = Field(default_factory=dict)
+    subtasks: dict[str, _SubtaskSpec]
+    precedence: list[list[str]] = Field(default_factory=list)
+    max_plans: int = DEFAULT_MAX_PLANS
+
+
+def task_from_dict(data: object, source: str = "<dict>") -> Task:
+    """Validate a parsed task document and build the :class:`Task`."""
+    if not isinstance(data, dict):
+        raise TaskFileError(source, "(top level)", f"expected a mapping of task fields, got {type(data).__name__}")
+    try:
+        spec = _TaskSpec.model_validate(data)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        loc = ".".join(str(p) for p in err["loc"]) or "(top level)"
+        allowed = ", ".join(_TaskSpec.model_fields) if err["type"] == "extra_forbidden" and len(err["loc"]) == 1 else ""
+        hint = f"; allowed fields: {allowed}" if allowed else ""
+        raise TaskFileError(source, loc, f"{err['msg']} (given: {err.get('input')!r}){hint}") from None
+    subtasks = tuple(
+        Subtask(
+            name=name,
+            steps=tuple(Step(s) if isinstance(s, str) else Step(s.action, s.needs) for s in sub.steps),
+            description=sub.description,
+        )
+        for name, sub in spec.subtasks.items()
+    )
+    return Task(
+        name=spec.name,
+        description=spec.description,
+        motions=tuple(spec.motions),
+        objects=tuple(spec.objects),
+        actions={k: Action(k, a.motion, a.object, a.description) for k, a in spec.actions.items()},
+        robot_actions={k: RobotAction(k, r.motion, r.object, r.description) for k, r in spec.robot_actions.items()},
+        subtasks=subtasks,
+        precedence=tuple(tuple(p) for p in spec.precedence),  # type: ignore[misc]  # length checked in Task
+        max_plans=spec.max_plans,
+        source=source,
+    )
+
+
+def load_task(name_or_path: str | Path) -> Task:
+    """Load a built-in task by name (``desktop_assembly``, ``card_task``) or a task file by path."""
+    text: str
+    key = str(name_or_path)
+    if key in BUILTIN_TASKS:
+        source = f"<builtin:{key}>"
+        text = resources.files("workmate.task").joinpath("builtin", f"{key}.yaml").read_text(encoding="utf-8")
+    else:
+        path = Path(name_or_path)
+        source = str(path)
+        if not path.is_file():
+            raise TaskFileError(
+                source, "(file)", f"no such task file; give a path or one of the built-in tasks: {', '.join(BUILTIN_TASKS)}"
+            )
+        text = path.read_text(encoding="utf-8")
+    try:
+        data = yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
+    except yaml.YAMLError as exc:
+        raise TaskFileError(source, "(yaml)", f"not valid YAML: {exc}") from None
+    return task_from_dict(data, source)
