@@ -142,7 +142,9 @@ def load_task(name_or_path: str | Path) -> Task:
         source = str(path)
         if not path.is_file():
             raise TaskFileError(
-                source, "(file)", f"no such task file; give a path or one of the built-in tasks: {', '.join(BUILTIN_TASKS)}"
+                source,
+                "(file)",
+                f"no such task file; give a path or one of the built-in tasks: {', '.join(BUILTIN_TASKS)}",
             )
         text = path.read_text(encoding="utf-8")
     try:

@@ -205,9 +205,7 @@ class Task:
             raise self._fail("subtasks", "the task has no subtasks (an empty task); declare at least one")
         clash = set(self.actions) & set(self.robot_actions)
         if clash:
-            raise self._fail(
-                "robot_actions", f"names {sorted(clash)} are used for both a human and a robot action"
-            )
+            raise self._fail("robot_actions", f"names {sorted(clash)} are used for both a human and a robot action")
         for key, a in self.actions.items():
             if key != a.name:
                 raise self._fail(f"actions.{key}", f"key {key!r} differs from the action's name {a.name!r}")
@@ -260,29 +258,29 @@ class Task:
         unused = [a for a in self.actions if a not in used]
         if unused:
             raise self._fail("actions", f"actions {unused} are used in no subtask; use or remove them")
-        names = [s.name for s in self.subtasks]
+        subtask_names = [s.name for s in self.subtasks]
         for i, pair in enumerate(self.precedence):
             if len(pair) != 2:
                 raise self._fail(f"precedence[{i}]", f"expected a pair [before, after], got {list(pair)}")
-            for n in pair:
-                if n not in names:
+            for sub in pair:
+                if sub not in subtask_names:
                     raise self._fail(
-                        f"precedence[{i}]", f"unknown subtask {n!r}; allowed subtasks: {_choices(names)}"
+                        f"precedence[{i}]", f"unknown subtask {sub!r}; allowed subtasks: {_choices(subtask_names)}"
                     )
             if pair[0] == pair[1]:
                 raise self._fail(f"precedence[{i}]", f"subtask {pair[0]!r} cannot precede itself")
-        cycle = find_cycle(names, self.precedence)
+        cycle = find_cycle(subtask_names, self.precedence)
         if cycle:
             raise self._fail("precedence", f"the constraints form a cycle: {' -> '.join(cycle)}")
         if self.max_plans < 1:
             raise self._fail("max_plans", f"must be a positive integer, got {self.max_plans}")
         from workmate.task.plans import count_plans
 
-        n = count_plans(self)
-        if n > self.max_plans:
+        n_plans = count_plans(self)
+        if n_plans > self.max_plans:
             raise self._fail(
                 "subtasks",
-                f"this task would generate {n:,} plans, more than the limit of {self.max_plans:,}; "
+                f"this task would generate {n_plans:,} plans, more than the limit of {self.max_plans:,}; "
                 "add precedence constraints or raise max_plans",
             )
 

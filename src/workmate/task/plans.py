@@ -156,4 +156,4 @@ class PlanLibrary:
         same &= np.arange(n) < np.minimum(self.lengths, self.lengths[g])[:, None]
         # the first False along j is the prefix length (n when all agree)
         mismatch = np.concatenate([~same, np.ones((len(self.plans), 1), dtype=bool)], axis=1)
-        return np.argmax(mismatch, axis=1).astype(np.int64)
+        return np.asarray(np.argmax(mismatch, axis=1), dtype=np.int64)

@@ -1,0 +1,180 @@
+"""Plan inference by open-end DTW and posterior action correction (paper Sections III.C and III.D).
+
+Per frame k, with the observed action a_k = (motion, object):
+
+* local cost against every reference action of every plan: 0 when motion and object agree, ``partial_cost``
+  when exactly one agrees, 1 otherwise (``partial_cost = 1`` is the paper's: every mismatch costs 1);
+* one incremental open-end DTW row for all plans at once, giving ``D_OE(a_1:k, R_g)`` and the best reference
+  position ``j*_g``;
+* the plan posterior ``P(g | a_1:k) ∝ exp(-beta * D_OE) P(g)``;
+* the best and second-best plans (ties to the lower plan index) and the corrected action
+  ``a_k^post = R*(j*)`` of the best plan.
+
+``beta``: the paper writes ``exp(-d)``; with the asymmetric pattern ``D_OE`` is a share of mismatched frames in
+[0, 1], with which six plans can never pass the planner's 0.70 threshold (``1 / (1 + 5 e^-1) = 0.35`` at best).
+``beta`` is therefore a parameter. Its default, :data:`DEFAULT_BETA`, was calibrated on simulated trials drawn
+with a calibration seed that no experiment uses (``workmate experiment robustness --calibrate`` reruns it).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from workmate.errors import ConfigError
+from workmate.recognition.dtw import IncrementalOpenEndDTW, StepPattern
+from workmate.task.model import Action, Plan, Task
+from workmate.task.plans import PlanLibrary
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+
+#: Calibrated default of the posterior's inverse temperature (see the module docstring).
+DEFAULT_BETA = 200.0
+
+
+@dataclass(frozen=True)
+class PlanInferenceConfig:
+    """Settings of plan inference.
+
+    ``prior``: one weight per plan (normalized here), or None for uniform.
+    """
+
+    beta: float = DEFAULT_BETA
+    step_pattern: StepPattern | str = StepPattern.ASYMMETRIC
+    partial_cost: float = 1.0
+    prior: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        if not np.isfinite(self.beta) or self.beta < 0:
+            raise ConfigError(f"beta must be a finite number >= 0, got {self.beta}")
+        if not 0.0 <= self.partial_cost <= 1.0:
+            raise ConfigError(f"partial_cost must lie in [0, 1], got {self.partial_cost}")
+        object.__setattr__(self, "step_pattern", StepPattern.parse(self.step_pattern))
+        if self.prior is not None:
+            p = np.asarray(self.prior, dtype=float)
+            if p.ndim != 1 or not np.all(np.isfinite(p)) or np.any(p < 0) or p.sum() <= 0:
+                raise ConfigError(f"prior must be finite non-negative weights with a positive sum, got {self.prior}")
+
+
+@dataclass(frozen=True)
+class PlanEstimate:
+    """What plan inference knows after frame k (``k`` frames observed).
+
+    ``posterior``, ``distance`` (normalized ``D_OE``) and ``position`` (``j*`` per plan, 0-based) have one
+    entry per plan of the library. ``corrected_action`` is ``R*(j*)`` of the best plan.
+    """
+
+    k: int
+    posterior: FloatArray
+    distance: FloatArray
+    position: IntArray
+    best: int
+    second: int | None
+    corrected_action: Action
+
+    @property
+    def best_probability(self) -> float:
+        return float(self.posterior[self.best])
+
+
+def plan_posterior(distance: FloatArray, beta: float, log_prior: FloatArray) -> FloatArray:
+    """``P(g) ∝ exp(-beta * D_OE(g)) P(g)``, computed stably; finite and summing to 1."""
+    # log P(g | a_1:k) = -beta * D_OE + log P(g) + const
+    logit = -beta * distance + log_prior
+    logit = logit - np.max(logit)
+    w = np.exp(logit)
+    return np.asarray(w / w.sum(), dtype=np.float64)
+
+
+def action_local_cost(
+    motion: int, obj: int, ref_motion: IntArray, ref_object: IntArray, partial_cost: float
+) -> FloatArray:
+    """Local cost of one observed action against reference actions: 0 equal, partial, or 1."""
+    same_m = ref_motion == motion
+    same_o = ref_object == obj
+    cost = np.where(same_m | same_o, partial_cost, 1.0)
+    cost[same_m & same_o] = 0.0
+    return cost
+
+
+class PlanInference:
+    """Online plan inference over a task's plan library: one :meth:`step` per frame.
+
+    >>> from workmate.task import load_task
+    >>> pi = PlanInference(load_task("desktop_assembly"))
+    >>> est = pi.step("H1")
+    >>> est.corrected_action.name
+    'H1'
+    """
+
+    def __init__(self, task: Task | PlanLibrary, config: PlanInferenceConfig | None = None) -> None:
+        self.library = task.library if isinstance(task, Task) else task
+        self.task = self.library.task
+        self.config = config or PlanInferenceConfig()
+        n_plans, n_ref = self.library.ref_motion.shape
+        if self.config.prior is None:
+            prior = np.full(n_plans, 1.0 / n_plans)
+        else:
+            prior = np.asarray(self.config.prior, dtype=float)
+            if prior.shape != (n_plans,):
+                raise ConfigError(f"prior has {prior.size} weights but the task has {n_plans} plans")
+            prior = prior / prior.sum()
+        with np.errstate(divide="ignore"):
+            self._log_prior = np.log(prior)
+        # padded reference positions (plans shorter than the longest) can never be matched
+        valid = np.arange(n_ref) < self.library.lengths[:, None]
+        self._pad = np.where(valid, 0.0, np.inf)
+        self._has_pad = not bool(valid.all())
+        self._dtw = IncrementalOpenEndDTW((n_plans, n_ref), self.config.step_pattern)
+        self._actions_by_code = {self.task.encode(a): a for a in self.task.actions.values()}
+
+    @property
+    def plans(self) -> tuple[Plan, ...]:
+        return self.library.plans
+
+    @property
+    def k(self) -> int:
+        """Number of frames observed since the last reset."""
+        return self._dtw.n
+
+    def reset(self) -> None:
+        self._dtw.reset()
+
+    def local_cost(self, action: Action | str | tuple[str, str]) -> FloatArray:
+        """Local cost ``(plans, N)`` of one observed action against every reference action."""
+        m, o = self.task.encode(action)
+        cost = action_local_cost(m, o, self.library.ref_motion, self.library.ref_object, self.config.partial_cost)
+        return cost + self._pad if self._has_pad else cost
+
+    def step(self, action: Action | str | tuple[str, str]) -> PlanEstimate:
+        """Observe the action of one frame; raises :class:`~workmate.errors.UnknownActionError` if unknown."""
+        match = self._dtw.step(self.local_cost(action))
+        posterior = plan_posterior(match.normalized_distance, self.config.beta, self._log_prior)
+        order = np.argsort(-posterior, kind="stable")
+        best = int(order[0])
+        j_star = int(match.jmin[best])
+        code = (int(self.library.ref_motion[best, j_star]), int(self.library.ref_object[best, j_star]))
+        return PlanEstimate(
+            k=self._dtw.n,
+            posterior=posterior,
+            distance=match.normalized_distance,
+            position=match.jmin,
+            best=best,
+            second=int(order[1]) if len(order) > 1 else None,
+            corrected_action=self._actions_by_code[code],
+        )
+
+    def run(self, actions: Iterable[Action | str | tuple[str, str]]) -> list[PlanEstimate]:
+        """Step through a whole sequence (from the current state) and return every estimate."""
+        return [self.step(a) for a in actions]
+
+    def next_robot_actions(
+        self, estimate: PlanEstimate, plan: int | None = None, done: Sequence[str] = ()
+    ) -> tuple[str, ...]:
+        """Robot actions a plan still needs from its matched position on (default: the best plan)."""
+        g = estimate.best if plan is None else plan
+        return self.plans[g].robot_actions_from(int(estimate.position[g]), done)
