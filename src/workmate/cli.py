@@ -94,31 +94,16 @@ def _progress() -> Progress:
     )
 
 
-def _robustness(
-    trials: int,
-    seed: int,
-    partial_cost: float | None,
-    burst_frames: float,
-    beta: float | None,
-    as_json: bool,
-    out: Path | None,
-    quiet: bool = False,
-) -> dict[str, Any]:
+def _robustness(cfg: Any, as_json: bool, out: Path | None) -> dict[str, Any]:
     from workmate.experiments import robustness as rb
 
-    kwargs: dict[str, Any] = {}
-    if beta is not None:
-        kwargs["beta"] = beta
-    cfg = rb.RobustnessConfig(
-        trials_per_plan=trials, seed=seed, partial_cost=partial_cost, mean_burst_frames=burst_frames, **kwargs
-    )
     with _progress() as bar:
         job = bar.add_task("robustness trials", total=None)
         result = rb.run_robustness(cfg, progress=lambda d, t: bar.update(job, completed=d, total=t))
     doc = result.to_json()
     if as_json:
         typer.echo(json.dumps(doc, indent=2))
-    elif not quiet:
+    else:
         typer.echo(rb.format_table(result))
     if out is not None:
         paths = rb.write_report(result, out)
@@ -130,26 +115,45 @@ def _robustness(
 def experiment_robustness(
     trials: Annotated[int, typer.Option(help="Trials per plan and delta (the paper: 15).")] = 15,
     seed: Annotated[int, typer.Option(help="Random seed; the same seed gives the same numbers.")] = 0,
+    delta: Annotated[
+        list[float] | None, typer.Option(help="Lower every true positive rate by this many points (repeatable).")
+    ] = None,
     partial_cost: Annotated[
         float | None, typer.Option(help="Also rerun with this cost where only motion or only object agrees.")
     ] = None,
-    burst_frames: Annotated[float, typer.Option(help="Mean length of an error run (frames), bursty model.")] = 10.0,
+    burst_frames: Annotated[float, typer.Option(help="Mean error-run length (frames), bursty model.")] = 10.0,
+    reference_rate: Annotated[
+        float | None, typer.Option(help="Time-expanded plan references at this rate (Hz); default: one per action.")
+    ] = None,
+    time_scale: Annotated[float, typer.Option(help="Trial durations relative to the task's nominal ones.")] = 1.0,
     beta: Annotated[float | None, typer.Option(help="Posterior inverse temperature (default: calibrated).")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the results as JSON on stdout.")] = False,
     out: Annotated[Path | None, typer.Option(help="Write robustness.json (config, seed, results) and a PNG.")] = None,
-    calibrate: Annotated[bool, typer.Option(help="Rerun the calibration of beta instead (calibration seed).")] = False,
+    calibrate: Annotated[bool, typer.Option(help="Rerun the calibration of beta (calibration seed) instead.")] = False,
 ) -> None:
     """Plan recognition accuracy as motion classification degrades (paper Fig. 4)."""
+    from workmate.experiments import robustness as rb
+
     try:
         if calibrate:
-            from workmate.experiments.robustness import calibrate_beta
-
-            cal = calibrate_beta()
-            for b, d, w in zip(cal.beta, cal.delay_s, cal.wrong_confident, strict=True):
-                typer.echo(f"beta {b:8.1f}  delay {d:6.2f} s  wrong and confident {100 * w:5.2f} % of frames")
-            typer.echo(f"chosen beta: {cal.chosen:g} (wrong-and-confident at most {100 * cal.max_wrong_confident:g} %)")
+            cal = rb.calibrate_beta(reference_rate_hz=reference_rate)
+            for b, ll, d, w in zip(cal.beta, cal.log_loss, cal.delay_s, cal.wrong_confident, strict=True):
+                typer.echo(
+                    f"beta {b:8.0f}  log loss {ll:7.4f}  delay {d:6.2f} s  wrong and confident {100 * w:5.2f} % of frames"
+                )
+            typer.echo(f"chosen beta (lowest log loss): {cal.chosen:g}")
             return
-        _robustness(trials, seed, partial_cost, burst_frames, beta, as_json, out)
+        cfg = rb.RobustnessConfig(
+            trials_per_plan=trials,
+            seed=seed,
+            deltas=tuple(delta) if delta else rb.PAPER_DELTAS,
+            partial_cost=partial_cost,
+            mean_burst_frames=burst_frames,
+            reference_rate_hz=reference_rate,
+            durations=rb.DurationModel(time_scale=time_scale),
+            beta=beta,
+        )
+        _robustness(cfg, as_json, out)
     except WorkmateError as exc:
         raise _fail(exc) from None
 
@@ -160,8 +164,10 @@ def demo(
     trials: Annotated[int, typer.Option(help="Trials per plan and delta.")] = 3,
 ) -> None:
     """The main job on the built-in desktop assembly (for now: the robustness experiment at a small size)."""
+    from workmate.experiments import robustness as rb
+
     try:
-        doc = _robustness(trials, 0, 0.5, 10.0, None, False, out, quiet=False)
+        doc = _robustness(rb.RobustnessConfig(trials_per_plan=trials, partial_cost=0.5), False, out)
     except WorkmateError as exc:
         raise _fail(exc) from None
     ind = doc["independent"]

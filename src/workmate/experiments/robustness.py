@@ -15,22 +15,11 @@ Two error models:
     run. Where the rate is too high for runs of that length (correct runs would be shorter than one frame),
     correct runs last one frame and error runs lengthen to keep the rate.
 
-Action durations (:class:`DurationModel`): each human action lasts ``mean(motion) * s * e`` seconds, ``s`` a
-per-trial speed factor (the person) and ``e`` a per-action factor, both log-normal with median 1. The means
-come from the card-task recordings of actor A (``../shared/data/card_task``, train split, 20 Hz), by analogy:
-
-=========  ====  ===========================================================================
-motion     s     analogue in the card task
-=========  ====  ===========================================================================
-fetching   2.7   a "take" (1.5 s mean over the six take actions) plus "bring item back" (1.2 s)
-receiving  2.7   the same reach, grasp and return, to the handover point
-screwing   7.0   "cut out Baymax" (6.95 s), the longest two-handed fine manipulation
-taping     4.9   "put glue on Baymax" (4.85 s)
-cutting    2.4   "draw lines" (2.40 s), one short stroke
-=========  ====  ===========================================================================
-
-Per-action spread ``sigma_action = 0.15`` (actor A's clip durations vary by 10-15 %); per-person spread
-``sigma_person = 0.25`` (actor B took 0.6x to 2.4x actor A's time per action; 0.25 covers most of that).
+Action durations (:class:`DurationModel`): each human action lasts ``duration * s * e`` seconds, ``duration``
+its nominal duration in the task file (for the desktop assembly, taken by analogy from the card-task recordings;
+the sources are noted in ``desktop_assembly.yaml``), ``s`` a per-trial speed factor (the person) and ``e`` a
+per-action factor, both log-normal with median 1: ``sigma_action = 0.15`` (actor A's clip durations vary by
+10-15 %), ``sigma_person = 0.25`` (actor B took 0.6x to 2.4x actor A's time per action; 0.25 covers most of it).
 
 Metrics per trial, averaged over trials: motion classification accuracy (share of frames with the right motion),
 plan recognition accuracy by the paper's definition (share of frames whose best plan is one of the plans
@@ -54,7 +43,7 @@ import numpy as np
 import numpy.typing as npt
 
 from workmate.errors import ConfigError
-from workmate.recognition.plan_inference import DEFAULT_BETA, PlanInference, PlanInferenceConfig
+from workmate.recognition.plan_inference import PlanInference, PlanInferenceConfig
 from workmate.task.loader import load_task
 from workmate.task.model import Plan, Task
 
@@ -79,29 +68,28 @@ CALIBRATION_SEED = 1_000_003
 
 @dataclass(frozen=True)
 class DurationModel:
-    """Human action durations (seconds): ``mean[motion] * speed_person * speed_action``, both log-normal."""
+    """Human action durations (seconds): ``nominal * speed_person * speed_action``, both factors log-normal."""
 
-    mean_s: Mapping[str, float] = field(
-        default_factory=lambda: {"fetching": 2.7, "receiving": 2.7, "screwing": 7.0, "taping": 4.9, "cutting": 2.4}
-    )
     sigma_action: float = 0.15
     sigma_person: float = 0.25
+    #: Scales every nominal duration: trials of people slower (> 1) or faster (< 1) than the task file says,
+    #: to test a time-expanded reference built from the nominal durations against a person who is not nominal.
+    time_scale: float = 1.0
 
     def __post_init__(self) -> None:
-        bad = {m: v for m, v in self.mean_s.items() if not (np.isfinite(v) and v > 0)}
-        if bad:
-            raise ConfigError(f"mean durations must be positive seconds, got {bad}")
-        if self.sigma_action < 0 or self.sigma_person < 0:
+        if not (self.sigma_action >= 0 and self.sigma_person >= 0):
             raise ConfigError("duration spreads (sigma_action, sigma_person) must be >= 0")
+        if not (np.isfinite(self.time_scale) and self.time_scale > 0):
+            raise ConfigError(f"time_scale must be a positive number, got {self.time_scale}")
 
     def frames(self, task: Task, plan: Plan, rate_hz: float, rng: np.random.Generator) -> IntArray:
         """Number of frames of each step of ``plan`` (at least one each)."""
-        missing = [m for m in task.motions if m not in self.mean_s]
+        missing = [a.name for a in task.actions.values() if a.duration is None]
         if missing:
-            raise ConfigError(f"the duration model has no mean for motions {missing}; it has {sorted(self.mean_s)}")
-        person = rng.lognormal(0.0, self.sigma_person)
-        means = np.array([self.mean_s[task.actions[s.action].motion] for s in plan.steps])
-        seconds = means * person * rng.lognormal(0.0, self.sigma_action, size=len(means))
+            raise ConfigError(f"task {task.name!r} gives no nominal duration for actions {missing}")
+        person = self.time_scale * rng.lognormal(0.0, self.sigma_person)
+        nominal = np.array([task.actions[s.action].duration for s in plan.steps], dtype=float)
+        seconds = nominal * person * rng.lognormal(0.0, self.sigma_action, size=len(nominal))
         return np.maximum(1, np.rint(seconds * rate_hz)).astype(np.int64)
 
 
@@ -118,8 +106,9 @@ class RobustnessConfig:
     tpr: Mapping[str, float] = field(default_factory=lambda: dict(PAPER_TPR))
     durations: DurationModel = field(default_factory=DurationModel)
     rate_hz: float = 30.0
-    beta: float = DEFAULT_BETA
+    beta: float | None = None  # None: the calibrated default for the reference kind
     step_pattern: str = "asymmetric"
+    reference_rate_hz: float | None = None
     threshold: float = 0.70
     partial_cost: float | None = None
 
@@ -207,6 +196,7 @@ class TrialResult:
     corrected_action_accuracy: float
     delay_s: float  # nan when the true plan never passed the threshold after the second subtask began
     wrong_confident: float  # share of frames whose best plan is inconsistent yet above the threshold
+    log_loss: float  # mean over frames of -log(posterior mass on the plans consistent so far)
 
 
 def run_trial(
@@ -227,10 +217,13 @@ def run_trial(
     second_start = int(np.sum(step_frames[: len(task.subtask_by_name[plan.subtasks[0]].steps)]))
     inference.reset()
     pr_ok = act_ok = corr_ok = wrong_conf = 0
+    log_loss = 0.0
     delay = float("nan")
     for k, s in enumerate(step_of_frame):
         est = inference.step((task.motions[observed_motion[k]], task.objects[true_o[k]]))
         consistent = shared[est.best] >= s + 1
+        # -log P(consistent plans | a_1:k), floored so that an underflow counts as a (large) finite loss
+        log_loss -= np.log(max(float(est.posterior[shared >= s + 1].sum()), 1e-300))
         pr_ok += bool(consistent)
         act_ok += bool(observed_motion[k] == true_m[k])  # objects are perfect here
         ca = est.corrected_action
@@ -247,6 +240,7 @@ def run_trial(
         corrected_action_accuracy=corr_ok / n,
         delay_s=delay,
         wrong_confident=wrong_conf / n,
+        log_loss=log_loss / n,
     )
 
 
@@ -262,6 +256,7 @@ class ModelCurve:
     action_accuracy: list[float]
     corrected_action_accuracy: list[float]
     wrong_confident: list[float]
+    log_loss: list[float]
     mc_accuracy_std: list[float]
     pr_accuracy_std: list[float]
     delay_s_std: list[float]
@@ -285,6 +280,7 @@ def _curve(deltas: Sequence[float], trials: Sequence[Sequence[TrialResult]]) -> 
         action_accuracy=col("action_accuracy"),
         corrected_action_accuracy=col("corrected_action_accuracy"),
         wrong_confident=col("wrong_confident"),
+        log_loss=col("log_loss"),
         mc_accuracy_std=col("mc_accuracy", np.std),
         pr_accuracy_std=col("pr_accuracy", np.std),
         delay_s_std=col("delay_s", np.std),
@@ -321,7 +317,12 @@ def run_robustness(cfg: RobustnessConfig, progress: Any = None) -> RobustnessRes
     infs = {
         c: PlanInference(
             task,
-            PlanInferenceConfig(beta=cfg.beta, step_pattern=cfg.step_pattern, partial_cost=1.0 if c is None else c),
+            PlanInferenceConfig(
+                beta=cfg.beta,
+                step_pattern=cfg.step_pattern,
+                partial_cost=1.0 if c is None else c,
+                reference_rate_hz=cfg.reference_rate_hz,
+            ),
         )
         for c in costs
     }
@@ -418,39 +419,46 @@ def write_report(result: RobustnessResult, out: Path) -> dict[str, Path]:
 
 
 #: The grid searched by :func:`calibrate_beta`.
-BETA_GRID = (25.0, 50.0, 100.0, 200.0, 400.0, 800.0, 1600.0)
+BETA_GRID = tuple(25.0 * 2**i for i in range(11))  # 25 ... 25,600
 
 
 @dataclass(frozen=True)
 class BetaCalibration:
-    """Per beta of the grid: mean recognition delay and share of wrong-but-confident frames."""
+    """Per beta of the grid: mean log loss, recognition delay and share of wrong-but-confident frames."""
 
     beta: list[float]
+    log_loss: list[float]
     delay_s: list[float]
     wrong_confident: list[float]
     chosen: float
-    max_wrong_confident: float
 
 
 def calibrate_beta(
     trials_per_plan: int = 3,
     deltas: tuple[float, ...] = (0.0, -30.0),
-    max_wrong_confident: float = 0.005,
     grid: tuple[float, ...] = BETA_GRID,
+    reference_rate_hz: float | None = None,
 ) -> BetaCalibration:
-    """Choose beta on calibration trials (seed :data:`CALIBRATION_SEED`, never an experiment's).
+    """Choose beta by maximum likelihood on calibration trials (seed :data:`CALIBRATION_SEED`, no experiment's).
 
-    The criterion: the shortest mean recognition delay among the betas whose best plan is wrong yet above
-    the threshold in at most ``max_wrong_confident`` of the frames (a confident wrong plan sends the robot
-    for the wrong tool), over both error models and the given deltas.
+    The criterion is the mean log loss ``-log P(plans consistent with what was done | a_1:k)`` over every frame
+    of every trial, both error models and the given deltas: a proper scoring rule, so it punishes a posterior
+    that is confidently wrong as much as one that is needlessly unsure. The beta of the grid with the lowest
+    loss is chosen.
     """
-    delays, wrongs = [], []
+    losses, delays, wrongs = [], [], []
     for beta in grid:
         r = run_robustness(
-            RobustnessConfig(seed=CALIBRATION_SEED, trials_per_plan=trials_per_plan, deltas=deltas, beta=beta)
+            RobustnessConfig(
+                seed=CALIBRATION_SEED,
+                trials_per_plan=trials_per_plan,
+                deltas=deltas,
+                beta=beta,
+                reference_rate_hz=reference_rate_hz,
+            )
         )
+        losses.append(float(np.mean([v for c in r.curves.values() for v in c.log_loss])))
         delays.append(float(np.nanmean([d for c in r.curves.values() for d in c.delay_s])))
         wrongs.append(float(np.mean([w for c in r.curves.values() for w in c.wrong_confident])))
-    ok = [i for i, w in enumerate(wrongs) if w <= max_wrong_confident]
-    chosen = grid[min(ok, key=lambda i: delays[i])] if ok else grid[0]
-    return BetaCalibration(list(grid), delays, wrongs, chosen, max_wrong_confident)
+    chosen = grid[int(np.argmin(losses))]
+    return BetaCalibration(list(grid), losses, delays, wrongs, chosen)

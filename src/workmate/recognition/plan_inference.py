@@ -32,23 +32,37 @@ from workmate.task.plans import PlanLibrary
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 
-#: Calibrated default of the posterior's inverse temperature (see the module docstring).
-DEFAULT_BETA = 200.0
+#: Calibrated defaults of the posterior's inverse temperature (see the module docstring): for the paper's
+#: reference (one element per action) and for a time-expanded reference.
+DEFAULT_BETA = 3200.0
+DEFAULT_BETA_TIME_EXPANDED = 200.0
+
+
+def default_beta(reference_rate_hz: float | None) -> float:
+    """The calibrated beta for a reference kind."""
+    return DEFAULT_BETA if reference_rate_hz is None else DEFAULT_BETA_TIME_EXPANDED
 
 
 @dataclass(frozen=True)
 class PlanInferenceConfig:
     """Settings of plan inference.
 
-    ``prior``: one weight per plan (normalized here), or None for uniform.
+    ``beta``: None takes the calibrated default for the reference kind (:func:`default_beta`).
+    ``prior``: one weight per plan (normalized here), or None for uniform. ``reference_rate_hz``: None for the
+    paper's reference (one element per action), or a rate for a time-expanded reference built from the actions'
+    nominal durations (see :meth:`~workmate.task.plans.PlanLibrary.reference`).
     """
 
-    beta: float = DEFAULT_BETA
+    beta: float | None = None
     step_pattern: StepPattern | str = StepPattern.ASYMMETRIC
     partial_cost: float = 1.0
     prior: tuple[float, ...] | None = None
+    reference_rate_hz: float | None = None
 
     def __post_init__(self) -> None:
+        if self.beta is None:
+            object.__setattr__(self, "beta", default_beta(self.reference_rate_hz))
+        assert self.beta is not None
         if not np.isfinite(self.beta) or self.beta < 0:
             raise ConfigError(f"beta must be a finite number >= 0, got {self.beta}")
         if not 0.0 <= self.partial_cost <= 1.0:
@@ -64,8 +78,9 @@ class PlanInferenceConfig:
 class PlanEstimate:
     """What plan inference knows after frame k (``k`` frames observed).
 
-    ``posterior``, ``distance`` (normalized ``D_OE``) and ``position`` (``j*`` per plan, 0-based) have one
-    entry per plan of the library. ``corrected_action`` is ``R*(j*)`` of the best plan.
+    ``posterior``, ``distance`` (normalized ``D_OE``) and ``position`` (the plan step matched at ``j*``, 0-based;
+    the same as ``j*`` for the paper's one-element-per-action reference) have one entry per plan of the library.
+    ``corrected_action`` is ``R*(j*)`` of the best plan.
     """
 
     k: int
@@ -115,7 +130,9 @@ class PlanInference:
         self.library = task.library if isinstance(task, Task) else task
         self.task = self.library.task
         self.config = config or PlanInferenceConfig()
-        n_plans, n_ref = self.library.ref_motion.shape
+        self.reference = self.library.reference(self.config.reference_rate_hz)
+        self._beta = float(self.config.beta or 0.0)
+        n_plans, n_ref = self.reference.motion.shape
         if self.config.prior is None:
             prior = np.full(n_plans, 1.0 / n_plans)
         else:
@@ -126,7 +143,7 @@ class PlanInference:
         with np.errstate(divide="ignore"):
             self._log_prior = np.log(prior)
         # padded reference positions (plans shorter than the longest) can never be matched
-        valid = np.arange(n_ref) < self.library.lengths[:, None]
+        valid = np.arange(n_ref) < self.reference.lengths[:, None]
         self._pad = np.where(valid, 0.0, np.inf)
         self._has_pad = not bool(valid.all())
         self._dtw = IncrementalOpenEndDTW((n_plans, n_ref), self.config.step_pattern)
@@ -147,22 +164,22 @@ class PlanInference:
     def local_cost(self, action: Action | str | tuple[str, str]) -> FloatArray:
         """Local cost ``(plans, N)`` of one observed action against every reference action."""
         m, o = self.task.encode(action)
-        cost = action_local_cost(m, o, self.library.ref_motion, self.library.ref_object, self.config.partial_cost)
+        cost = action_local_cost(m, o, self.reference.motion, self.reference.object, self.config.partial_cost)
         return cost + self._pad if self._has_pad else cost
 
     def step(self, action: Action | str | tuple[str, str]) -> PlanEstimate:
         """Observe the action of one frame; raises :class:`~workmate.errors.UnknownActionError` if unknown."""
         match = self._dtw.step(self.local_cost(action))
-        posterior = plan_posterior(match.normalized_distance, self.config.beta, self._log_prior)
+        posterior = plan_posterior(match.normalized_distance, self._beta, self._log_prior)
         order = np.argsort(-posterior, kind="stable")
         best = int(order[0])
         j_star = int(match.jmin[best])
-        code = (int(self.library.ref_motion[best, j_star]), int(self.library.ref_object[best, j_star]))
+        code = (int(self.reference.motion[best, j_star]), int(self.reference.object[best, j_star]))
         return PlanEstimate(
             k=self._dtw.n,
             posterior=posterior,
             distance=match.normalized_distance,
-            position=match.jmin,
+            position=self.reference.step[np.arange(len(posterior)), match.jmin],
             best=best,
             second=int(order[1]) if len(order) > 1 else None,
             corrected_action=self._actions_by_code[code],

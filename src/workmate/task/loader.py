@@ -6,9 +6,9 @@ The file format (see ``builtin/desktop_assembly.yaml`` for a complete example)::
     description: free text
     motions: [fetching, screwing]            # names, each once
     objects: [part, screwdriver]
-    actions:                                 # human actions: name -> motion and object
+    actions:                    # human actions: name -> motion, object, optional nominal duration (s)
       fetch_part: {motion: fetching, object: part}
-      screw_part: {motion: screwing, object: part, description: screwing the part}
+      screw_part: {motion: screwing, object: part, description: screwing the part, duration: 6.0}
     robot_actions:                           # optional
       deliver_screwdriver: {motion: delivering, object: screwdriver}
     subtasks:                                # in order; each an ordered list of steps
@@ -66,6 +66,7 @@ class _ActionSpec(_Strict):
     motion: str
     object: str
     description: str = ""
+    duration: float | None = None
 
 
 class _RobotActionSpec(_Strict):
@@ -121,7 +122,7 @@ def task_from_dict(data: object, source: str = "<dict>") -> Task:
         description=spec.description,
         motions=tuple(spec.motions),
         objects=tuple(spec.objects),
-        actions={k: Action(k, a.motion, a.object, a.description) for k, a in spec.actions.items()},
+        actions={k: Action(k, a.motion, a.object, a.description, a.duration) for k, a in spec.actions.items()},
         robot_actions={k: RobotAction(k, r.motion, r.object, r.description) for k, r in spec.robot_actions.items()},
         subtasks=subtasks,
         precedence=tuple(tuple(p) for p in spec.precedence),  # type: ignore[misc]  # length checked in Task

@@ -12,6 +12,7 @@ file; errors are :class:`~workmate.errors.TaskFileError` naming the source, the 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -37,6 +38,8 @@ class Action:
     motion: str
     object: str
     description: str = ""
+    #: Nominal duration in seconds (optional): used to time-expand reference sequences and by simulations.
+    duration: float | None = None
 
 
 @dataclass(frozen=True)
@@ -219,6 +222,8 @@ class Task:
                     f"actions.{key}.object",
                     f"unknown object {a.object!r}; allowed objects: {_choices(self.objects)}",
                 )
+            if a.duration is not None and not (math.isfinite(a.duration) and a.duration > 0):
+                raise self._fail(f"actions.{key}.duration", f"must be a positive number of seconds, got {a.duration}")
         pairs = [(a.motion, a.object) for a in self.actions.values()]
         for mo in _duplicates(f"{m}/{o}" for m, o in pairs):
             same = [a.name for a in self.actions.values() if f"{a.motion}/{a.object}" == mo]

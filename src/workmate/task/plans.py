@@ -16,10 +16,12 @@ import math
 from collections.abc import Iterator
 from dataclasses import dataclass
 from functools import cache
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
 
+from workmate.errors import ConfigError
 from workmate.task.model import Plan, Step, Task
 
 IntArray = npt.NDArray[np.int64]
@@ -109,6 +111,18 @@ def iter_plan_orders(task: Task) -> Iterator[tuple[int, ...]]:
     yield from extend(0)
 
 
+class Reference(NamedTuple):
+    """Reference sequences of all plans as arrays ``(plans, N)``, padded with -1 past each plan's length.
+
+    ``step[g, j]`` is the plan step that reference element ``j`` of plan ``g`` belongs to.
+    """
+
+    motion: IntArray
+    object: IntArray
+    step: IntArray
+    lengths: IntArray
+
+
 @dataclass(frozen=True, eq=False)
 class PlanLibrary:
     """All plans of a task, with their reference sequences as arrays for vectorized plan inference.
@@ -140,6 +154,36 @@ class PlanLibrary:
         for arr in (ref_m, ref_o, lengths):
             arr.setflags(write=False)
         return cls(task=task, plans=tuple(plans), ref_motion=ref_m, ref_object=ref_o, lengths=lengths)
+
+    def reference(self, rate_hz: float | None = None) -> Reference:
+        """The plans' reference sequences for open-end DTW.
+
+        ``rate_hz=None``: one element per action, the paper's reference. A rate: a *time-expanded* reference,
+        each action repeated ``max(1, round(duration * rate_hz))`` times from its nominal ``duration``, so that
+        skipping an action in the alignment costs in proportion to how long it lasts instead of one frame.
+        """
+        if rate_hz is None:
+            counts = [np.ones(len(p.steps), dtype=np.int64) for p in self.plans]
+        else:
+            if not (np.isfinite(rate_hz) and rate_hz > 0):
+                raise ConfigError(f"reference rate must be a positive number of Hz, got {rate_hz}")
+            missing = [a.name for a in self.task.actions.values() if a.duration is None]
+            if missing:
+                raise ConfigError(
+                    f"a time-expanded reference needs a nominal duration for every action of task "
+                    f"{self.task.name!r}; actions {missing} have none (set `duration` in the task file)"
+                )
+            per_action = {a.name: max(1, round(float(a.duration or 0) * rate_hz)) for a in self.task.actions.values()}
+            counts = [np.array([per_action[st.action] for st in p.steps], dtype=np.int64) for p in self.plans]
+        lengths = np.array([c.sum() for c in counts], dtype=np.int64)
+        shape = (len(self.plans), int(lengths.max()))
+        motion, obj, step = (np.full(shape, -1, dtype=np.int64) for _ in range(3))
+        for g, c in enumerate(counts):
+            idx = np.repeat(np.arange(len(c)), c)
+            step[g, : len(idx)] = idx
+            motion[g, : len(idx)] = self.ref_motion[g, idx]
+            obj[g, : len(idx)] = self.ref_object[g, idx]
+        return Reference(motion, obj, step, lengths)
 
     def __len__(self) -> int:
         return len(self.plans)

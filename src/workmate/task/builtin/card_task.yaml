@@ -8,19 +8,20 @@ description: >-
   Make a Baymax birthday card: form the base, stick Baymax on, write "Happy Birthday!", in any order.
 motions: [taking, bringing_back, drawing, cutting, gluing, sticking, writing]
 objects: [card, red_sharpie, baymax, scissors, glue_stick, black_sharpie, held_item]
+# Nominal durations (s): mean clip length of each action for actor A (train split, 20 Hz).
 actions:
-  take_card: {motion: taking, object: card, description: take card}
-  take_red_sharpie: {motion: taking, object: red_sharpie, description: take red sharpie}
-  draw_lines: {motion: drawing, object: card, description: draw lines}
-  take_baymax: {motion: taking, object: baymax, description: take Baymax}
-  take_scissors: {motion: taking, object: scissors, description: take scissors}
-  cut_out_baymax: {motion: cutting, object: baymax, description: cut out Baymax}
-  take_glue_stick: {motion: taking, object: glue_stick, description: take glue stick}
-  put_glue_on_baymax: {motion: gluing, object: baymax, description: put glue on Baymax}
-  stick_baymax_on_card: {motion: sticking, object: card, description: stick Baymax on card}
-  take_black_sharpie: {motion: taking, object: black_sharpie, description: take black sharpie}
-  write_words: {motion: writing, object: card, description: write words}
-  bring_item_back: {motion: bringing_back, object: held_item, description: bring item back (retraction after any take)}
+  take_card: {motion: taking, object: card, description: take card, duration: 1.8}
+  take_red_sharpie: {motion: taking, object: red_sharpie, description: take red sharpie, duration: 1.47}
+  draw_lines: {motion: drawing, object: card, description: draw lines, duration: 2.4}
+  take_baymax: {motion: taking, object: baymax, description: take Baymax, duration: 1.51}
+  take_scissors: {motion: taking, object: scissors, description: take scissors, duration: 1.31}
+  cut_out_baymax: {motion: cutting, object: baymax, description: cut out Baymax, duration: 6.95}
+  take_glue_stick: {motion: taking, object: glue_stick, description: take glue stick, duration: 1.57}
+  put_glue_on_baymax: {motion: gluing, object: baymax, description: put glue on Baymax, duration: 4.85}
+  stick_baymax_on_card: {motion: sticking, object: card, description: stick Baymax on card, duration: 2.74}
+  take_black_sharpie: {motion: taking, object: black_sharpie, description: take black sharpie, duration: 1.29}
+  write_words: {motion: writing, object: card, description: write words, duration: 2.28}
+  bring_item_back: {motion: bringing_back, object: held_item, description: bring item back (retraction after any take), duration: 1.19}
 subtasks:
   form_the_base:
     steps: [take_card, bring_item_back, take_red_sharpie, bring_item_back, draw_lines]
