@@ -9,6 +9,7 @@ from typing import Annotated, Any
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
 
 from workmate.errors import WorkmateError
@@ -23,7 +24,7 @@ err = Console(stderr=True)
 
 
 def _fail(exc: Exception) -> typer.Exit:
-    err.print(f"[red]error:[/red] {exc}", highlight=False, markup=True)
+    err.print(f"[red]error:[/red] {escape(str(exc))}", highlight=False)
     return typer.Exit(code=2)
 
 
@@ -59,7 +60,7 @@ def task_show(
         }
         typer.echo(json.dumps(doc, indent=2))
         return
-    out = Console(highlight=False)
+    out = Console(highlight=False, markup=False)
     out.print(f"[bold]{task.name}[/bold]  ({task.source})")
     if task.description:
         out.print(task.description)
@@ -139,9 +140,9 @@ def experiment_robustness(
             cal = rb.calibrate_beta(reference_rate_hz=reference_rate)
             for b, ll, d, w in zip(cal.beta, cal.log_loss, cal.delay_s, cal.wrong_confident, strict=True):
                 typer.echo(
-                    f"beta {b:8.0f}  log loss {ll:7.4f}  delay {d:6.2f} s  wrong and confident {100 * w:5.2f} % of frames"
+                    f"beta {b:8.0f}  log loss {ll:8.5f}  delay {d:6.2f} s  wrong and confident {100 * w:5.2f} % of frames"
                 )
-            typer.echo(f"chosen beta (lowest log loss): {cal.chosen:g}")
+            typer.echo(f"chosen beta (smallest within 0.001 of the lowest log loss): {cal.chosen:g}")
             return
         cfg = rb.RobustnessConfig(
             trials_per_plan=trials,

@@ -438,13 +438,15 @@ def calibrate_beta(
     deltas: tuple[float, ...] = (0.0, -30.0),
     grid: tuple[float, ...] = BETA_GRID,
     reference_rate_hz: float | None = None,
+    tolerance: float = 1e-3,
 ) -> BetaCalibration:
     """Choose beta by maximum likelihood on calibration trials (seed :data:`CALIBRATION_SEED`, no experiment's).
 
     The criterion is the mean log loss ``-log P(plans consistent with what was done | a_1:k)`` over every frame
     of every trial, both error models and the given deltas: a proper scoring rule, so it punishes a posterior
-    that is confidently wrong as much as one that is needlessly unsure. The beta of the grid with the lowest
-    loss is chosen.
+    that is confidently wrong as much as one that is needlessly unsure. The chosen beta is the smallest of the
+    grid whose loss is within ``tolerance`` (nats per frame) of the lowest: where the loss has flattened, a
+    larger beta only hardens the posterior, which no calibration trial rewards.
     """
     losses, delays, wrongs = [], [], []
     for beta in grid:
@@ -460,5 +462,5 @@ def calibrate_beta(
         losses.append(float(np.mean([v for c in r.curves.values() for v in c.log_loss])))
         delays.append(float(np.nanmean([d for c in r.curves.values() for d in c.delay_s])))
         wrongs.append(float(np.mean([w for c in r.curves.values() for w in c.wrong_confident])))
-    chosen = grid[int(np.argmin(losses))]
+    chosen = grid[min(i for i, v in enumerate(losses) if v <= min(losses) + tolerance)]
     return BetaCalibration(list(grid), losses, delays, wrongs, chosen)

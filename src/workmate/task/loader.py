@@ -97,6 +97,35 @@ class _TaskSpec(_Strict):
     max_plans: int = DEFAULT_MAX_PLANS
 
 
+def _model_at(loc: tuple[int | str, ...]) -> type[BaseModel]:
+    """The schema model that holds the field at ``loc`` (for listing its allowed fields)."""
+    if len(loc) <= 1:
+        return _TaskSpec
+    if loc[0] == "subtasks" and len(loc) > 3:
+        return _StepSpec
+    return {"actions": _ActionSpec, "robot_actions": _RobotActionSpec, "subtasks": _SubtaskSpec}.get(
+        str(loc[0]), _TaskSpec
+    )
+
+
+def _validation_error(source: str, exc: ValidationError) -> TaskFileError:
+    """One clear message from pydantic's errors: unknown fields (likely typos) first, with the allowed fields."""
+    errors = sorted(exc.errors(), key=lambda e: e["type"] != "extra_forbidden")
+    err = errors[0]
+    loc = tuple(p for p in err["loc"] if not str(p).startswith(("function-", "str", "_StepSpec")))
+    where = ".".join(str(p) for p in loc) or "(top level)"
+    if err["type"] == "extra_forbidden":
+        allowed = ", ".join(_model_at(loc).model_fields)
+        message = f"unknown field {str(loc[-1])!r}; allowed fields: {allowed}"
+    elif err["type"] == "missing":
+        allowed = ", ".join(_model_at(loc).model_fields)
+        message = f"required field {str(loc[-1])!r} is missing; allowed fields: {allowed}"
+    else:
+        message = f"{err['msg']} (given: {err.get('input')!r})"
+    more = len(errors) - 1
+    return TaskFileError(source, where, message + (f" (and {more} more problem{'s' * (more > 1)})" if more else ""))
+
+
 def task_from_dict(data: object, source: str = "<dict>") -> Task:
     """Validate a parsed task document and build the :class:`Task`."""
     if not isinstance(data, dict):
@@ -104,11 +133,7 @@ def task_from_dict(data: object, source: str = "<dict>") -> Task:
     try:
         spec = _TaskSpec.model_validate(data)
     except ValidationError as exc:
-        err = exc.errors()[0]
-        loc = ".".join(str(p) for p in err["loc"]) or "(top level)"
-        allowed = ", ".join(_TaskSpec.model_fields) if err["type"] == "extra_forbidden" and len(err["loc"]) == 1 else ""
-        hint = f"; allowed fields: {allowed}" if allowed else ""
-        raise TaskFileError(source, loc, f"{err['msg']} (given: {err.get('input')!r}){hint}") from None
+        raise _validation_error(source, exc) from None
     subtasks = tuple(
         Subtask(
             name=name,
@@ -147,9 +172,18 @@ def load_task(name_or_path: str | Path) -> Task:
                 "(file)",
                 f"no such task file; give a path or one of the built-in tasks: {', '.join(BUILTIN_TASKS)}",
             )
-        text = path.read_text(encoding="utf-8")
+        try:
+            text = path.read_text(encoding="utf-8")
+        except UnicodeDecodeError as exc:
+            raise TaskFileError(source, "(file)", f"not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+        except OSError as exc:
+            raise TaskFileError(source, "(file)", f"cannot be read: {exc.strerror or exc}") from None
+    loader = _UniqueKeyLoader(text)
+    loader.name = source  # error marks name the file, not "<unicode string>"
     try:
-        data = yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
+        data = loader.get_single_data()
     except yaml.YAMLError as exc:
         raise TaskFileError(source, "(yaml)", f"not valid YAML: {exc}") from None
+    finally:
+        loader.dispose()
     return task_from_dict(data, source)

@@ -109,6 +109,8 @@ class Plan:
 
     def next_human_action(self, j: int) -> str | None:
         """The first reference action after ``j`` that differs from the one at ``j`` (None at the end)."""
+        if not 0 <= j < len(self.steps):
+            raise IndexError(f"reference position {j} is outside plan {self.name} (0..{len(self.steps) - 1})")
         current = self.steps[j].action
         for s in self.steps[j + 1 :]:
             if s.action != current:

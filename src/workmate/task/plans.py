@@ -13,7 +13,7 @@ dynamic programming over its downward-closed sets.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from functools import cache
 from typing import NamedTuple
@@ -188,10 +188,10 @@ class PlanLibrary:
     def __len__(self) -> int:
         return len(self.plans)
 
-    def consistent_plans(self, done: tuple[str, ...]) -> list[int]:
+    def consistent_plans(self, done: Sequence[str]) -> list[int]:
         """Plans whose reference sequence begins with the given human actions (the paper's PR correctness)."""
-        k = len(done)
-        return [p.index for p in self.plans if p.human_actions[:k] == done]
+        prefix = tuple(done)
+        return [p.index for p in self.plans if p.human_actions[: len(prefix)] == prefix]
 
     def shared_prefix(self, g: int) -> IntArray:
         """For every plan h, how many leading reference actions it shares with plan ``g``."""

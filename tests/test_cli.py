@@ -1,0 +1,236 @@
+"""The ``workmate task show`` command."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+from typer.testing import CliRunner, Result
+
+from workmate.cli import app
+from workmate.task import load_task
+
+runner = CliRunner()
+
+CPU, SYS, TAPE = "install_cpu_fan", "install_system_fan", "tape_cables"
+
+VALID_DOC: dict[str, Any] = {
+    "name": "mini",
+    "description": "a small valid task",
+    "motions": ["fetching", "screwing"],
+    "objects": ["part", "lid", "tool"],
+    "actions": {
+        "fetch_part": {"motion": "fetching", "object": "part"},
+        "screw_part": {"motion": "screwing", "object": "part"},
+        "fetch_lid": {"motion": "fetching", "object": "lid"},
+    },
+    "robot_actions": {"deliver_tool": {"motion": "delivering", "object": "tool"}},
+    "subtasks": {
+        "mount_part": {"steps": ["fetch_part", {"action": "screw_part", "needs": "deliver_tool"}]},
+        "place_lid": {"steps": ["fetch_lid"]},
+        "check": {"steps": ["fetch_part"]},
+    },
+    "precedence": [["mount_part", "check"]],
+}
+
+
+def invoke(*args: str) -> Result:
+    return runner.invoke(app, list(args))
+
+
+def flat(text: str) -> str:
+    """Output without colour codes and with Rich's line wrapping undone (runs of whitespace become one space)."""
+    return " ".join(re.sub(r"\x1b\[[0-9;]*m", "", text).split())
+
+
+def write_doc(path: Path, doc: object) -> Path:
+    path.write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
+    return path
+
+
+@pytest.fixture
+def in_tmp(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """Run in tmp_path so task files have short relative names (Rich wraps long lines at 80 columns)."""
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+def test_show_desktop_prints_the_six_plans() -> None:
+    result = invoke("task", "show", "desktop_assembly")
+    assert result.exit_code == 0, result.output
+    out = result.stdout
+    assert "desktop_assembly" in out
+    assert "<builtin:desktop_assembly>" in out
+    assert "6 plans:" in out
+    plan_lines = [line.strip() for line in out.splitlines() if re.match(r"\s*P\d+: ", line)]
+    assert plan_lines == [
+        f"P1: {CPU} -> {SYS} -> {TAPE}",
+        f"P2: {CPU} -> {TAPE} -> {SYS}",
+        f"P3: {SYS} -> {CPU} -> {TAPE}",
+        f"P4: {SYS} -> {TAPE} -> {CPU}",
+        f"P5: {TAPE} -> {CPU} -> {SYS}",
+        f"P6: {TAPE} -> {SYS} -> {CPU}",
+    ]
+    human_lines = [flat(line) for line in out.splitlines() if line.strip().startswith("human:")]
+    assert len(human_lines) == 6
+    assert human_lines[0] == "human: H1 H2 H3 H4 H5 H6 H7 H8 H9 robot: R1 R2 R3"
+    assert human_lines[1] == "human: H1 H2 H3 H7 H8 H9 H4 H5 H6 robot: R1 R3 R2"
+    assert human_lines[5] == "human: H7 H8 H9 H4 H5 H6 H1 H2 H3 robot: R3 R2 R1"
+    assert "H2 = (receiving, screwdriver_a)" in out
+    assert "R1 = robot (delivering, screwdriver_a)" in out
+    assert "H2 (needs R1)" in out
+
+
+def test_show_card_task_text() -> None:
+    result = invoke("task", "show", "card_task")
+    assert result.exit_code == 0, result.output
+    assert "6 plans:" in result.stdout
+    assert result.stdout.count("robot: -") == 6
+
+
+def test_show_card_task_json() -> None:
+    result = invoke("task", "show", "card_task", "--json")
+    assert result.exit_code == 0, result.output
+    doc = json.loads(result.stdout)  # stdout is pure JSON
+    assert doc["name"] == "card_task"
+    plans = doc["plans"]
+    assert isinstance(plans, list) and len(plans) == 6
+    for i, plan in enumerate(plans):
+        assert {"subtasks", "human_actions", "robot_actions"} <= set(plan)
+        assert plan["name"] == f"P{i + 1}"
+        assert sorted(plan["subtasks"]) == ["form_the_base", "stick_baymax_on", "write_happy_birthday"]
+        assert len(plan["human_actions"]) == 17
+        assert plan["robot_actions"] == []
+    assert len({tuple(p["subtasks"]) for p in plans}) == 6
+    assert plans == [p.to_dict() for p in load_task("card_task").plans]
+    assert len(doc["actions"]) == 12
+    assert doc["robot_actions"] == {}
+
+
+def test_show_desktop_json() -> None:
+    result = invoke("task", "show", "desktop_assembly", "--json")
+    assert result.exit_code == 0, result.output
+    doc = json.loads(result.stdout)
+    assert [p["robot_actions"] for p in doc["plans"]][1] == ["R1", "R3", "R2"]
+    assert doc["plans"][2]["subtasks"] == [SYS, CPU, TAPE]
+    assert doc["subtasks"][CPU] == [
+        {"action": "H1", "needs": None},
+        {"action": "H2", "needs": "R1"},
+        {"action": "H3", "needs": None},
+    ]
+    assert doc["actions"]["H9"] == {"motion": "cutting", "object": "tape", "description": "cutting the tape"}
+    assert doc["robot_actions"]["R3"]["object"] == "scissors"
+    assert doc["precedence"] == []
+
+
+def test_show_task_file(in_tmp: Path) -> None:
+    write_doc(in_tmp / "mini.yaml", VALID_DOC)
+    result = invoke("task", "show", "mini.yaml")
+    assert result.exit_code == 0, result.output
+    out = result.stdout
+    assert "mini" in out and "(mini.yaml)" in out
+    assert "a small valid task" in out
+    assert "mount_part before check" in out
+    assert "3 plans:" in out  # 3! / 2
+    plan_lines = [line.strip() for line in out.splitlines() if re.match(r"\s*P\d+: ", line)]
+    assert plan_lines == [
+        "P1: mount_part -> place_lid -> check",
+        "P2: mount_part -> check -> place_lid",
+        "P3: place_lid -> mount_part -> check",
+    ]
+
+
+def test_show_task_file_absolute_path_json(tmp_path: Path) -> None:
+    path = write_doc(tmp_path / "mini.yaml", VALID_DOC)
+    result = invoke("task", "show", str(path), "--json")
+    assert result.exit_code == 0, result.output
+    doc = json.loads(result.stdout)
+    assert doc["name"] == "mini"
+    assert doc["precedence"] == [["mount_part", "check"]]
+    assert [p["subtasks"] for p in doc["plans"]] == [
+        ["mount_part", "place_lid", "check"],
+        ["mount_part", "check", "place_lid"],
+        ["place_lid", "mount_part", "check"],
+    ]
+    assert doc["plans"][0]["human_actions"] == ["fetch_part", "screw_part", "fetch_lid", "fetch_part"]
+    assert doc["plans"][0]["robot_actions"] == ["deliver_tool"]
+
+
+def _bad_doc(edit: str) -> dict[str, Any]:
+    doc: dict[str, Any] = yaml.safe_load(yaml.safe_dump(VALID_DOC))
+    if edit == "motion":
+        doc["actions"]["screw_part"]["motion"] = "hammering"
+    elif edit == "typo":
+        doc["precedance"] = doc.pop("precedence")
+    elif edit == "step":
+        doc["subtasks"]["place_lid"]["steps"] = ["fetch_lidd"]
+    elif edit == "cycle":
+        doc["precedence"].append(["check", "mount_part"])
+    return doc
+
+
+@pytest.mark.parametrize(
+    ("edit", "expected"),
+    [
+        ("motion", ["actions.screw_part.motion:", "'hammering'", "allowed motions: fetching, screwing"]),
+        ("typo", ["precedance:", "allowed fields:", "robot_actions", "precedence", "max_plans"]),
+        ("step", ["subtasks.place_lid.steps[0]:", "'fetch_lidd'", "allowed actions: fetch_lid, fetch_part"]),
+        ("cycle", ["precedence:", "cycle"]),
+    ],
+)
+def test_bad_file_exits_2_naming_file_and_field(in_tmp: Path, edit: str, expected: list[str]) -> None:
+    write_doc(in_tmp / "bad.yaml", _bad_doc(edit))
+    result = invoke("task", "show", "bad.yaml")
+    assert result.exit_code == 2, result.output
+    assert result.stdout == ""
+    msg = flat(result.stderr)
+    assert msg.startswith("error: bad.yaml: ")
+    for part in expected:
+        assert part in msg
+    assert "Traceback" not in result.output
+
+
+def test_bad_file_json_also_exits_2(in_tmp: Path) -> None:
+    write_doc(in_tmp / "bad.yaml", _bad_doc("motion"))
+    result = invoke("task", "show", "bad.yaml", "--json")
+    assert result.exit_code == 2
+    assert result.stdout == ""
+    assert "bad.yaml: actions.screw_part.motion:" in flat(result.stderr)
+
+
+@pytest.mark.parametrize(
+    ("text", "field", "detail"),
+    [
+        ("name: [unclosed\n", "(yaml)", "not valid YAML"),
+        ("- a\n- b\n", "(top level)", "expected a mapping of task fields, got list"),
+        ("name: t\nname: u\n", "(yaml)", "duplicate key 'name'"),
+    ],
+)
+def test_malformed_file_exits_2(in_tmp: Path, text: str, field: str, detail: str) -> None:
+    (in_tmp / "bad.yaml").write_text(text, encoding="utf-8")
+    result = invoke("task", "show", "bad.yaml")
+    assert result.exit_code == 2, result.output
+    msg = flat(result.stderr)
+    assert f"bad.yaml: {field}: " in msg
+    assert detail in msg
+
+
+def test_missing_file_exits_2(in_tmp: Path) -> None:
+    result = invoke("task", "show", "nope.yaml")
+    assert result.exit_code == 2, result.output
+    msg = flat(result.stderr)
+    assert "nope.yaml: (file): no such task file" in msg
+    assert "desktop_assembly, card_task" in msg
+
+
+def test_error_message_keeps_brackets(in_tmp: Path) -> None:
+    doc = _bad_doc("none")
+    doc["precedence"] = [["mount_part", "check", "place_lid"]]
+    write_doc(in_tmp / "bad.yaml", doc)
+    result = invoke("task", "show", "bad.yaml")
+    assert result.exit_code == 2
+    assert "expected a pair [before, after]" in flat(result.stderr)

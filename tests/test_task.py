@@ -1,0 +1,925 @@
+"""Tasks, task files and the generated plan library (paper Section II, Fig. 1)."""
+
+from __future__ import annotations
+
+import copy
+import itertools
+import math
+import random
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import yaml
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from workmate.errors import TaskFileError, UnknownActionError, WorkmateError
+from workmate.task import (
+    BUILTIN_TASKS,
+    Action,
+    Plan,
+    RobotAction,
+    Step,
+    Subtask,
+    Task,
+    count_plans,
+    load_task,
+    task_from_dict,
+)
+
+CPU, SYS, TAPE = "install_cpu_fan", "install_system_fan", "tape_cables"
+
+# The paper's (motion, object) pairs of the desktop assembly (Section II, footnote 1).
+DESKTOP_ACTIONS = {
+    "H1": ("fetching", "cpu_fan"),
+    "H2": ("receiving", "screwdriver_a"),
+    "H3": ("screwing", "cpu_fan"),
+    "H4": ("fetching", "system_fan"),
+    "H5": ("receiving", "screwdriver_b"),
+    "H6": ("screwing", "system_fan"),
+    "H7": ("taping", "cables"),
+    "H8": ("receiving", "scissors"),
+    "H9": ("cutting", "tape"),
+}
+DESKTOP_ROBOT = {
+    "R1": ("delivering", "screwdriver_a"),
+    "R2": ("delivering", "screwdriver_b"),
+    "R3": ("delivering", "scissors"),
+}
+# Plan 1 ... Plan 6 of the paper: subtask order, human action sequence, robot action sequence.
+DESKTOP_PLANS = [
+    ((CPU, SYS, TAPE), "H1 H2 H3 H4 H5 H6 H7 H8 H9", "R1 R2 R3"),
+    ((CPU, TAPE, SYS), "H1 H2 H3 H7 H8 H9 H4 H5 H6", "R1 R3 R2"),
+    ((SYS, CPU, TAPE), "H4 H5 H6 H1 H2 H3 H7 H8 H9", "R2 R1 R3"),
+    ((SYS, TAPE, CPU), "H4 H5 H6 H7 H8 H9 H1 H2 H3", "R2 R3 R1"),
+    ((TAPE, CPU, SYS), "H7 H8 H9 H1 H2 H3 H4 H5 H6", "R3 R1 R2"),
+    ((TAPE, SYS, CPU), "H7 H8 H9 H4 H5 H6 H1 H2 H3", "R3 R2 R1"),
+]
+
+CARD_ACTIONS = [  # the recording's 12 labels, ids 0..11
+    "take_card",
+    "take_red_sharpie",
+    "draw_lines",
+    "take_baymax",
+    "take_scissors",
+    "cut_out_baymax",
+    "take_glue_stick",
+    "put_glue_on_baymax",
+    "stick_baymax_on_card",
+    "take_black_sharpie",
+    "write_words",
+    "bring_item_back",
+]
+
+
+@pytest.fixture(scope="module")
+def desktop() -> Task:
+    return load_task("desktop_assembly")
+
+
+@pytest.fixture(scope="module")
+def card() -> Task:
+    return load_task("card_task")
+
+
+# -- helpers ------------------------------------------------------------------------------------------------
+
+
+def unordered_task(n: int, precedence: Sequence[tuple[str, str]] = (), max_plans: int = 100_000) -> Task:
+    """``n`` one-step subtasks s0..s{n-1} (each its own action a_i = (m, o_i)), built in Python."""
+    return Task(
+        name=f"unordered_{n}",
+        motions=("m",),
+        objects=tuple(f"o{i}" for i in range(n)),
+        actions={f"a{i}": Action(f"a{i}", "m", f"o{i}") for i in range(n)},
+        subtasks=tuple(Subtask(f"s{i}", (Step(f"a{i}"),)) for i in range(n)),
+        precedence=tuple(precedence),
+        max_plans=max_plans,
+    )
+
+
+def unordered_doc(n: int, precedence: Sequence[Sequence[str]] = (), max_plans: int | None = None) -> dict[str, Any]:
+    """The task-file document of :func:`unordered_task`."""
+    doc: dict[str, Any] = {
+        "name": f"unordered_{n}",
+        "motions": ["m"],
+        "objects": [f"o{i}" for i in range(n)],
+        "actions": {f"a{i}": {"motion": "m", "object": f"o{i}"} for i in range(n)},
+        "subtasks": {f"s{i}": {"steps": [f"a{i}"]} for i in range(n)},
+        "precedence": [list(p) for p in precedence],
+    }
+    if max_plans is not None:
+        doc["max_plans"] = max_plans
+    return doc
+
+
+def brute_force_orders(n: int, precedence: Sequence[tuple[int, int]]) -> list[tuple[int, ...]]:
+    """Every permutation of range(n) with a before b for each (a, b), in lexicographic order."""
+    out = []
+    for perm in itertools.permutations(range(n)):
+        pos = {s: i for i, s in enumerate(perm)}
+        if all(pos[a] < pos[b] for a, b in precedence):
+            out.append(perm)
+    return out
+
+
+def random_dag(rng: random.Random, n: int) -> list[tuple[int, int]]:
+    """Random precedence pairs, acyclic because each edge goes up a random ranking."""
+    rank = rng.sample(range(n), n)
+    density = rng.choice([0.1, 0.2, 0.35, 0.5])
+    return [(i, j) for i in range(n) for j in range(n) if rank[i] < rank[j] and rng.random() < density]
+
+
+def common_prefix(a: Sequence[str], b: Sequence[str]) -> int:
+    k = 0
+    while k < min(len(a), len(b)) and a[k] == b[k]:
+        k += 1
+    return k
+
+
+VALID_DOC: dict[str, Any] = {
+    "name": "mini",
+    "description": "a small valid task",
+    "motions": ["fetching", "screwing"],
+    "objects": ["part", "lid", "tool"],
+    "actions": {
+        "fetch_part": {"motion": "fetching", "object": "part"},
+        "screw_part": {"motion": "screwing", "object": "part"},
+        "fetch_lid": {"motion": "fetching", "object": "lid"},
+    },
+    "robot_actions": {"deliver_tool": {"motion": "delivering", "object": "tool"}},
+    "subtasks": {
+        "mount_part": {"steps": ["fetch_part", {"action": "screw_part", "needs": "deliver_tool"}]},
+        "place_lid": {"steps": ["fetch_lid"]},
+    },
+}
+
+
+def write_doc(tmp_path: Path, doc: object, name: str = "task.yaml") -> Path:
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
+    return path
+
+
+def write_text(tmp_path: Path, text: str, name: str = "task.yaml") -> Path:
+    path = tmp_path / name
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def load_error(path: Path) -> TaskFileError:
+    with pytest.raises(TaskFileError) as info:
+        load_task(path)
+    exc = info.value
+    assert exc.source == str(path)
+    assert str(exc).startswith(f"{path}: {exc.field}: ")
+    return exc
+
+
+def doc_error(tmp_path: Path, edit: Any) -> TaskFileError:
+    """Write VALID_DOC changed by ``edit(doc)`` and return the error loading it raises."""
+    doc = copy.deepcopy(VALID_DOC)
+    edit(doc)
+    return load_error(write_doc(tmp_path, doc))
+
+
+# -- the built-in desktop assembly ----------------------------------------------------------------------------
+
+
+def test_builtin_names() -> None:
+    assert BUILTIN_TASKS == ("desktop_assembly", "card_task")
+
+
+def test_desktop_subtasks(desktop: Task) -> None:
+    assert desktop.name == "desktop_assembly"
+    assert desktop.source == "<builtin:desktop_assembly>"
+    assert [s.name for s in desktop.subtasks] == [CPU, SYS, TAPE]
+    assert desktop.precedence == ()
+    steps = {s.name: [(st.action, st.needs) for st in s.steps] for s in desktop.subtasks}
+    assert steps == {
+        CPU: [("H1", None), ("H2", "R1"), ("H3", None)],
+        SYS: [("H4", None), ("H5", "R2"), ("H6", None)],
+        TAPE: [("H7", None), ("H8", "R3"), ("H9", None)],
+    }
+
+
+def test_desktop_actions(desktop: Task) -> None:
+    assert {k: (a.motion, a.object) for k, a in desktop.actions.items()} == DESKTOP_ACTIONS
+    assert list(desktop.actions) == [f"H{i}" for i in range(1, 10)]
+    assert all(k == a.name for k, a in desktop.actions.items())
+    assert {k: (r.motion, r.object) for k, r in desktop.robot_actions.items()} == DESKTOP_ROBOT
+    assert desktop.motions == ("fetching", "receiving", "screwing", "taping", "cutting")
+
+
+def test_desktop_has_the_papers_six_plans_in_order(desktop: Task) -> None:
+    plans = desktop.plans
+    assert len(plans) == 6 == count_plans(desktop) == len(desktop.library)
+    for g, (plan, (subs, human, robot)) in enumerate(zip(plans, DESKTOP_PLANS, strict=True)):
+        assert plan.index == g
+        assert plan.name == f"P{g + 1}"
+        assert plan.subtasks == subs
+        assert plan.human_actions == tuple(human.split())
+        assert plan.robot_actions == tuple(robot.split())
+        assert plan.to_dict() == {
+            "name": f"P{g + 1}",
+            "subtasks": list(subs),
+            "human_actions": human.split(),
+            "robot_actions": robot.split(),
+        }
+
+
+def test_desktop_reference_arrays(desktop: Task) -> None:
+    lib = desktop.library
+    assert lib.ref_motion.shape == lib.ref_object.shape == (6, 9)
+    assert lib.lengths.tolist() == [9] * 6
+    for g, plan in enumerate(lib.plans):
+        for j, name in enumerate(plan.human_actions):
+            assert (lib.ref_motion[g, j], lib.ref_object[g, j]) == desktop.encode(name)
+    with pytest.raises(ValueError):
+        lib.ref_motion[0, 0] = 1  # read-only
+
+
+def test_library_is_generated_once(desktop: Task) -> None:
+    assert desktop.library is desktop.library
+    assert desktop.plans is desktop.plans
+
+
+# -- the card task ------------------------------------------------------------------------------------------
+
+
+def test_card_task(card: Task) -> None:
+    assert card.name == "card_task"
+    assert list(card.actions) == CARD_ACTIONS
+    assert len(card.actions) == 12
+    assert [s.name for s in card.subtasks] == ["form_the_base", "stick_baymax_on", "write_happy_birthday"]
+    assert dict(card.robot_actions) == {}
+    assert len(card.plans) == 6 == count_plans(card)
+    assert len({p.subtasks for p in card.plans}) == 6
+    for plan in card.plans:
+        assert plan.robot_actions == ()
+        assert len(plan.human_actions) == 17
+        assert set(plan.human_actions) == set(CARD_ACTIONS)
+        assert plan.next_robot_action(0) is None
+    assert card.plans[0].human_actions[:5] == (
+        "take_card",
+        "bring_item_back",
+        "take_red_sharpie",
+        "bring_item_back",
+        "draw_lines",
+    )
+
+
+# -- plan counts and enumeration --------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("n", range(1, 7))
+def test_unordered_subtasks_give_n_factorial_plans_python(n: int) -> None:
+    task = unordered_task(n)
+    assert count_plans(task) == math.factorial(n) == len(task.plans)
+    assert [p.subtasks for p in task.plans] == [
+        tuple(f"s{i}" for i in perm) for perm in itertools.permutations(range(n))
+    ]
+
+
+@pytest.mark.parametrize("n", range(1, 7))
+def test_unordered_subtasks_give_n_factorial_plans_from_dict(n: int) -> None:
+    task = task_from_dict(unordered_doc(n))
+    assert task.source == "<dict>"
+    assert count_plans(task) == math.factorial(n) == len(task.plans)
+    assert len({p.human_actions for p in task.plans}) == math.factorial(n)
+
+
+def test_seven_unordered_subtasks_give_5040_plans() -> None:
+    task = unordered_task(7)
+    assert count_plans(task) == 5040
+    assert len(task.plans) == 5040
+    assert len({p.subtasks for p in task.plans}) == 5040
+    assert [p.index for p in task.plans] == list(range(5040))
+    assert task.plans[-1].subtasks == tuple(f"s{i}" for i in reversed(range(7)))
+
+
+def test_count_needs_no_enumeration() -> None:
+    task = unordered_task(12, max_plans=10**9)  # would be far too slow to enumerate
+    assert count_plans(task) == math.factorial(12)
+
+
+@pytest.mark.parametrize("reverse", [False, True])
+def test_chain_gives_one_plan(reverse: bool) -> None:
+    order = list(range(6))[:: -1 if reverse else 1]
+    chain = [(f"s{a}", f"s{b}") for a, b in itertools.pairwise(order)]
+    task = unordered_task(6, chain)
+    assert count_plans(task) == 1
+    assert [p.subtasks for p in task.plans] == [tuple(f"s{i}" for i in order)]
+
+
+@pytest.mark.parametrize(
+    ("n", "precedence", "expected"),
+    [
+        (3, [(0, 1)], 3),  # 3! / 2
+        (4, [(0, 1), (2, 3)], 6),  # two independent pairs: 4! / (2 * 2)
+        (4, [(0, 1), (0, 2), (1, 3), (2, 3)], 2),  # diamond
+        (4, [(0, 1), (0, 2), (0, 3)], 6),  # one first, the rest free
+        (5, [(0, 1), (1, 2)], 20),  # chain of 3 interleaved with 2 free: 5! / 3!
+        (5, [(0, 1), (1, 2), (0, 2)], 20),  # a redundant (transitive) constraint changes nothing
+    ],
+)
+def test_small_partial_orders(n: int, precedence: list[tuple[int, int]], expected: int) -> None:
+    task = unordered_task(n, [(f"s{a}", f"s{b}") for a, b in precedence])
+    assert count_plans(task) == expected == len(task.plans)
+    assert [p.subtasks for p in task.plans] == [
+        tuple(f"s{i}" for i in perm) for perm in brute_force_orders(n, precedence)
+    ]
+
+
+@pytest.mark.parametrize("seed", range(30))
+def test_random_partial_orders_match_brute_force(seed: int) -> None:
+    rng = random.Random(seed)
+    n = rng.choice([5, 6])
+    dag = random_dag(rng, n)
+    expected = brute_force_orders(n, dag)
+    task = unordered_task(n, [(f"s{a}", f"s{b}") for a, b in dag])
+    assert count_plans(task) == len(expected)
+    assert [p.subtasks for p in task.plans] == [tuple(f"s{i}" for i in perm) for perm in expected]
+    assert [p.index for p in task.plans] == list(range(len(expected)))
+
+
+@st.composite
+def random_tasks(draw: st.DrawFn) -> tuple[Task, list[tuple[int, int]]]:
+    """Small tasks whose subtasks share actions (so plans share prefixes across subtask borders)."""
+    n = draw(st.integers(1, 5))
+    k = draw(st.integers(1, 4))
+    steps = [draw(st.lists(st.integers(0, k - 1), min_size=1, max_size=3)) for _ in range(n)]
+    used = sorted({a for s in steps for a in s})
+    rank = draw(st.permutations(range(n)))
+    candidates = [(i, j) for i in range(n) for j in range(n) if rank[i] < rank[j]]
+    dag = draw(st.lists(st.sampled_from(candidates), unique=True)) if candidates else []
+    task = Task(
+        name="random",
+        motions=("m",),
+        objects=tuple(f"o{a}" for a in used),
+        actions={f"a{a}": Action(f"a{a}", "m", f"o{a}") for a in used},
+        subtasks=tuple(Subtask(f"s{i}", tuple(Step(f"a{a}") for a in s)) for i, s in enumerate(steps)),
+        precedence=tuple((f"s{a}", f"s{b}") for a, b in dag),
+    )
+    return task, dag
+
+
+@settings(max_examples=60, deadline=None)
+@given(random_tasks())
+def test_plan_library_properties(case: tuple[Task, list[tuple[int, int]]]) -> None:
+    task, dag = case
+    n = len(task.subtasks)
+    expected = brute_force_orders(n, dag)
+    plans = task.plans
+    assert count_plans(task) == len(plans) == len(expected)
+    by_name = task.subtask_by_name
+    for plan, perm in zip(plans, expected, strict=True):
+        assert plan.subtasks == tuple(f"s{i}" for i in perm)
+        assert plan.steps == tuple(st for name in plan.subtasks for st in by_name[name].steps)
+    lib = task.library
+    for g, pg in enumerate(plans):
+        prefix = lib.shared_prefix(g)
+        assert prefix.tolist() == [common_prefix(pg.human_actions, ph.human_actions) for ph in plans]
+        for k in range(len(pg.human_actions) + 1):
+            got = lib.consistent_plans(pg.human_actions[:k])
+            assert g in got
+            assert got == [h for h in range(len(plans)) if prefix[h] >= k]
+
+
+# -- Plan and PlanLibrary helpers ---------------------------------------------------------------------------
+
+
+def test_robot_actions_from(desktop: Task) -> None:
+    p1, p2 = desktop.plans[0], desktop.plans[1]
+    assert p1.robot_actions_from(0) == ("R1", "R2", "R3")
+    assert p1.robot_actions_from(1) == ("R1", "R2", "R3")  # the step at j (H2, needs R1) is included
+    assert p1.robot_actions_from(2) == ("R2", "R3")
+    assert p1.robot_actions_from(5) == ("R3",)
+    assert p1.robot_actions_from(8) == ()
+    assert p2.robot_actions_from(2) == ("R3", "R2")
+    assert p1.robot_actions_from(0, done=["R1"]) == ("R2", "R3")
+    assert p1.robot_actions_from(0, done=iter(["R2"])) == ("R1", "R3")
+    assert p1.robot_actions_from(0, done={"R1", "R2", "R3"}) == ()
+
+
+@pytest.mark.parametrize("j", [-1, 9, 100])
+def test_robot_actions_from_outside_the_plan(desktop: Task, j: int) -> None:
+    with pytest.raises(IndexError, match="P1"):
+        desktop.plans[0].robot_actions_from(j)
+
+
+def test_next_robot_action(desktop: Task) -> None:
+    p1, p6 = desktop.plans[0], desktop.plans[5]
+    assert p1.next_robot_action(0) == "R1"
+    assert p1.next_robot_action(2) == "R2"
+    assert p1.next_robot_action(6) == "R3"
+    assert p1.next_robot_action(8) is None
+    assert p1.next_robot_action(0, done=("R1",)) == "R2"
+    assert p1.next_robot_action(0, done=("R1", "R2")) == "R3"
+    assert p1.next_robot_action(0, done=("R1", "R2", "R3")) is None
+    assert p6.next_robot_action(0) == "R3"
+    assert p6.next_robot_action(0, done=["R3"]) == "R2"
+
+
+def test_next_human_action_in_desktop(desktop: Task) -> None:
+    p2 = desktop.plans[1]
+    seq = p2.human_actions
+    for j in range(len(seq) - 1):
+        assert p2.next_human_action(j) == seq[j + 1]
+    assert p2.next_human_action(len(seq) - 1) is None
+
+
+def test_next_human_action_skips_repeats() -> None:
+    task = Task(
+        name="repeats",
+        motions=("m",),
+        objects=("x", "y", "z"),
+        actions={n: Action(n, "m", o) for n, o in (("a", "x"), ("b", "y"), ("c", "z"))},
+        subtasks=(
+            Subtask("first", (Step("a"), Step("a"))),
+            Subtask("second", (Step("a"), Step("b"), Step("b"))),
+            Subtask("third", (Step("c"),)),
+        ),
+        precedence=(("first", "second"), ("second", "third")),
+    )
+    (plan,) = task.plans
+    assert plan.human_actions == ("a", "a", "a", "b", "b", "c")
+    assert plan.next_human_action(0) == "b"  # skips the repeated a's, across the subtask border
+    assert plan.next_human_action(2) == "b"
+    assert plan.next_human_action(3) == "c"
+    assert plan.next_human_action(4) == "c"
+    assert plan.next_human_action(5) is None
+    last_is_repeated = Task(
+        name="tail",
+        motions=("m",),
+        objects=("x", "y"),
+        actions={"a": Action("a", "m", "x"), "b": Action("b", "m", "y")},
+        subtasks=(Subtask("only", (Step("b"), Step("a"), Step("a"))),),
+    )
+    assert last_is_repeated.plans[0].next_human_action(1) is None
+
+
+def test_consistent_plans(desktop: Task, card: Task) -> None:
+    lib = desktop.library
+    assert lib.consistent_plans(()) == [0, 1, 2, 3, 4, 5]
+    assert lib.consistent_plans(("H1",)) == [0, 1]
+    assert lib.consistent_plans(("H1", "H2", "H3")) == [0, 1]
+    assert lib.consistent_plans(("H1", "H2", "H3", "H7")) == [1]
+    assert lib.consistent_plans(("H4",)) == [2, 3]
+    assert lib.consistent_plans(("H7", "H8", "H9", "H4")) == [5]
+    assert lib.consistent_plans(tuple("H7 H8 H9 H4 H5 H6 H1 H2 H3".split())) == [5]
+    assert lib.consistent_plans(("H2",)) == []  # no plan starts by receiving a screwdriver
+    assert lib.consistent_plans(("H1", "H3")) == []
+    assert lib.consistent_plans(tuple(f"H{i}" for i in range(1, 10)) + ("H1",)) == []  # longer than any plan
+    assert card.library.consistent_plans(("take_card", "bring_item_back")) == [0, 1]
+    assert card.library.consistent_plans(("take_black_sharpie",)) == [4, 5]
+
+
+def test_shared_prefix(desktop: Task, card: Task) -> None:
+    lib = desktop.library
+    assert lib.shared_prefix(0).tolist() == [9, 3, 0, 0, 0, 0]
+    assert lib.shared_prefix(1).tolist() == [3, 9, 0, 0, 0, 0]
+    assert lib.shared_prefix(3).tolist() == [0, 0, 3, 9, 0, 0]
+    assert lib.shared_prefix(5).tolist() == [0, 0, 0, 0, 3, 9]
+    assert lib.shared_prefix(0).dtype == np.int64
+    assert card.library.shared_prefix(0).tolist() == [17, 5, 0, 0, 0, 0]
+    assert card.library.shared_prefix(2).tolist() == [0, 0, 17, 9, 0, 0]
+
+
+# -- Task.encode --------------------------------------------------------------------------------------------
+
+
+def test_encode_action_name_and_pair(desktop: Task) -> None:
+    for name, (motion, obj) in DESKTOP_ACTIONS.items():
+        expected = (desktop.motions.index(motion), desktop.objects.index(obj))
+        assert desktop.encode(name) == expected
+        assert desktop.encode(desktop.actions[name]) == expected
+        assert desktop.encode((motion, obj)) == expected
+        assert desktop.encode([motion, obj]) == expected  # type: ignore[arg-type]
+    assert desktop.encode("H1") == (0, 0)
+    assert desktop.encode("H9") == (4, 6)
+    assert desktop.encode(Action("foreign", "screwing", "tape")) == (2, 6)
+
+
+def test_encode_pair_no_action_combines(desktop: Task) -> None:
+    assert desktop.action_for("screwing", "tape") is None
+    assert desktop.encode(("screwing", "tape")) == (2, 6)
+    assert desktop.encode(("cutting", "cpu_fan")) == (4, 0)
+    assert desktop.action_for("screwing", "cpu_fan") == desktop.actions["H3"]
+
+
+@pytest.mark.parametrize(
+    ("observed", "bad", "allowed"),
+    [
+        ("H10", "H10", "allowed actions: H1, H2, H3, H4, H5, H6, H7, H8, H9"),
+        ("R1", "R1", "allowed actions: H1, H2"),  # a robot action is not an observed human action
+        (("flying", "tape"), "flying", "allowed motions: cutting, fetching, receiving, screwing, taping"),
+        (("screwing", "hammer"), "hammer", "allowed objects: cables, cpu_fan, scissors"),
+        (Action("x", "flying", "tape"), "flying", "allowed motions:"),
+    ],
+)
+def test_encode_unknown_raises(desktop: Task, observed: Any, bad: str, allowed: str) -> None:
+    with pytest.raises(UnknownActionError) as info:
+        desktop.encode(observed)
+    msg = str(info.value)
+    assert allowed in msg
+    assert repr(bad) in msg
+    assert "desktop_assembly" in msg
+
+
+@pytest.mark.parametrize("observed", [42, ("screwing",), ("a", "b", "c"), None])
+def test_encode_not_a_pair(desktop: Task, observed: Any) -> None:
+    with pytest.raises(UnknownActionError, match="pair"):
+        desktop.encode(observed)
+
+
+def test_unknown_action_error_hierarchy() -> None:
+    assert issubclass(UnknownActionError, ValueError)
+    assert issubclass(UnknownActionError, WorkmateError)
+
+
+# -- loading valid files ------------------------------------------------------------------------------------
+
+
+def test_load_valid_file(tmp_path: Path) -> None:
+    path = write_doc(tmp_path, VALID_DOC)
+    for arg in (path, str(path)):
+        task = load_task(arg)
+        assert task.source == str(path)
+        assert task.name == "mini"
+        assert task.description == "a small valid task"
+        assert [p.subtasks for p in task.plans] == [("mount_part", "place_lid"), ("place_lid", "mount_part")]
+        assert task.plans[0].human_actions == ("fetch_part", "screw_part", "fetch_lid")
+        assert task.plans[1].robot_actions == ("deliver_tool",)
+        assert task.subtask_by_name["mount_part"].steps == (Step("fetch_part"), Step("screw_part", "deliver_tool"))
+
+
+def test_load_file_with_precedence_and_max_plans(tmp_path: Path) -> None:
+    doc = unordered_doc(4, precedence=[["s3", "s0"]], max_plans=12)
+    task = load_task(write_doc(tmp_path, doc))
+    assert task.max_plans == 12
+    assert task.precedence == (("s3", "s0"),)
+    assert len(task.plans) == 12
+    assert all(p.subtasks.index("s3") < p.subtasks.index("s0") for p in task.plans)
+
+
+def test_robot_motion_defaults_to_delivering(tmp_path: Path) -> None:
+    doc = copy.deepcopy(VALID_DOC)
+    doc["robot_actions"] = {"deliver_tool": {"object": "tool"}}
+    task = load_task(write_doc(tmp_path, doc))
+    assert task.robot_actions["deliver_tool"] == RobotAction("deliver_tool", "delivering", "tool")
+
+
+def test_builtin_task_files_round_trip(tmp_path: Path) -> None:
+    """A copy of a built-in task file loads to the same plans as the built-in."""
+    for name in BUILTIN_TASKS:
+        builtin = load_task(name)
+        text = (Path(__file__).parents[1] / "src/workmate/task/builtin" / f"{name}.yaml").read_text("utf-8")
+        copy_ = load_task(write_text(tmp_path, text, f"{name}.yaml"))
+        assert copy_.source == str(tmp_path / f"{name}.yaml")
+        assert [p.to_dict() for p in copy_.plans] == [p.to_dict() for p in builtin.plans]
+
+
+# -- TaskFileError: every case ------------------------------------------------------------------------------
+
+
+def test_task_file_error_hierarchy(tmp_path: Path) -> None:
+    assert issubclass(TaskFileError, ValueError)
+    assert issubclass(TaskFileError, WorkmateError)
+    with pytest.raises(ValueError):
+        load_task(tmp_path / "missing.yaml")
+    with pytest.raises(WorkmateError):
+        load_task(tmp_path / "missing.yaml")
+    exc = TaskFileError("f.yaml", "motions", "bad")
+    assert (exc.source, exc.field, exc.detail, str(exc)) == ("f.yaml", "motions", "bad", "f.yaml: motions: bad")
+
+
+def test_unknown_motion(tmp_path: Path) -> None:
+    exc = doc_error(tmp_path, lambda d: d["actions"]["screw_part"].update(motion="hammering"))
+    assert exc.field == "actions.screw_part.motion"
+    assert "'hammering'" in str(exc)
+    assert "allowed motions: fetching, screwing" in str(exc)
+
+
+def test_unknown_object(tmp_path: Path) -> None:
+    exc = doc_error(tmp_path, lambda d: d["actions"]["fetch_lid"].update(object="cover"))
+    assert exc.field == "actions.fetch_lid.object"
+    assert "'cover'" in str(exc)
+    assert "allowed objects: lid, part, tool" in str(exc)
+
+
+def test_unknown_robot_motion_and_object(tmp_path: Path) -> None:
+    exc = doc_error(tmp_path, lambda d: d["robot_actions"]["deliver_tool"].update(motion="throwing"))
+    assert exc.field == "robot_actions.deliver_tool.motion"
+    assert "'throwing'" in str(exc) and "allowed: delivering" in str(exc)
+    exc = doc_error(tmp_path, lambda d: d["robot_actions"]["deliver_tool"].update(object="wrench"))
+    assert exc.field == "robot_actions.deliver_tool.object"
+    assert "'wrench'" in str(exc) and "allowed objects: lid, part, tool" in str(exc)
+
+
+DUPLICATE_ACTION_KEY = """\
+name: dup
+motions: [fetching]
+objects: [part, lid]
+actions:
+  fetch_part: {motion: fetching, object: part}
+  fetch_part: {motion: fetching, object: lid}
+subtasks:
+  s: {steps: [fetch_part]}
+"""
+
+DUPLICATE_SUBTASK_KEY = """\
+name: dup
+motions: [fetching]
+objects: [part]
+actions:
+  fetch_part: {motion: fetching, object: part}
+subtasks:
+  s: {steps: [fetch_part]}
+  s: {steps: [fetch_part]}
+"""
+
+
+@pytest.mark.parametrize(
+    ("text", "key", "line"), [(DUPLICATE_ACTION_KEY, "fetch_part", 6), (DUPLICATE_SUBTASK_KEY, "s", 8)]
+)
+def test_duplicate_yaml_key(tmp_path: Path, text: str, key: str, line: int) -> None:
+    """Plain YAML would silently keep the last value; the loader rejects the file and points at the key."""
+    exc = load_error(write_text(tmp_path, text))
+    assert exc.field == "(yaml)"
+    assert f"duplicate key {key!r}" in str(exc)
+    assert "each name may appear once" in str(exc)
+    assert f"line {line}" in str(exc)
+
+
+@pytest.mark.parametrize("fld", ["motions", "objects"])
+def test_duplicate_names_in_a_list(tmp_path: Path, fld: str) -> None:
+    exc = doc_error(tmp_path, lambda d: d[fld].append(d[fld][0]))
+    assert exc.field == fld
+    assert f"duplicate names [{VALID_DOC[fld][0]!r}]" in str(exc)
+    assert "each name may appear once" in str(exc)
+
+
+def test_duplicate_subtask_names_in_python() -> None:
+    with pytest.raises(TaskFileError) as info:
+        Task(
+            name="dup",
+            motions=("m",),
+            objects=("o",),
+            actions={"a": Action("a", "m", "o")},
+            subtasks=(Subtask("s", (Step("a"),)), Subtask("s", (Step("a"),))),
+        )
+    exc = info.value
+    assert (exc.source, exc.field) == ("<python>", "subtasks")
+    assert "duplicate subtask names ['s']" in str(exc) and "each name may appear once" in str(exc)
+
+
+def test_duplicate_motion_object_pair(tmp_path: Path) -> None:
+    exc = doc_error(tmp_path, lambda d: d["actions"]["fetch_lid"].update(object="part"))
+    assert exc.field == "actions"
+    assert "'fetch_part', 'fetch_lid'" in str(exc) and "fetching/part" in str(exc)
+
+
+def test_human_and_robot_action_share_a_name(tmp_path: Path) -> None:
+    def edit(d: dict[str, Any]) -> None:
+        d["robot_actions"]["fetch_lid"] = {"object": "tool"}
+
+    exc = doc_error(tmp_path, edit)
+    assert exc.field == "robot_actions"
+    assert "['fetch_lid']" in str(exc) and "both a human and a robot action" in str(exc)
+
+
+def test_action_used_in_no_subtask(tmp_path: Path) -> None:
+    exc = doc_error(tmp_path, lambda d: d["actions"].update(screw_lid={"motion": "screwing", "object": "lid"}))
+    assert exc.field == "actions"
+    assert "['screw_lid']" in str(exc)
+    assert "used in no subtask; use or remove them" in str(exc)
+
+
+def test_step_names_unknown_action(tmp_path: Path) -> None:
+    exc = doc_error(tmp_path, lambda d: d["subtasks"]["place_lid"]["steps"].append("screw_lid"))
+    assert exc.field == "subtasks.place_lid.steps[1]"
+    assert "unknown action 'screw_lid'" in str(exc)
+    assert "allowed actions: fetch_lid, fetch_part, screw_part" in str(exc)
+
+
+def test_needs_names_unknown_robot_action(tmp_path: Path) -> None:
+    exc = doc_error(tmp_path, lambda d: d["subtasks"]["mount_part"]["steps"][1].update(needs="deliver_glue"))
+    assert exc.field == "subtasks.mount_part.steps[1].needs"
+    assert "unknown robot action 'deliver_glue'" in str(exc)
+    assert "allowed: deliver_tool" in str(exc)
+
+
+def test_needs_without_robot_actions(tmp_path: Path) -> None:
+    def edit(d: dict[str, Any]) -> None:
+        del d["robot_actions"]
+
+    exc = doc_error(tmp_path, edit)
+    assert exc.field == "subtasks.mount_part.steps[1].needs"
+    assert "allowed: (none declared)" in str(exc)
+
+
+def test_subtask_without_steps(tmp_path: Path) -> None:
+    exc = doc_error(tmp_path, lambda d: d["subtasks"].update(empty={"steps": []}))
+    assert exc.field == "subtasks.empty.steps"
+    assert "at least one step" in str(exc)
+
+
+def test_precedence_cycle(tmp_path: Path) -> None:
+    doc = unordered_doc(4, precedence=[["s0", "s1"], ["s1", "s2"], ["s2", "s0"]])
+    exc = load_error(write_doc(tmp_path, doc))
+    assert exc.field == "precedence"
+    assert "cycle" in str(exc)
+    rotations = ["s0 -> s1 -> s2 -> s0", "s1 -> s2 -> s0 -> s1", "s2 -> s0 -> s1 -> s2"]
+    assert any(r in str(exc) for r in rotations), str(exc)
+    assert "s3" not in str(exc).split("cycle", 1)[1]
+
+
+def test_precedence_two_cycle_among_others() -> None:
+    with pytest.raises(TaskFileError) as info:
+        unordered_task(5, [("s0", "s1"), ("s3", "s4"), ("s4", "s3")])
+    assert info.value.field == "precedence"
+    assert "s3 -> s4 -> s3" in str(info.value) or "s4 -> s3 -> s4" in str(info.value)
+
+
+def test_precedence_bad_entries(tmp_path: Path) -> None:
+    exc = load_error(write_doc(tmp_path, unordered_doc(3, precedence=[["s0", "s1"], ["s1", "s9"]])))
+    assert exc.field == "precedence[1]"
+    assert "unknown subtask 's9'" in str(exc) and "allowed subtasks: s0, s1, s2" in str(exc)
+    exc = load_error(write_doc(tmp_path, unordered_doc(3, precedence=[["s2", "s2"]])))
+    assert exc.field == "precedence[0]"
+    assert "'s2' cannot precede itself" in str(exc)
+    exc = load_error(write_doc(tmp_path, unordered_doc(3, precedence=[["s0", "s1", "s2"]])))
+    assert exc.field == "precedence[0]"
+    assert "expected a pair [before, after]" in str(exc)
+
+
+def test_empty_task(tmp_path: Path) -> None:
+    exc = doc_error(tmp_path, lambda d: d.update(subtasks={}))
+    assert exc.field == "subtasks"
+    assert "no subtasks" in str(exc) and "declare at least one" in str(exc)
+
+
+@pytest.mark.parametrize("fld", ["motions", "objects", "actions"])
+def test_empty_declarations(tmp_path: Path, fld: str) -> None:
+    exc = doc_error(tmp_path, lambda d: d.update({fld: [] if fld != "actions" else {}}))
+    assert exc.field == fld
+    assert "declare at least one" in str(exc)
+
+
+def test_too_many_plans(tmp_path: Path) -> None:
+    exc = load_error(write_doc(tmp_path, unordered_doc(7, max_plans=5000)))
+    assert exc.field == "subtasks"
+    assert "5,040 plans" in str(exc)
+    assert "limit of 5,000" in str(exc)
+    assert "max_plans" in str(exc) and "precedence" in str(exc)
+
+
+def test_too_many_plans_by_default_is_rejected_before_enumeration() -> None:
+    with pytest.raises(TaskFileError) as info:
+        unordered_task(10, max_plans=100_000)
+    assert "3,628,800 plans" in str(info.value) and "limit of 100,000" in str(info.value)
+
+
+def test_max_plans_must_be_positive(tmp_path: Path) -> None:
+    exc = load_error(write_doc(tmp_path, unordered_doc(2, max_plans=0)))
+    assert exc.field == "max_plans"
+    assert "positive integer, got 0" in str(exc)
+
+
+def test_max_plans_equal_to_count_is_allowed() -> None:
+    assert len(unordered_task(4, max_plans=24).plans) == 24
+
+
+def test_unknown_top_level_field(tmp_path: Path) -> None:
+    exc = doc_error(tmp_path, lambda d: d.update(precedance=[["mount_part", "place_lid"]]))
+    assert exc.field == "precedance"
+    msg = str(exc)
+    assert "allowed fields:" in msg
+    allowed = msg.split("allowed fields:", 1)[1]
+    for fld in ("name", "description", "motions", "objects", "actions", "robot_actions", "subtasks", "precedence"):
+        assert fld in allowed
+    assert "max_plans" in allowed
+
+
+def test_typo_of_a_required_top_level_field(tmp_path: Path) -> None:
+    def edit(d: dict[str, Any]) -> None:
+        d["subtask"] = d.pop("subtasks")
+
+    exc = doc_error(tmp_path, edit)
+    assert "subtask" in str(exc)
+    assert "allowed fields:" in str(exc)
+    assert "'subtask'" in str(exc)
+
+
+def test_unknown_field_in_an_action(tmp_path: Path) -> None:
+    exc = doc_error(tmp_path, lambda d: d["actions"]["fetch_lid"].update(colour="red"))
+    assert exc.field == "actions.fetch_lid.colour"
+    assert "unknown field 'colour'; allowed fields: motion, object, description, duration" in str(exc)
+
+
+def test_missing_required_field(tmp_path: Path) -> None:
+    def edit(d: dict[str, Any]) -> None:
+        del d["objects"]
+
+    exc = doc_error(tmp_path, edit)
+    assert exc.field == "objects"
+    assert "required field 'objects' is missing" in str(exc)
+
+
+def test_wrong_type(tmp_path: Path) -> None:
+    exc = doc_error(tmp_path, lambda d: d["subtasks"]["place_lid"].update(steps="fetch_lid"))
+    assert exc.field == "subtasks.place_lid.steps"
+    assert "list" in str(exc) and "'fetch_lid'" in str(exc)
+
+
+@pytest.mark.parametrize("text", ["name: [unclosed\n", "name: t\n  motions: [a]\n bad indent: 1\n", "a: b: c\n"])
+def test_invalid_yaml(tmp_path: Path, text: str) -> None:
+    exc = load_error(write_text(tmp_path, text))
+    assert exc.field == "(yaml)"
+    assert "not valid YAML" in str(exc)
+    assert "line" in str(exc)
+
+
+def test_missing_file(tmp_path: Path) -> None:
+    path = tmp_path / "nope.yaml"
+    exc = load_error(path)
+    assert exc.field == "(file)"
+    assert "no such task file" in str(exc)
+    assert "desktop_assembly, card_task" in str(exc)
+
+
+def test_directory_is_not_a_task_file(tmp_path: Path) -> None:
+    exc = load_error(tmp_path)
+    assert exc.field == "(file)"
+
+
+@pytest.mark.parametrize(("text", "kind"), [("- a\n- b\n", "list"), ("just a string\n", "str"), ("", "NoneType")])
+def test_top_level_not_a_mapping(tmp_path: Path, text: str, kind: str) -> None:
+    exc = load_error(write_text(tmp_path, text))
+    assert exc.field == "(top level)"
+    assert "expected a mapping of task fields" in str(exc)
+    assert f"got {kind}" in str(exc)
+
+
+def test_task_from_dict_rejects_non_mapping() -> None:
+    with pytest.raises(TaskFileError) as info:
+        task_from_dict([1, 2], source="inline")
+    assert str(info.value).startswith("inline: (top level): expected a mapping")
+
+
+def test_file_not_utf8(tmp_path: Path) -> None:
+    path = tmp_path / "latin1.yaml"
+    path.write_bytes("name: caf\u00e9\n".encode("latin-1"))
+    exc = load_error(path)
+    assert exc.field == "(file)"
+
+
+# -- the same rules for tasks built in Python ---------------------------------------------------------------
+
+
+def test_python_task_checked_like_a_file() -> None:
+    with pytest.raises(TaskFileError) as info:
+        Task(
+            name="py",
+            motions=("m",),
+            objects=("o",),
+            actions={"a": Action("a", "x", "o")},
+            subtasks=(Subtask("s", (Step("a"),)),),
+        )
+    assert str(info.value) == "<python>: actions.a.motion: unknown motion 'x'; allowed motions: m"
+
+
+def test_python_task_key_must_match_name() -> None:
+    with pytest.raises(TaskFileError) as info:
+        Task(
+            name="py",
+            motions=("m",),
+            objects=("o",),
+            actions={"a": Action("b", "m", "o")},
+            subtasks=(Subtask("s", (Step("a"),)),),
+        )
+    assert info.value.field == "actions.a"
+    assert "'a'" in str(info.value) and "'b'" in str(info.value)
+
+
+def test_python_task_needs_a_name() -> None:
+    with pytest.raises(TaskFileError) as info:
+        Task(
+            name="",
+            motions=("m",),
+            objects=("o",),
+            actions={"a": Action("a", "m", "o")},
+            subtasks=(Subtask("s", (Step("a"),)),),
+        )
+    assert info.value.field == "name"
+
+
+def test_plan_is_a_value() -> None:
+    plan = Plan(index=2, subtasks=("x",), steps=(Step("a", "r"), Step("b")))
+    assert plan.name == "P3"
+    assert plan.human_actions == ("a", "b")
+    assert plan.robot_actions == ("r",)
