@@ -12,8 +12,14 @@ Per frame k, with the observed action a_k = (motion, object):
 
 ``beta``: the paper writes ``exp(-d)``; with the asymmetric pattern ``D_OE`` is a share of mismatched frames in
 [0, 1], with which six plans can never pass the planner's 0.70 threshold (``1 / (1 + 5 e^-1) = 0.35`` at best).
-``beta`` is therefore a parameter. Its default, :data:`DEFAULT_BETA`, was calibrated on simulated trials drawn
-with a calibration seed that no experiment uses (``workmate experiment robustness --calibrate`` reruns it).
+``beta`` is therefore a parameter, with calibrated defaults (:func:`default_beta`): 6400 for the paper's reference
+(one element per action) and 800 for a time-expanded one. Both were chosen by
+:func:`workmate.experiments.robustness.calibrate_beta` (``workmate experiment robustness --calibrate
+[--reference-rate 10]``), on simulated trials drawn with a calibration seed no experiment uses: the smallest beta
+whose log loss on the consistent plans is within 0.001 nats per frame of the best. With the paper's reference the
+loss keeps falling up to a nearly hard arg-min, because the evidence that separates two plans sharing their first
+subtask is only the one or two frames the alignment spends skipping a subtask (see
+:meth:`~workmate.task.plans.PlanLibrary.reference`).
 """
 
 from __future__ import annotations
@@ -34,8 +40,8 @@ IntArray = npt.NDArray[np.int64]
 
 #: Calibrated defaults of the posterior's inverse temperature (see the module docstring): for the paper's
 #: reference (one element per action) and for a time-expanded reference.
-DEFAULT_BETA = 3200.0
-DEFAULT_BETA_TIME_EXPANDED = 200.0
+DEFAULT_BETA = 6400.0
+DEFAULT_BETA_TIME_EXPANDED = 800.0
 
 
 def default_beta(reference_rate_hz: float | None) -> float:
