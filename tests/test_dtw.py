@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from workmate.errors import ConfigError
-from workmate.recognition.dtw import IncrementalOpenEndDTW, StepPattern, dtw_row, open_end_dtw
+from workmate.recognition.dtw import IncrementalOpenEndDTW, open_end_dtw
 
 PATTERNS = ("asymmetric", "symmetric2")
 
@@ -77,11 +77,11 @@ def test_vectorized_over_references_equals_one_at_a_time(pattern: str) -> None:
 def test_open_end_is_never_worse_than_closed_end(c: np.ndarray, pattern: str) -> None:
     n, m = c.shape
     oe = open_end_dtw(c, pattern)
-    g = None
+    inc = IncrementalOpenEndDTW((m,), pattern)
     for row in c:
-        g = dtw_row(g, row, StepPattern(pattern))
-    assert g is not None
-    closed = g[-1] / (n if pattern == "asymmetric" else n + m)
+        inc.step(row)
+    assert inc.g is not None
+    closed = inc.g[-1] / (n if pattern == "asymmetric" else n + m)
     if np.isfinite(closed):
         assert oe.normalized_distance <= closed + 1e-12
     assert np.isfinite(oe.normalized_distance)  # the open end can always stop at some reachable j

@@ -44,6 +44,10 @@ DEFAULT_BETA = 6400.0
 DEFAULT_BETA_TIME_EXPANDED = 800.0
 
 
+#: Memory allowed for caching the local cost rows of every possible observation.
+COST_CACHE_BYTES = 64 * 2**20
+
+
 def default_beta(reference_rate_hz: float | None) -> float:
     """The calibrated beta for a reference kind."""
     return DEFAULT_BETA if reference_rate_hz is None else DEFAULT_BETA_TIME_EXPANDED
@@ -154,6 +158,13 @@ class PlanInference:
         self._has_pad = not bool(valid.all())
         self._dtw = IncrementalOpenEndDTW((n_plans, n_ref), self.config.step_pattern)
         self._actions_by_code = {self.task.encode(a): a for a in self.task.actions.values()}
+        self._rows = np.arange(n_plans)
+        # Local cost rows depend only on the observed (motion, object) pair: cache them while every possible
+        # pair's row fits the budget (a few MB for thousands of plans; a large expanded library recomputes).
+        n_pairs = len(self.task.motions) * len(self.task.objects)
+        self._cache: dict[tuple[int, int], FloatArray] | None = (
+            {} if n_pairs * n_plans * n_ref * 8 <= COST_CACHE_BYTES else None
+        )
 
     @property
     def plans(self) -> tuple[Plan, ...]:
@@ -168,26 +179,38 @@ class PlanInference:
         self._dtw.reset()
 
     def local_cost(self, action: Action | str | tuple[str, str]) -> FloatArray:
-        """Local cost ``(plans, N)`` of one observed action against every reference action."""
-        m, o = self.task.encode(action)
-        cost = action_local_cost(m, o, self.reference.motion, self.reference.object, self.config.partial_cost)
-        return cost + self._pad if self._has_pad else cost
+        """Local cost ``(plans, N)`` of one observed action against every reference action (read-only)."""
+        code = self.task.encode(action)
+        if self._cache is not None and code in self._cache:
+            return self._cache[code]
+        cost = action_local_cost(*code, self.reference.motion, self.reference.object, self.config.partial_cost)
+        if self._has_pad:
+            cost += self._pad
+        cost.setflags(write=False)
+        if self._cache is not None:
+            self._cache[code] = cost
+        return cost
 
     def step(self, action: Action | str | tuple[str, str]) -> PlanEstimate:
         """Observe the action of one frame; raises :class:`~workmate.errors.UnknownActionError` if unknown."""
-        match = self._dtw.step(self.local_cost(action))
+        match = self._dtw.step_trusted(self.local_cost(action))
         posterior = plan_posterior(match.normalized_distance, self._beta, self._log_prior)
-        order = np.argsort(-posterior, kind="stable")
-        best = int(order[0])
+        # best and second best; ties go to the lower plan index (argmax takes the first maximum)
+        best = int(np.argmax(posterior))
+        second: int | None = None
+        if len(posterior) > 1:
+            rest = posterior.copy()
+            rest[best] = -1.0
+            second = int(np.argmax(rest))
         j_star = int(match.jmin[best])
         code = (int(self.reference.motion[best, j_star]), int(self.reference.object[best, j_star]))
         return PlanEstimate(
             k=self._dtw.n,
             posterior=posterior,
             distance=match.normalized_distance,
-            position=self.reference.step[np.arange(len(posterior)), match.jmin],
+            position=self.reference.step[self._rows, match.jmin],
             best=best,
-            second=int(order[1]) if len(order) > 1 else None,
+            second=second,
             corrected_action=self._actions_by_code[code],
         )
 

@@ -103,9 +103,12 @@ def _model_at(loc: tuple[int | str, ...]) -> type[BaseModel]:
         return _TaskSpec
     if loc[0] == "subtasks" and len(loc) > 3:
         return _StepSpec
-    return {"actions": _ActionSpec, "robot_actions": _RobotActionSpec, "subtasks": _SubtaskSpec}.get(
-        str(loc[0]), _TaskSpec
-    )
+    models: dict[str, type[BaseModel]] = {
+        "actions": _ActionSpec,
+        "robot_actions": _RobotActionSpec,
+        "subtasks": _SubtaskSpec,
+    }
+    return models.get(str(loc[0]), _TaskSpec)
 
 
 def _validation_error(source: str, exc: ValidationError) -> TaskFileError:

@@ -1,0 +1,554 @@
+"""Speed benchmarks of online plan inference (open-end DTW over a plan library).
+
+Run as ``.venv/bin/python benchmarks/run.py [--quick] [--json FILE]`` (``make bench`` runs the full set).
+
+1. Per-frame cost of :meth:`PlanInference.step`, median and 99th percentile, on the built-in 6-plan
+   ``desktop_assembly`` task and on a generated task of 7 unordered subtasks x 3 actions (7! = 5,040 plans),
+   with the median of the first frames of a stream against that of the last frames (the cost per frame is
+   O(N) per plan and must not grow with the number of frames observed).
+2. Incremental open-end DTW (``PlanInference.step`` over a whole query, all 6 plans of the desktop task)
+   against recomputing the open-end DTW from scratch with dtw-python at every frame, for each plan.
+
+The observed stream is realistic: plans executed one after another, each reference action held for 30-90 frames,
+with 30 % of the frames given a random other motion (as a misclassifying recognizer would). See README.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import gc
+import importlib.metadata
+import json
+import math
+import os
+import platform
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import dtw
+import numpy as np
+import numpy.typing as npt
+
+from workmate.recognition.dtw import IncrementalOpenEndDTW
+from workmate.recognition.plan_inference import PlanInference
+from workmate.task import Task, load_task, task_from_dict
+
+Observation = tuple[str, str]  # (motion, object); any known pair is a valid observation
+IntArray = npt.NDArray[np.int64]
+
+#: Targets stated by the issue.
+TARGET_US_6_PLANS = 100.0  # 0.1 ms per frame
+TARGET_US_5040_PLANS = 10_000.0  # 10 ms per frame
+TARGET_RATIO_900 = 100.0  # incremental vs dtw-python recomputation at 900 frames
+
+NOISE = 0.30  # share of frames whose motion is replaced by a random other motion
+MIN_HOLD, MAX_HOLD = 30, 90  # frames per reference action
+
+
+# -- environment ---------------------------------------------------------------------------------------------
+def cpu_model() -> str:
+    """The CPU's model name (from /proc/cpuinfo on Linux, else what ``platform`` knows)."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text(encoding="utf-8").splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def environment() -> dict[str, str | int | None]:
+    def version(dist: str) -> str:
+        try:
+            return importlib.metadata.version(dist)
+        except importlib.metadata.PackageNotFoundError:
+            return "?"
+
+    return {
+        "platform": platform.platform(),
+        "cpu": cpu_model(),
+        "cpu_count": os.cpu_count(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "dtw-python": version("dtw-python"),
+        "workmate": version("workmate"),
+    }
+
+
+def load_average() -> float | None:
+    """The 1-minute load average (None where the platform has none)."""
+    try:
+        return os.getloadavg()[0]
+    except (AttributeError, OSError):
+        return None
+
+
+def busy_cpu_seconds() -> float | None:
+    """CPU seconds all processes of the machine spent busy since boot (Linux ``/proc/stat``), or None."""
+    try:
+        fields = Path("/proc/stat").read_text(encoding="utf-8").split("\n", 1)[0].split()[1:]
+    except OSError:
+        return None
+    user, nice, system, _idle, _iowait, irq, softirq, steal = (int(x) for x in fields[:8])
+    return (user + nice + system + irq + softirq + steal) / os.sysconf("SC_CLK_TCK")
+
+
+class Contention:
+    """Over a ``with`` block: the share of wall time this process was on a CPU, and how many cores' worth of
+    CPU the other processes of the machine used meanwhile. Either being off (share < 95 %, others > 0.1 cores)
+    means the block's numbers are likely inflated (on a VM, even a busy *other* core slows this one)."""
+
+    def __init__(self) -> None:
+        self.share = float("nan")
+        self.others = float("nan")
+
+    def __enter__(self) -> Contention:
+        self._busy = busy_cpu_seconds()
+        self._cpu, self._wall = time.process_time(), time.perf_counter()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        cpu, wall = time.process_time() - self._cpu, time.perf_counter() - self._wall
+        busy = busy_cpu_seconds()
+        self.share = cpu / wall
+        if busy is not None and self._busy is not None:
+            self.others = max(0.0, (busy - self._busy - cpu) / wall)
+
+    @property
+    def quiet(self) -> bool:
+        return self.share >= 0.95 and not self.others > 0.1
+
+    def report(self) -> None:
+        note = "" if self.quiet else "  <- other processes competed for the CPU; rerun on a quiet machine"
+        print(
+            f"   during this section: this process on a CPU {self.share:.0%} of the time, "
+            f"other processes {self.others:.2f} cores{note}"
+        )
+
+    def to_dict(self) -> dict[str, float | bool]:
+        return {"share": self.share, "other_cores": self.others, "quiet": self.quiet}
+
+
+# -- tasks and streams ---------------------------------------------------------------------------------------
+def generated_task(n_subtasks: int = 7, actions_per_subtask: int = 3) -> Task:
+    """``n_subtasks`` unordered subtasks of ``actions_per_subtask`` actions each: ``n_subtasks!`` plans.
+
+    Subtask ``mount_i`` works on part ``i`` with the motions in order (fetching, placing, screwing, ...), so
+    every (motion, object) pair is a distinct action.
+    """
+    motions = ["fetching", "placing", "screwing", "checking", "taping"][:actions_per_subtask]
+    if len(motions) < actions_per_subtask:
+        raise ValueError(f"at most 5 actions per subtask, got {actions_per_subtask}")
+    objects = [f"part_{i}" for i in range(1, n_subtasks + 1)]
+    actions = {f"{m}_{o}": {"motion": m, "object": o} for o in objects for m in motions}
+    subtasks = {f"mount_{o}": {"steps": [f"{m}_{o}" for m in motions]} for o in objects}
+    return task_from_dict(
+        {
+            "name": f"generated_{n_subtasks}x{actions_per_subtask}",
+            "description": f"{n_subtasks} unordered subtasks of {actions_per_subtask} actions (benchmark)",
+            "motions": motions,
+            "objects": objects,
+            "actions": actions,
+            "subtasks": subtasks,
+            "max_plans": math.factorial(n_subtasks),
+        },
+        source="<benchmark>",
+    )
+
+
+def make_stream(task: Task, n_frames: int, rng: np.random.Generator, noise: float = NOISE) -> list[Observation]:
+    """A stream of ``n_frames`` observations: random plans executed back to back, no reset in between.
+
+    Each reference action is held for MIN_HOLD..MAX_HOLD frames; a share ``noise`` of the frames is given a
+    random motion other than the true one (same object).
+    """
+    plans = task.library.plans
+    frames: list[Observation] = []
+    while len(frames) < n_frames:
+        plan = plans[int(rng.integers(len(plans)))]
+        for name in plan.human_actions:
+            action = task.actions[name]
+            others = [m for m in task.motions if m != action.motion]
+            for _ in range(int(rng.integers(MIN_HOLD, MAX_HOLD + 1))):
+                motion = action.motion
+                if others and rng.random() < noise:
+                    motion = others[int(rng.integers(len(others)))]
+                frames.append((motion, action.object))
+    return frames[:n_frames]
+
+
+# -- 1. per-frame cost ---------------------------------------------------------------------------------------
+@dataclass
+class StepResult:
+    task: str
+    plans: int
+    ref_len: int
+    setup_s: float  # plan library + PlanInference construction
+    stream_frames: int
+    measured_frames: int  # frames of the headline statistics (the last ones of the stream)
+    median_us: float
+    p99_us: float
+    mean_us: float
+    window: int  # frames per early / late window
+    early_median_us: float  # frames [0, window)
+    late_median_us: float  # frames [stream - window, stream)
+    ok_ratio: float  # late / early ratio that an O(k) per-frame cost would give (mean k late / mean k early)
+    target_us: float
+    median_met: bool
+    p99_met: bool
+
+
+def time_steps(pi: PlanInference, stream: Sequence[Observation]) -> IntArray:
+    """Wall time of every ``pi.step`` in nanoseconds, from a freshly reset state."""
+    pi.reset()
+    out = np.empty(len(stream), dtype=np.int64)
+    clock = time.perf_counter_ns
+    step = pi.step
+    gc.collect()
+    for i, obs in enumerate(stream):
+        t0 = clock()
+        step(obs)
+        out[i] = clock() - t0
+    return out
+
+
+def bench_step(
+    label: str,
+    task: Task,
+    target_us: float,
+    rng: np.random.Generator,
+    *,
+    stream_frames: int,
+    measured_frames: int,
+    window: int,
+    warmup: int,
+) -> StepResult:
+    t0 = time.perf_counter()
+    pi = PlanInference(task)  # builds the plan library on first use
+    setup_s = time.perf_counter() - t0
+    n_plans, ref_len = pi.library.ref_motion.shape
+    stream = make_stream(task, stream_frames, rng)
+    time_steps(pi, make_stream(task, warmup, rng))  # warm-up on another stream, then reset
+    ns = time_steps(pi, stream)
+    us = ns / 1e3
+    headline = us[-measured_frames:]
+    median, p99 = float(np.median(headline)), float(np.percentile(headline, 99))
+    return StepResult(
+        task=label,
+        plans=n_plans,
+        ref_len=ref_len,
+        setup_s=setup_s,
+        stream_frames=stream_frames,
+        measured_frames=measured_frames,
+        median_us=median,
+        p99_us=p99,
+        mean_us=float(np.mean(headline)),
+        window=window,
+        early_median_us=float(np.median(us[:window])),
+        late_median_us=float(np.median(us[-window:])),
+        ok_ratio=(stream_frames - (window - 1) / 2) / ((window + 1) / 2),
+        target_us=target_us,
+        median_met=median < target_us,
+        p99_met=p99 < target_us,
+    )
+
+
+# -- 2. incremental vs dtw-python ----------------------------------------------------------------------------
+@dataclass
+class DtwResult:
+    frames: int
+    plans: int
+    ref_len: int
+    repeats: int  # every total is the best of this many runs
+    ours_s: float  # PlanInference.step over all frames, all plans
+    ours_per_frame_us: float
+    dtw_only_s: float  # IncrementalOpenEndDTW.step alone over the precomputed cost rows (the issue's comparison)
+    dtw_python_s: float  # dtw.dtw(C[:k]) for every k and plan (estimated when stride > 1)
+    dtw_python_stride: int  # 1: every frame timed; s > 1: every s-th k timed, total scaled by s
+    dtw_python_timed_calls: int  # per run
+    ratio: float  # dtw_python_s / ours_s (whole PlanInference.step, context)
+    ratio_dtw_only: float  # dtw_python_s / dtw_only_s
+    max_abs_diff: float  # largest |our normalized D_OE - dtw-python's| over the checked frames and plans
+    checked_frames: int
+
+
+def bench_dtw(task: Task, n_frames: int, rng: np.random.Generator, *, stride: int = 1, repeats: int = 1) -> DtwResult:
+    """Our incremental open-end DTW over ``n_frames`` against dtw-python recomputing it at every frame."""
+    stream = make_stream(task, n_frames, rng)
+    pi = PlanInference(task)
+    n_plans, ref_len = pi.library.ref_motion.shape
+    # local cost matrix C[k, g, j] of frame k against reference action j of plan g (the 0/1 cost)
+    cost = np.stack([pi.local_cost(obs) for obs in stream])
+    if not np.all(np.isfinite(cost)):
+        raise RuntimeError("the comparison needs plans of equal length (no inf padding)")
+    clock = time.perf_counter
+
+    # ours: the whole PlanInference.step, all plans at once
+    time_steps(pi, stream[: min(100, n_frames)])  # warm-up
+    ours_dist = np.empty((n_frames, n_plans))
+    ours_pos = np.empty((n_frames, n_plans), dtype=np.int64)
+    ours_s = np.inf
+    for _ in range(repeats):
+        pi.reset()
+        gc.collect()
+        t0 = clock()
+        for k, obs in enumerate(stream):
+            est = pi.step(obs)
+            ours_dist[k] = est.distance  # two small row copies inside the timing (a fraction of a us)
+            ours_pos[k] = est.position
+        ours_s = min(ours_s, clock() - t0)
+
+    # context: the incremental DTW alone on the same cost rows (no local cost, posterior or estimate)
+    inc = IncrementalOpenEndDTW((n_plans, ref_len), "asymmetric")
+    dtw_only_s = np.inf
+    for _ in range(repeats):
+        inc.reset()
+        gc.collect()
+        t0 = clock()
+        for row in cost:
+            match = inc.step(row)
+        dtw_only_s = min(dtw_only_s, clock() - t0)
+    assert np.allclose(match.normalized_distance, ours_dist[-1], rtol=0, atol=1e-12)
+
+    # dtw-python: recompute from scratch at every frame k (1-based: the query is C[:k]) for every plan
+    ks = list(range(n_frames, 0, -stride))[::-1]  # always includes k = n_frames
+    columns = [np.ascontiguousarray(cost[:, g, :]) for g in range(n_plans)]
+    ref_dist = np.empty((len(ks), n_plans))
+    ref_pos = np.empty((len(ks), n_plans), dtype=np.int64)
+    dtw.dtw(columns[0][:10], step_pattern="asymmetric", open_end=True, distance_only=True)  # warm-up
+    timed_s = np.inf
+    for _ in range(repeats):
+        gc.collect()
+        t0 = clock()
+        for i, k in enumerate(ks):
+            for g in range(n_plans):
+                r = dtw.dtw(columns[g][:k], step_pattern="asymmetric", open_end=True, distance_only=True)
+                ref_dist[i, g] = r.normalizedDistance
+                ref_pos[i, g] = r.jmin
+        timed_s = min(timed_s, clock() - t0)
+    dtw_python_s = timed_s * stride
+
+    # fairness: both sides computed the same thing at every checked frame
+    idx = np.asarray(ks) - 1
+    max_diff = float(np.abs(ours_dist[idx] - ref_dist).max())
+    assert max_diff < 1e-9, f"normalized distances disagree with dtw-python (max |diff| = {max_diff})"
+    final_ours, final_ref = ours_dist[-1] * n_frames, ref_dist[-1] * n_frames  # cumulative D_OE, k = n
+    assert np.allclose(final_ours, final_ref, rtol=0, atol=1e-9), (final_ours, final_ref)
+    assert np.array_equal(ours_pos[idx], ref_pos), "best reference positions disagree with dtw-python"
+    return DtwResult(
+        frames=n_frames,
+        plans=n_plans,
+        ref_len=ref_len,
+        repeats=repeats,
+        ours_s=ours_s,
+        ours_per_frame_us=ours_s / n_frames * 1e6,
+        dtw_only_s=dtw_only_s,
+        dtw_python_s=dtw_python_s,
+        dtw_python_stride=stride,
+        dtw_python_timed_calls=len(ks) * n_plans,
+        ratio=dtw_python_s / ours_s,
+        ratio_dtw_only=dtw_python_s / dtw_only_s,
+        max_abs_diff=max_diff,
+        checked_frames=len(ks),
+    )
+
+
+# -- output --------------------------------------------------------------------------------------------------
+def table(headers: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    """A plain text table; the first column left-aligned, the others right-aligned."""
+    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(headers)]
+
+    def line(cells: Sequence[str]) -> str:
+        return "  ".join(
+            c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(cells, widths, strict=True))
+        )
+
+    return "\n".join([line(headers), "  ".join("-" * w for w in widths), *(line(r) for r in rows)])
+
+
+def yes_no(ok: bool) -> str:
+    return "yes" if ok else "NO"
+
+
+def print_step(results: Sequence[StepResult]) -> None:
+    r0 = results[0]
+    print(
+        f"\n1. PlanInference.step, per frame (us): median / p99 over the last {r0.measured_frames:,} frames of a "
+        f"{r0.stream_frames:,}-frame stream, after warm-up"
+    )
+    print(
+        table(
+            ["task", "plans", "N", "setup s", "median", "p99", "mean", "target", "median met", "p99 met"],
+            [
+                [
+                    r.task,
+                    f"{r.plans:,}",
+                    str(r.ref_len),
+                    f"{r.setup_s:.3f}",
+                    f"{r.median_us:,.1f}",
+                    f"{r.p99_us:,.1f}",
+                    f"{r.mean_us:,.1f}",
+                    f"< {r.target_us:,.0f}",
+                    yes_no(r.median_met),
+                    yes_no(r.p99_met),
+                ]
+                for r in results
+            ],
+        )
+    )
+    w = r0.window
+    print(f"\n   growth with the frame count: median of frames [0, {w}) against the last {w} frames (us)")
+    print(
+        table(
+            [
+                "task",
+                f"frames 0-{w - 1}",
+                f"frames {r0.stream_frames - w}-{r0.stream_frames - 1}",
+                "late / early",
+                "if O(k) per frame",
+            ],
+            [
+                [
+                    r.task,
+                    f"{r.early_median_us:,.1f}",
+                    f"{r.late_median_us:,.1f}",
+                    f"{r.late_median_us / r.early_median_us:.2f}",
+                    f"{r.ok_ratio:.1f}",
+                ]
+                for r in results
+            ],
+        )
+    )
+    print(
+        "   'if O(k)': the late / early ratio a per-frame cost proportional to the frames observed would give\n"
+        "   (mean frame count of the late window over that of the early one)."
+    )
+
+
+def print_dtw(results: Sequence[DtwResult]) -> None:
+    r0 = results[0]
+    print(
+        f"\n2. incremental open-end DTW against dtw-python recomputed at every frame "
+        f"(desktop_assembly, {r0.plans} plans, N = {r0.ref_len}; totals in s, best of {r0.repeats})"
+    )
+    print(
+        table(
+            ["frames", "dtw-python", "calls", "DTW ours", "ratio", "whole step", "us/frame", "ratio", "max |diff|"],
+            [
+                [
+                    f"{r.frames:,}",
+                    f"{r.dtw_python_s:.3f}" + ("*" if r.dtw_python_stride > 1 else ""),
+                    f"{r.dtw_python_timed_calls:,}",
+                    f"{r.dtw_only_s:.4f}",
+                    f"{r.ratio_dtw_only:,.1f}x",
+                    f"{r.ours_s:.4f}",
+                    f"{r.ours_per_frame_us:,.1f}",
+                    f"{r.ratio:,.1f}x",
+                    f"{r.max_abs_diff:.1e}",
+                ]
+                for r in results
+            ],
+        )
+    )
+    if any(r.dtw_python_stride > 1 for r in results):
+        print("   * estimated: dtw-python timed at every s-th frame k only (s = --dtw-stride), the total scaled by s")
+    print(
+        "   dtw-python: dtw.dtw(C[:k], step_pattern='asymmetric', open_end=True, distance_only=True) for every\n"
+        "   frame k and plan, C (frames x reference actions, 0/1) precomputed with PlanInference.local_cost.\n"
+        "   DTW ours: IncrementalOpenEndDTW.step (checked input) over the same rows, all plans at once.\n"
+        "   whole step: PlanInference.step (local cost, DTW row, posterior, estimate), for context.\n"
+        "   Normalized distances and best reference positions were checked equal at every timed frame."
+    )
+    for r in results:
+        if r.frames == 900:
+            met = yes_no(r.ratio_dtw_only >= TARGET_RATIO_900)
+            print(
+                f"   target: DTW ratio >= {TARGET_RATIO_900:.0f}x at 900 frames; met: {met} ({r.ratio_dtw_only:,.1f}x)"
+            )
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0] if __doc__ else None)
+    parser.add_argument("--quick", action="store_true", help="small frame counts, a few seconds in all (smoke use)")
+    parser.add_argument("--json", type=Path, metavar="FILE", help="also write the numbers to FILE as JSON")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the observed streams (default 0)")
+    parser.add_argument(
+        "--dtw-stride",
+        type=int,
+        default=1,
+        metavar="S",
+        help="time dtw-python at every S-th frame only and scale the total by S (default 1: every frame)",
+    )
+    args = parser.parse_args(argv)
+    if args.dtw_stride < 1:
+        parser.error("--dtw-stride must be >= 1")
+
+    if args.quick:
+        stream_frames, measured, window, warmup, dtw_frames, repeats = 600, 400, 100, 100, (100, 300), 1
+    else:
+        stream_frames, measured, window, warmup, dtw_frames, repeats = 3000, 2000, 300, 300, (300, 900), 3
+
+    env = environment()
+    started = dt.datetime.now().astimezone()
+    print(f"workmate benchmarks ({'quick' if args.quick else 'full'}), {started:%Y-%m-%d %H:%M %Z}")
+    for key, value in env.items():
+        print(f"  {key:<11} {value}")
+    load = load_average()
+    if load is not None:
+        print(f"  load avg    {load:.2f} (1 min, at the start)")
+
+    rng = np.random.default_rng(args.seed)
+    desktop = load_task("desktop_assembly")
+    generated = generated_task(7, 3)
+    kw: dict[str, Any] = {
+        "stream_frames": stream_frames,
+        "measured_frames": measured,
+        "window": window,
+        "warmup": warmup,
+    }
+    with Contention() as share_step:
+        steps = [
+            bench_step("desktop_assembly", desktop, TARGET_US_6_PLANS, rng, **kw),
+            bench_step("generated 7x3", generated, TARGET_US_5040_PLANS, rng, **kw),
+        ]
+    print_step(steps)
+    share_step.report()
+    with Contention() as share_dtw:
+        dtws = [bench_dtw(desktop, n, rng, stride=args.dtw_stride, repeats=repeats) for n in dtw_frames]
+    print_dtw(dtws)
+    share_dtw.report()
+    elapsed = (dt.datetime.now().astimezone() - started).total_seconds()
+    print(f"\ndone in {elapsed:.1f} s")
+
+    if args.json:
+        doc = {
+            "date": started.isoformat(timespec="seconds"),
+            "command": " ".join([Path(sys.executable).name, *sys.argv]),
+            "mode": "quick" if args.quick else "full",
+            "seed": args.seed,
+            "environment": env,
+            "load_average_1min_at_start": load,
+            "contention": {"step": share_step.to_dict(), "dtw_vs_dtw_python": share_dtw.to_dict()},
+            "stream": {"noise": NOISE, "hold_frames": [MIN_HOLD, MAX_HOLD]},
+            "targets": {
+                "step_us_6_plans": TARGET_US_6_PLANS,
+                "step_us_5040_plans": TARGET_US_5040_PLANS,
+                "ratio_at_900_frames": TARGET_RATIO_900,
+            },
+            "step": [asdict(r) for r in steps],
+            "dtw_vs_dtw_python": [asdict(r) for r in dtws],
+            "elapsed_s": elapsed,
+        }
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+        print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
