@@ -35,7 +35,7 @@ import numpy as np
 import numpy.typing as npt
 
 from workmate.recognition.dtw import IncrementalOpenEndDTW
-from workmate.recognition.plan_inference import PlanInference
+from workmate.recognition.plan_inference import PlanInference, PlanInferenceConfig
 from workmate.task import Task, load_task, task_from_dict
 
 Observation = tuple[str, str]  # (motion, object); any known pair is a valid observation
@@ -227,11 +227,12 @@ def bench_step(
     measured_frames: int,
     window: int,
     warmup: int,
+    reference_rate_hz: float | None = None,
 ) -> StepResult:
     t0 = time.perf_counter()
-    pi = PlanInference(task)  # builds the plan library on first use
+    pi = PlanInference(task, PlanInferenceConfig(reference_rate_hz=reference_rate_hz))  # builds the library
     setup_s = time.perf_counter() - t0
-    n_plans, ref_len = pi.library.ref_motion.shape
+    n_plans, ref_len = pi.reference.motion.shape
     stream = make_stream(task, stream_frames, rng)
     time_steps(pi, make_stream(task, warmup, rng))  # warm-up on another stream, then reset
     ns = time_steps(pi, stream)
@@ -514,6 +515,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     with Contention() as share_step:
         steps = [
             bench_step("desktop_assembly", desktop, TARGET_US_6_PLANS, rng, **kw),
+            bench_step("desktop, 10 Hz ref", desktop, TARGET_US_6_PLANS, rng, reference_rate_hz=10.0, **kw),
             bench_step("generated 7x3", generated, TARGET_US_5040_PLANS, rng, **kw),
         ]
     print_step(steps)
