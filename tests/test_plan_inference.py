@@ -186,3 +186,14 @@ def _subtask(name: str, *actions: str):  # type: ignore[no-untyped-def]
     from workmate.task import Step, Subtask
 
     return Subtask(name, tuple(Step(a) for a in actions))
+
+
+def test_step_code_accepts_unknown_as_minus_one_and_rejects_out_of_range() -> None:
+    pi = PlanInference(DESKTOP)
+    m, o = DESKTOP.encode("H1")
+    known = pi.step_code((m, o))
+    assert known.distance[0] == 0.0
+    unknown = pi.step_code((-1, o))  # a motion this task does not have matches nothing
+    assert unknown.distance[0] == pytest.approx(0.5)  # one of two frames mismatched
+    with pytest.raises(UnknownActionError, match="outside task"):
+        pi.step_code((len(DESKTOP.motions), 0))

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from workmate.errors import ConfigError
+from workmate.errors import ConfigError, UnknownActionError
 from workmate.recognition.dtw import IncrementalOpenEndDTW, StepPattern
 from workmate.task.model import Action, Plan, Task
 from workmate.task.plans import PlanLibrary
@@ -180,7 +180,9 @@ class PlanInference:
 
     def local_cost(self, action: Action | str | tuple[str, str]) -> FloatArray:
         """Local cost ``(plans, N)`` of one observed action against every reference action (read-only)."""
-        code = self.task.encode(action)
+        return self._cost_of(self.task.encode(action))
+
+    def _cost_of(self, code: tuple[int, int]) -> FloatArray:
         if self._cache is not None and code in self._cache:
             return self._cache[code]
         cost = action_local_cost(*code, self.reference.motion, self.reference.object, self.config.partial_cost)
@@ -193,7 +195,21 @@ class PlanInference:
 
     def step(self, action: Action | str | tuple[str, str]) -> PlanEstimate:
         """Observe the action of one frame; raises :class:`~workmate.errors.UnknownActionError` if unknown."""
-        match = self._dtw.step_trusted(self.local_cost(action))
+        return self.step_code(self.task.encode(action))
+
+    def step_code(self, code: tuple[int, int]) -> PlanEstimate:
+        """Observe one frame's action as ``(motion index, object index)`` into the task's lists.
+
+        An index of -1 stands for a motion or object this task does not have (it matches nothing): a recognizer
+        that holds several tasks feeds each one the same observation this way.
+        """
+        m, o = code
+        if not (-1 <= m < len(self.task.motions) and -1 <= o < len(self.task.objects)):
+            raise UnknownActionError(
+                f"action code {code} is outside task {self.task.name!r}: motion index in "
+                f"-1..{len(self.task.motions) - 1}, object index in -1..{len(self.task.objects) - 1}"
+            )
+        match = self._dtw.step_trusted(self._cost_of((int(m), int(o))))
         posterior = plan_posterior(match.normalized_distance, self._beta, self._log_prior)
         # best and second best; ties go to the lower plan index (argmax takes the first maximum)
         best = int(np.argmax(posterior))
@@ -203,7 +219,7 @@ class PlanInference:
             rest[best] = -1.0
             second = int(np.argmax(rest))
         j_star = int(match.jmin[best])
-        code = (int(self.reference.motion[best, j_star]), int(self.reference.object[best, j_star]))
+        ref_code = (int(self.reference.motion[best, j_star]), int(self.reference.object[best, j_star]))
         return PlanEstimate(
             k=self._dtw.n,
             posterior=posterior,
@@ -211,7 +227,7 @@ class PlanInference:
             position=self.reference.step[self._rows, match.jmin],
             best=best,
             second=second,
-            corrected_action=self._actions_by_code[code],
+            corrected_action=self._actions_by_code[ref_code],
         )
 
     def run(self, actions: Iterable[Action | str | tuple[str, str]]) -> list[PlanEstimate]:
