@@ -26,3 +26,7 @@ class UnknownActionError(WorkmateError, ValueError):
 
 class ConfigError(WorkmateError, ValueError):
     """A configuration value is outside what is allowed."""
+
+
+class DataNotFoundError(WorkmateError, FileNotFoundError):
+    """A data file (recording, third-party data set, model) is not where it was looked for."""

@@ -44,6 +44,11 @@ ARM_JOINTS: tuple[str, ...] = ("shoulder_right", "elbow_right", "wrist_right", "
 FINGER_JOINTS: tuple[str, ...] = ("hand_tip_right", "thumb_right")
 
 
+def finite_rows(a: npt.ArrayLike) -> BoolArray:
+    """True where every coordinate along the last axis is finite (e.g. ``(T, J, 3) -> (T, J)``)."""
+    return np.asarray(np.isfinite(a).all(axis=-1), dtype=bool)
+
+
 class FrameError(WorkmateError, ValueError):
     """A frame or recording is malformed (wrong shapes, unknown joints, bad timestamps)."""
 

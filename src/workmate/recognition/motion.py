@@ -1,0 +1,621 @@
+"""Motion classification (paper Section III.A): a one-layer LSTM over the per-frame features x_k.
+
+The input at frame k is a feature vector ``x_k`` (in the paper ``x_k = {w_k, h_k}``: the wrist position in the world
+frame and the velocities of key points on the fingers; which columns a model uses is the caller's choice, recorded in
+:attr:`MotionModel.feature_names`). The output is the motion posterior ``P(m_k | x_1:k)`` at every frame
+(many-to-many), from a one-layer LSTM with 60 hidden units (the paper's choice, Section VI.C), a linear head and a
+softmax.
+
+* Training (:func:`train_motion_model`) uses torch on the CPU: random windows of the training sequences,
+  cross-entropy on every frame (labels of -1 are ignored), Adam, gradient clipping, optional inverse-frequency class
+  weights, optional model choice on validation sequences. The same seed (and thread count) gives bit-identical
+  weights.
+* Run time (:class:`MotionClassifier`) is numpy only: one O(1) step per frame that keeps the LSTM state ``(h, c)``.
+  Batch evaluation (:meth:`MotionClassifier.predict`, :func:`frame_accuracy`, validation during training) loops over
+  that same step.
+* Files (:func:`save_motion_model`, :func:`load_motion_model`) are ``.npz`` archives of float64 arrays plus a JSON
+  metadata string; nothing is pickled, and loading validates every key, dtype and shape.
+
+Normalization: ``z_k = (x_k - mu) / sigma`` with ``mu``, ``sigma`` fitted on the training frames (finite values
+only; a constant column gets ``sigma = 1``). Each ``z`` is clipped to ``[-Z_MAX, Z_MAX]`` (an outlier of more than
+``Z_MAX`` standard deviations carries no more evidence than one of ``Z_MAX``), and a non-finite feature (NaN, +-inf,
+e.g. a joint the sensor lost) is set to 0 after normalization, i.e. to the training mean. With finite weights the
+hidden state and the posterior therefore stay finite for any input.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import zipfile
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import numpy.typing as npt
+
+from workmate.errors import ConfigError, WorkmateError
+
+if TYPE_CHECKING:
+    import torch
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+
+#: Normalized features are clipped to [-Z_MAX, Z_MAX] standard deviations.
+Z_MAX = 100.0
+#: Label of a frame that is ignored in the loss and in accuracies.
+IGNORE_LABEL = -1
+#: A training column whose standard deviation is at most this is treated as constant (sigma = 1).
+STD_MIN = 1e-12
+
+FILE_FORMAT = "workmate.motion_model"
+FILE_VERSION = 1
+#: The float64 arrays of a model file, in the order of the :class:`MotionModel` fields.
+ARRAY_KEYS = ("feature_mean", "feature_std", "W_ih", "W_hh", "b", "W_head", "b_head")
+METADATA_KEY = "metadata"
+
+LabeledSequence = tuple[npt.ArrayLike, npt.ArrayLike]
+
+
+class MotionModelError(WorkmateError, ValueError):
+    """A motion model (in memory or in a file) is malformed, or an input does not fit the model.
+
+    Messages from :func:`load_motion_model` start with the file's path.
+    """
+
+
+@dataclass(frozen=True, eq=False)
+class MotionModel:
+    """A trained motion classifier: weights as read-only float64 arrays, plus metadata.
+
+    With ``d = len(feature_names)``, ``H`` hidden units and ``M = len(motions)``:
+
+    * ``feature_mean``, ``feature_std``: (d,), the normalization fitted on the training data (``feature_std > 0``);
+    * ``W_ih`` (4H, d), ``W_hh`` (4H, H), ``b`` (4H,): the LSTM, gate blocks in torch's order i, f, g, o; ``b`` is
+      torch's ``bias_ih + bias_hh``;
+    * ``W_head`` (M, H), ``b_head`` (M,): the linear head, logits ``W_head h + b_head``;
+    * ``info``: how the model was made (seed, epochs, data description, validation accuracy, ...).
+
+    Arrays are copied to float64 and made read-only; every value must be finite. Equality is identity (compare the
+    arrays to compare two models).
+    """
+
+    motions: tuple[str, ...]
+    feature_names: tuple[str, ...]
+    feature_mean: FloatArray
+    feature_std: FloatArray
+    W_ih: FloatArray
+    W_hh: FloatArray
+    b: FloatArray
+    W_head: FloatArray
+    b_head: FloatArray
+    info: dict[str, str | int | float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "motions", _names("motions", self.motions))
+        object.__setattr__(self, "feature_names", _names("feature_names", self.feature_names))
+        for key in ARRAY_KEYS:
+            object.__setattr__(self, key, _float_array(key, getattr(self, key)))
+        d, M = len(self.feature_names), len(self.motions)
+        if self.W_hh.ndim != 2 or self.W_hh.shape[1] < 1 or self.W_hh.shape[0] != 4 * self.W_hh.shape[1]:
+            raise MotionModelError(f"W_hh: shape {self.W_hh.shape} given, (4H, H) with H >= 1 expected")
+        H = self.W_hh.shape[1]
+        expected = {
+            "feature_mean": (d,),
+            "feature_std": (d,),
+            "W_ih": (4 * H, d),
+            "b": (4 * H,),
+            "W_head": (M, H),
+            "b_head": (M,),
+        }
+        for key, shape in expected.items():
+            given = getattr(self, key).shape
+            if given != shape:
+                raise MotionModelError(
+                    f"{key}: shape {given} given, {shape} expected (d = {d} features, H = {H} hidden, M = {M} motions)"
+                )
+        for key in ARRAY_KEYS:
+            if not np.all(np.isfinite(getattr(self, key))):
+                raise MotionModelError(f"{key}: non-finite values; every weight must be finite")
+        if not np.all(self.feature_std > 0):
+            raise MotionModelError(f"feature_std: {self.feature_std.tolist()} given, every entry must be > 0")
+        if not isinstance(self.info, dict):
+            raise MotionModelError(f"info: {type(self.info).__name__} given, a dict expected")
+        info = dict(self.info)
+        for k, v in info.items():
+            if not isinstance(k, str) or not isinstance(v, str | int | float):
+                raise MotionModelError(f"info: entry {k!r}: {v!r}; keys must be str, values str, int or float")
+            if isinstance(v, float) and not math.isfinite(v):
+                raise MotionModelError(f"info: entry {k!r}: {v!r}; floats must be finite")
+        object.__setattr__(self, "info", info)
+
+    @property
+    def n_features(self) -> int:
+        """d, the length of a feature vector x_k."""
+        return len(self.feature_names)
+
+    @property
+    def hidden(self) -> int:
+        """H, the number of LSTM hidden units."""
+        return int(self.W_hh.shape[1])
+
+    @property
+    def n_motions(self) -> int:
+        """M, the number of motions."""
+        return len(self.motions)
+
+
+def _names(what: str, names: Sequence[str], error: type[ValueError] = MotionModelError) -> tuple[str, ...]:
+    out = tuple(names)
+    if not out or not all(isinstance(n, str) and n for n in out) or len(set(out)) != len(out):
+        raise error(f"{what}: {list(out)!r} given, a non-empty sequence of distinct non-empty str expected")
+    return out
+
+
+def _float_array(key: str, value: Any) -> FloatArray:
+    try:
+        a = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise MotionModelError(f"{key}: not convertible to a float64 array ({exc})") from exc
+    a.setflags(write=False)
+    return a
+
+
+class MotionClassifier:
+    """Streaming motion posterior in numpy: one O(1) :meth:`step` per frame, keeping the LSTM state (h, c).
+
+    Per frame, with ``sigma(a) = 1 / (1 + e^-a)`` and ``*`` elementwise::
+
+        z_k = clip((x_k - mu) / std, -Z_MAX, Z_MAX), with non-finite features set to 0
+        i_k = sigma(W_i z_k + U_i h_{k-1} + b_i)        input gate
+        f_k = sigma(W_f z_k + U_f h_{k-1} + b_f)        forget gate
+        g_k = tanh (W_g z_k + U_g h_{k-1} + b_g)        cell candidate
+        o_k = sigma(W_o z_k + U_o h_{k-1} + b_o)        output gate
+        c_k = f_k * c_{k-1} + i_k * g_k
+        h_k = o_k * tanh(c_k)
+        P(m_k | x_1:k) = softmax(W_head h_k + b_head)
+
+    with ``[W_i; W_f; W_g; W_o] = W_ih``, ``[U_i; ...] = W_hh`` and ``h_0 = c_0 = 0``. The sigmoids are computed as
+    ``sigma(a) = (1 + tanh(a / 2)) / 2`` (exact, and one tanh over all 4H gates; the halving is folded into the
+    weights).
+    """
+
+    def __init__(self, model: MotionModel) -> None:
+        self.model = model
+        d, H = model.n_features, model.hidden
+        self._d, self._H = d, H
+        self._mean = model.feature_mean
+        self._inv_std = 1.0 / model.feature_std
+        self._lo = model.feature_mean - Z_MAX * model.feature_std
+        self._hi = model.feature_mean + Z_MAX * model.feature_std
+        # sigma(a) = (1 + tanh(a / 2)) / 2: scale s = 1/2 on the i, f, o rows, 1 on the g rows
+        s = np.full(4 * H, 0.5)
+        s[2 * H : 3 * H] = 1.0
+        self._W = np.ascontiguousarray(np.hstack([model.W_ih, model.W_hh]) * s[:, None])
+        self._b = model.b * s
+        self._s, self._s0 = s, 1.0 - s
+        self._W_head = np.ascontiguousarray(model.W_head)
+        self._b_head = model.b_head
+        self._v = np.zeros(d + H)  # [z_k; h_{k-1}], the input of the gates
+        self._c = np.zeros(H)
+
+    @property
+    def h(self) -> FloatArray:
+        """A copy of the hidden state h_k."""
+        return self._v[self._d :].copy()
+
+    @property
+    def c(self) -> FloatArray:
+        """A copy of the cell state c_k."""
+        return self._c.copy()
+
+    def reset(self) -> None:
+        """Back to the initial state h_0 = c_0 = 0 (the start of a new sequence)."""
+        self._v[:] = 0.0
+        self._c = np.zeros(self._H)
+
+    def step(self, x: npt.ArrayLike) -> FloatArray:
+        """Take the feature vector x_k (d,) and return the motion posterior P(m_k | x_1:k) (M,), a new array."""
+        x = np.asarray(x, dtype=np.float64)
+        if x.shape != (self._d,):
+            raise MotionModelError(
+                f"feature vector of shape {x.shape} given, ({self._d},) expected: {list(self.model.feature_names)}"
+            )
+        d, H, v = self._d, self._H, self._v
+        # z_k = clip((x_k - mu) / std, -Z_MAX, Z_MAX); a non-finite feature -> 0
+        z = (np.minimum(np.maximum(x, self._lo), self._hi) - self._mean) * self._inv_std
+        v[:d] = np.where(np.isfinite(x), z, 0.0)
+        # [i; f; g; o] = [sigma; sigma; tanh; sigma](W_ih z_k + W_hh h_{k-1} + b), sigma(a) = (1 + tanh(a/2)) / 2
+        u = np.tanh(self._W @ v + self._b) * self._s + self._s0
+        i, f, g, o = u[:H], u[H : 2 * H], u[2 * H : 3 * H], u[3 * H :]
+        # c_k = f_k * c_{k-1} + i_k * g_k
+        self._c = f * self._c + i * g
+        # h_k = o_k * tanh(c_k)
+        h = o * np.tanh(self._c)
+        v[d:] = h
+        # P(m_k | x_1:k) = softmax(W_head h_k + b_head)
+        logits = self._W_head @ h + self._b_head
+        e = np.exp(logits - logits.max())
+        posterior: FloatArray = e / e.sum()
+        return posterior
+
+    def predict(self, X: npt.ArrayLike, *, reset: bool = True) -> FloatArray:
+        """The posteriors (T, M) of a sequence X (T, d), by looping :meth:`step`.
+
+        ``reset``: start from h_0 = c_0 = 0 (default) or continue from the current state. Either way the classifier
+        is left in the state after the last frame.
+        """
+        X = np.asarray(X, dtype=np.float64)
+        if X.ndim != 2 or X.shape[1] != self._d:
+            raise MotionModelError(f"sequence of shape {X.shape} given, (T, {self._d}) expected")
+        if reset:
+            self.reset()
+        out = np.empty((X.shape[0], self.model.n_motions))
+        for k in range(X.shape[0]):
+            out[k] = self.step(X[k])
+        return out
+
+
+def frame_accuracy(model: MotionModel, sequences: Sequence[LabeledSequence]) -> float:
+    """Share of labeled frames (label != -1) whose most probable motion is the label.
+
+    Each sequence ``(X (T, d), y (T,))`` is run by :meth:`MotionClassifier.predict` from the initial state.
+    """
+    checked = _check_sequences("sequences", sequences, model.n_features, model.n_motions)
+    clf = MotionClassifier(model)
+    correct = total = 0
+    for X, y in checked:
+        labeled = y != IGNORE_LABEL
+        m_hat = clf.predict(X).argmax(axis=1)
+        correct += int(np.sum(m_hat[labeled] == y[labeled]))
+        total += int(np.sum(labeled))
+    if total == 0:
+        raise ConfigError("sequences: no labeled frame (every label is -1); accuracy is undefined")
+    return correct / total
+
+
+def _check_sequences(
+    what: str, sequences: Sequence[LabeledSequence], d: int, M: int
+) -> list[tuple[FloatArray, IntArray]]:
+    if len(sequences) == 0:
+        raise ConfigError(f"{what}: empty; at least one (X, y) sequence expected")
+    out = []
+    for n, pair in enumerate(sequences):
+        if len(pair) != 2:
+            raise ConfigError(f"{what}[{n}]: {len(pair)} items given, a pair (X (T, d), y (T,)) expected")
+        X = np.asarray(pair[0], dtype=np.float64)
+        y = np.asarray(pair[1])
+        if X.ndim != 2 or X.shape[1] != d or X.shape[0] < 1:
+            raise ConfigError(f"{what}[{n}]: X of shape {X.shape} given, (T, {d}) with T >= 1 expected")
+        if y.shape != (X.shape[0],) or y.dtype.kind not in "iu":
+            raise ConfigError(
+                f"{what}[{n}]: y of shape {y.shape} and dtype {y.dtype} given, integer labels of shape "
+                f"({X.shape[0]},) expected"
+            )
+        y = y.astype(np.int64)
+        bad = (y < IGNORE_LABEL) | (y >= M)
+        if np.any(bad):
+            raise ConfigError(
+                f"{what}[{n}]: label {int(y[bad][0])} given, labels in range({M}) (or -1 to ignore) expected"
+            )
+        out.append((X, y))
+    return out
+
+
+def _fit_normalization(Xs: Sequence[FloatArray]) -> tuple[FloatArray, FloatArray]:
+    """mu and sigma per column over the finite values; sigma = 1 for a constant (or all non-finite) column."""
+    X = np.concatenate(Xs)
+    ok = np.isfinite(X)
+    n = np.maximum(ok.sum(axis=0), 1)
+    Xz = np.where(ok, X, 0.0)
+    mean = Xz.sum(axis=0) / n
+    var = (np.where(ok, X - mean, 0.0) ** 2).sum(axis=0) / n
+    std = np.sqrt(var)
+    std = np.where(std > STD_MIN, std, 1.0)
+    return mean, std
+
+
+def _normalize(X: FloatArray, mean: FloatArray, std: FloatArray) -> FloatArray:
+    """The normalization of :meth:`MotionClassifier.step`, over a whole sequence (T, d)."""
+    z = (np.minimum(np.maximum(X, mean - Z_MAX * std), mean + Z_MAX * std) - mean) / std
+    out: FloatArray = np.where(np.isfinite(X), z, 0.0)
+    return out
+
+
+def _check_config(**values: float) -> None:
+    rules: dict[str, tuple[float, str]] = {
+        "hidden": (1, ">= 1"),
+        "epochs": (1, ">= 1"),
+        "window": (1, ">= 1"),
+        "batch_size": (1, ">= 1"),
+        "threads": (1, ">= 1"),
+        "burn_in": (0, ">= 0"),
+    }
+    for name, (low, text) in rules.items():
+        v = values[name]
+        if isinstance(v, bool) or not isinstance(v, int) or v < low:
+            raise ConfigError(f"{name}: {v!r} given, an int {text} expected")
+    for name in ("lr", "clip"):
+        v = values[name]
+        if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+            raise ConfigError(f"{name}: {v!r} given, a finite number > 0 expected")
+    if values["burn_in"] >= values["window"]:
+        raise ConfigError(f"burn_in: {values['burn_in']} given, less than window ({values['window']}) expected")
+
+
+def _model_from_torch(
+    lstm: torch.nn.LSTM,
+    head: torch.nn.Linear,
+    motions: tuple[str, ...],
+    feature_names: tuple[str, ...],
+    mean: FloatArray,
+    std: FloatArray,
+) -> MotionModel:
+    lstm_state, head_state = lstm.state_dict(), head.state_dict()
+
+    def arr(state: dict[str, torch.Tensor], key: str) -> FloatArray:
+        out: FloatArray = state[key].detach().numpy().astype(np.float64)
+        return out
+
+    return MotionModel(
+        motions=motions,
+        feature_names=feature_names,
+        feature_mean=mean,
+        feature_std=std,
+        W_ih=arr(lstm_state, "weight_ih_l0"),
+        W_hh=arr(lstm_state, "weight_hh_l0"),
+        b=arr(lstm_state, "bias_ih_l0") + arr(lstm_state, "bias_hh_l0"),
+        W_head=arr(head_state, "weight"),
+        b_head=arr(head_state, "bias"),
+    )
+
+
+def train_motion_model(
+    sequences: Sequence[LabeledSequence],
+    motions: Sequence[str],
+    feature_names: Sequence[str],
+    *,
+    hidden: int = 60,
+    epochs: int = 30,
+    lr: float = 1e-2,
+    window: int = 90,
+    batch_size: int = 32,
+    burn_in: int = 0,
+    clip: float = 1.0,
+    class_weight: bool = False,
+    seed: int = 0,
+    valid: Sequence[LabeledSequence] | None = None,
+    threads: int = 1,
+    description: str = "",
+) -> MotionModel:
+    """Train the motion LSTM on labeled sequences.
+
+    ``sequences``: ``(X (T, d), y (T,))`` pairs of any lengths T, one column of X per entry of ``feature_names``,
+    integer labels ``y`` in ``range(len(motions))`` or -1 (ignored). Features are normalized as in
+    :class:`MotionClassifier` (fitted on these sequences).
+
+    One epoch is ``ceil(n_frames / window)`` windows of ``window`` frames (a sequence drawn with probability
+    proportional to its length, the start uniform; a shorter sequence is taken whole and padded with ignored
+    frames), in batches of ``batch_size``, each window starting from h = c = 0. The loss is the cross-entropy of
+    every frame after the first ``burn_in`` of its window, weighted by inverse class frequency when
+    ``class_weight`` (w_m = n / (M n_m)); Adam with learning rate ``lr``; gradient norm clipped to ``clip``.
+
+    ``valid``: sequences for model choice. After each epoch their frame accuracy is measured with
+    :func:`frame_accuracy` (whole sequences, streaming), and the weights of the best epoch (the first, on ties)
+    are returned; ``info`` records ``best_epoch`` and ``valid_accuracy``. Without ``valid`` the last epoch's
+    weights are returned. Choose on validation data, never on test data.
+
+    Deterministic: torch's RNG is seeded with ``seed`` (inside :func:`torch.random.fork_rng`, so the caller's RNG
+    state is untouched), windows come from ``numpy.random.default_rng(seed)``, and torch runs on ``threads`` threads
+    (restored afterwards). The same arguments give bit-identical weights.
+
+    The defaults train 50k frames of 9 features in about 9 s on one thread of this project's CPU (30 epochs, with
+    5k validation frames).
+    """
+    import torch
+
+    motions_t = _names("motions", motions, ConfigError)
+    names_t = _names("feature_names", feature_names, ConfigError)
+    _check_config(
+        hidden=hidden,
+        epochs=epochs,
+        window=window,
+        batch_size=batch_size,
+        threads=threads,
+        burn_in=burn_in,
+        lr=lr,
+        clip=clip,
+    )
+    d, M = len(names_t), len(motions_t)
+    train = _check_sequences("sequences", sequences, d, M)
+    checked_valid = None if valid is None else _check_sequences("valid", valid, d, M)
+    if checked_valid is not None and all(np.all(y == IGNORE_LABEL) for _, y in checked_valid):
+        raise ConfigError("valid: no labeled frame (every label is -1); nothing to choose a model on")
+    labels = np.concatenate([y for _, y in train])
+    counts = np.bincount(labels[labels != IGNORE_LABEL], minlength=M)
+    if counts.sum() == 0:
+        raise ConfigError("sequences: no labeled frame (every label is -1); nothing to train on")
+
+    mean, std = _fit_normalization([X for X, _ in train])
+    Z = [_normalize(X, mean, std).astype(np.float32) for X, _ in train]
+    Y = [y for _, y in train]
+    lengths = np.array([len(y) for y in Y])
+    n_frames = int(lengths.sum())
+    n_windows = math.ceil(n_frames / window)
+    p_seq = lengths / n_frames
+    rng = np.random.default_rng(seed)
+
+    old_threads = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(seed)
+            lstm = torch.nn.LSTM(d, hidden, batch_first=True)
+            head = torch.nn.Linear(hidden, M)
+        params = [*lstm.parameters(), *head.parameters()]
+        optimizer = torch.optim.Adam(params, lr=lr)
+        weight = None
+        if class_weight:
+            # w_m = n / (M n_m), 0 for a motion absent from the training data
+            w = np.where(counts > 0, counts.sum() / (M * np.maximum(counts, 1)), 0.0)
+            weight = torch.tensor(w, dtype=torch.float32)
+        loss_fn = torch.nn.CrossEntropyLoss(weight=weight, ignore_index=IGNORE_LABEL)
+
+        best: MotionModel | None = None
+        best_accuracy, best_epoch = -1.0, 0
+        epoch_loss = float("nan")
+        for epoch in range(1, epochs + 1):
+            seq_idx = rng.choice(len(Y), size=n_windows, p=p_seq)
+            starts = rng.integers(0, np.maximum(lengths[seq_idx] - window, 0) + 1)
+            loss_sum, loss_n = 0.0, 0
+            for first in range(0, n_windows, batch_size):
+                batch = range(first, min(first + batch_size, n_windows))
+                xb = np.zeros((len(batch), window, d), dtype=np.float32)
+                yb = np.full((len(batch), window), IGNORE_LABEL, dtype=np.int64)
+                for row, w_i in enumerate(batch):
+                    s, t = int(starts[w_i]), int(seq_idx[w_i])
+                    n = min(window, int(lengths[t]))
+                    xb[row, :n] = Z[t][s : s + n]
+                    yb[row, :n] = Y[t][s : s + n]
+                target = torch.from_numpy(yb[:, burn_in:].reshape(-1))
+                if not bool((target != IGNORE_LABEL).any()):
+                    continue
+                out, _ = lstm(torch.from_numpy(xb))
+                logits = head(out[:, burn_in:]).reshape(-1, M)
+                loss = loss_fn(logits, target)
+                optimizer.zero_grad()
+                loss.backward()
+                torch.nn.utils.clip_grad_norm_(params, clip)
+                optimizer.step()
+                loss_sum += float(loss.item())
+                loss_n += 1
+            epoch_loss = loss_sum / max(loss_n, 1)
+            if checked_valid is not None:
+                candidate = _model_from_torch(lstm, head, motions_t, names_t, mean, std)
+                accuracy = frame_accuracy(candidate, checked_valid)
+                if accuracy > best_accuracy:
+                    best, best_accuracy, best_epoch = candidate, accuracy, epoch
+        if best is None:
+            best = _model_from_torch(lstm, head, motions_t, names_t, mean, std)
+            best_epoch = epochs
+    finally:
+        torch.set_num_threads(old_threads)
+
+    info: dict[str, str | int | float] = {
+        "trainer": "workmate.recognition.motion.train_motion_model",
+        "torch_version": str(torch.__version__),
+        "description": description,
+        "seed": seed,
+        "epochs": epochs,
+        "best_epoch": best_epoch,
+        "hidden": hidden,
+        "lr": float(lr),
+        "window": window,
+        "batch_size": batch_size,
+        "burn_in": burn_in,
+        "clip": float(clip),
+        "class_weight": int(class_weight),
+        "threads": threads,
+        "n_sequences": len(train),
+        "n_frames": n_frames,
+        "n_labeled_frames": int(counts.sum()),
+        "last_epoch_train_loss": epoch_loss,
+    }
+    if checked_valid is not None:
+        info["n_valid_sequences"] = len(checked_valid)
+        info["n_valid_frames"] = int(sum(len(y) for _, y in checked_valid))
+        info["valid_accuracy"] = best_accuracy
+    return replace(best, info=info)
+
+
+def save_motion_model(model: MotionModel, path: str | Path) -> None:
+    """Write ``model`` to ``path`` (exactly that name) as an ``.npz``: the float64 arrays of :data:`ARRAY_KEYS` and
+    ``metadata``, a JSON string (format, version, motions, feature_names, info). No pickle."""
+    metadata = {
+        "format": FILE_FORMAT,
+        "version": FILE_VERSION,
+        "motions": list(model.motions),
+        "feature_names": list(model.feature_names),
+        "info": model.info,
+    }
+    arrays: dict[str, Any] = {key: np.asarray(getattr(model, key), dtype=np.float64) for key in ARRAY_KEYS}
+    arrays[METADATA_KEY] = np.array(json.dumps(metadata, allow_nan=False))
+    with Path(path).open("wb") as f:
+        np.savez(f, **arrays)
+
+
+def load_motion_model(path: str | Path) -> MotionModel:
+    """Read a model written by :func:`save_motion_model`; the file is untrusted input.
+
+    Raises :class:`MotionModelError` naming the file and the problem: no such file, not an ``.npz`` archive,
+    a corrupt archive or member, a missing or unexpected key, a wrong dtype or shape, malformed metadata,
+    non-finite weights.
+    """
+    p = Path(path)
+
+    def error(message: str) -> MotionModelError:
+        return MotionModelError(f"{p}: {message}")
+
+    readable = (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile)
+    if not p.is_file():
+        raise error("no such file")
+    try:
+        with p.open("rb") as f:
+            signature = f.read(4)
+    except OSError as exc:
+        raise error(f"cannot be read ({exc})") from exc
+    if signature != b"PK\x03\x04":
+        raise error(f"not an .npz archive (starts with {signature!r}, not the zip signature b'PK\\x03\\x04')")
+    try:
+        archive = np.load(p, allow_pickle=False)
+    except readable as exc:
+        raise error(f"corrupt .npz archive ({type(exc).__name__}: {exc})") from exc
+    if not isinstance(archive, np.lib.npyio.NpzFile):
+        raise error(f"not an .npz archive (it holds a single {type(archive).__name__})")
+    with archive:
+        keys = set(archive.files)
+        expected = {*ARRAY_KEYS, METADATA_KEY}
+        if expected - keys:
+            raise error(f"missing key(s) {sorted(expected - keys)}; a motion model has {sorted(expected)}")
+        if keys - expected:
+            raise error(f"unexpected key(s) {sorted(keys - expected)}; a motion model has {sorted(expected)}")
+        arrays: dict[str, np.ndarray[Any, Any]] = {}
+        for key in sorted(expected):
+            try:
+                arrays[key] = archive[key]
+            except readable as exc:
+                raise error(
+                    f"key {key!r}: corrupt, or not readable without pickle ({type(exc).__name__}: {exc})"
+                ) from exc
+    for key in ARRAY_KEYS:
+        if arrays[key].dtype != np.float64:
+            raise error(f"key {key!r}: dtype {arrays[key].dtype} given, float64 expected")
+    meta_arr = arrays[METADATA_KEY]
+    if meta_arr.dtype.kind != "U" or meta_arr.shape != ():
+        raise error(f"key {METADATA_KEY!r}: dtype {meta_arr.dtype}, shape {meta_arr.shape} given, a JSON str expected")
+    try:
+        meta = json.loads(str(meta_arr[()]))
+    except ValueError as exc:
+        raise error(f"key {METADATA_KEY!r}: not valid JSON ({exc})") from exc
+    if not isinstance(meta, dict):
+        raise error(f"key {METADATA_KEY!r}: a JSON {type(meta).__name__} given, an object expected")
+    if meta.get("format") != FILE_FORMAT or meta.get("version") != FILE_VERSION:
+        raise error(
+            f"metadata: format {meta.get('format')!r} version {meta.get('version')!r} given, "
+            f"{FILE_FORMAT!r} version {FILE_VERSION} expected"
+        )
+    for name, kind in (("motions", list), ("feature_names", list), ("info", dict)):
+        if not isinstance(meta.get(name), kind):
+            raise error(f"metadata: {name!r} is {meta.get(name)!r}, a JSON {kind.__name__} expected")
+    try:
+        return MotionModel(
+            motions=tuple(meta["motions"]),
+            feature_names=tuple(meta["feature_names"]),
+            info=meta["info"],
+            **{key: arrays[key] for key in ARRAY_KEYS},
+        )
+    except MotionModelError as exc:
+        raise error(str(exc)) from exc

@@ -1,0 +1,456 @@
+"""Motion classifier (paper Section III.A): numpy streaming step, training, model choice, files."""
+
+from __future__ import annotations
+
+import json
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
+
+from workmate.errors import ConfigError, WorkmateError
+from workmate.recognition.motion import (
+    ARRAY_KEYS,
+    MotionClassifier,
+    MotionModel,
+    MotionModelError,
+    frame_accuracy,
+    load_motion_model,
+    save_motion_model,
+    train_motion_model,
+)
+
+Sequences = list[tuple[np.ndarray[Any, Any], np.ndarray[Any, Any]]]
+
+MOTIONS = ("slow", "medium", "fast")
+FEATURES = ("cos", "sin", "noise")
+#: Small, fast training settings for the synthetic problem below.
+FAST: dict[str, Any] = {"batch_size": 8, "window": 90}
+
+
+def rotating(rng: np.random.Generator, n_seq: int, T: int = 200, noise: float = 0.05) -> Sequences:
+    """A point turning on the unit circle at a class-dependent angular speed, switching class every 30-80 frames.
+
+    One frame alone says nothing about the class (the phase is uniform); the class is in the motion over frames.
+    """
+    omega = np.array([0.15, 0.35, 0.7])
+    out = []
+    for _ in range(n_seq):
+        y = np.empty(T, dtype=np.int64)
+        t = 0
+        while t < T:
+            n = int(rng.integers(30, 80))
+            y[t : t + n] = rng.integers(len(omega))
+            t += n
+        phi = rng.uniform(0, 2 * np.pi) + np.cumsum(omega[y])
+        X = np.stack([np.cos(phi), np.sin(phi), np.zeros(T)], axis=1) + noise * rng.standard_normal((T, 3))
+        out.append((X, y))
+    return out
+
+
+@pytest.fixture(scope="module")
+def data() -> tuple[Sequences, Sequences, Sequences]:
+    rng = np.random.default_rng(1)
+    return rotating(rng, 30), rotating(rng, 8), rotating(rng, 10)
+
+
+def random_model(seed: int = 0, d: int = 9, H: int = 60, M: int = 5, scale: float = 1.0) -> MotionModel:
+    rng = np.random.default_rng(seed)
+    return MotionModel(
+        motions=tuple(f"m{i}" for i in range(M)),
+        feature_names=tuple(f"x{i}" for i in range(d)),
+        feature_mean=rng.normal(size=d),
+        feature_std=rng.uniform(0.5, 2.0, size=d),
+        W_ih=scale * 0.3 * rng.normal(size=(4 * H, d)),
+        W_hh=scale * 0.2 * rng.normal(size=(4 * H, H)),
+        b=scale * 0.1 * rng.normal(size=4 * H),
+        W_head=scale * rng.normal(size=(M, H)),
+        b_head=rng.normal(size=M),
+        info={"seed": seed, "description": "random weights", "valid_accuracy": 0.5},
+    )
+
+
+def same_weights(a: MotionModel, b: MotionModel) -> bool:
+    return all(np.array_equal(getattr(a, k), getattr(b, k)) for k in ARRAY_KEYS)
+
+
+# --- reference: the numpy step is torch.nn.LSTM + Linear + softmax -------------------------------------------------
+
+
+def test_streaming_step_equals_torch_lstm_and_linear() -> None:
+    d, H, M, T = 9, 60, 5, 300
+    torch.manual_seed(3)
+    lstm = torch.nn.LSTM(d, H, batch_first=True).double()
+    head = torch.nn.Linear(H, M).double()
+    with torch.no_grad():  # larger than the default init, so the gates leave their linear range
+        for p in [*lstm.parameters(), *head.parameters()]:
+            p.mul_(4.0)
+    rng = np.random.default_rng(0)
+    mean, std = rng.normal(size=d), rng.uniform(0.5, 2.0, size=d)
+    X = mean + std * rng.normal(size=(T, d))
+    sd, hd = lstm.state_dict(), head.state_dict()
+    model = MotionModel(
+        motions=tuple(f"m{i}" for i in range(M)),
+        feature_names=tuple(f"x{i}" for i in range(d)),
+        feature_mean=mean,
+        feature_std=std,
+        W_ih=sd["weight_ih_l0"].numpy(),
+        W_hh=sd["weight_hh_l0"].numpy(),
+        b=(sd["bias_ih_l0"] + sd["bias_hh_l0"]).numpy(),
+        W_head=hd["weight"].numpy(),
+        b_head=hd["bias"].numpy(),
+    )
+    with torch.no_grad():
+        out, (h_n, c_n) = lstm(torch.from_numpy((X - mean) / std)[None])
+        expected = torch.softmax(head(out[0]), dim=-1).numpy()
+    clf = MotionClassifier(model)
+    got = np.stack([clf.step(x) for x in X])
+    assert np.abs(got - expected).max() < 1e-6  # float64 on both sides: about 1e-16 in practice
+    assert np.abs(clf.h - h_n[0, 0].numpy()).max() < 1e-6
+    assert np.abs(clf.c - c_n[0, 0].numpy()).max() < 1e-6
+    # predict loops the same step
+    np.testing.assert_array_equal(MotionClassifier(model).predict(X), got)
+    # the saturation actually happened (the check is not only over the gates' linear range)
+    assert np.abs(got - got.mean(axis=0)).max() > 0.1
+
+
+# --- training -------------------------------------------------------------------------------------------------------
+
+
+def test_training_recognizes_held_out_sequences(data: tuple[Sequences, Sequences, Sequences]) -> None:
+    train, _, test = data
+    model = train_motion_model(train, MOTIONS, FEATURES, epochs=15, seed=0, description="rotating", **FAST)
+    assert model.hidden == 60 and model.motions == MOTIONS and model.feature_names == FEATURES
+    assert frame_accuracy(model, test) > 0.90
+    assert model.info["description"] == "rotating" and model.info["seed"] == 0 and model.info["epochs"] == 15
+
+
+def test_same_seed_gives_identical_weights_and_another_seed_different(
+    data: tuple[Sequences, Sequences, Sequences],
+) -> None:
+    train = data[0][:10]
+    a = train_motion_model(train, MOTIONS, FEATURES, epochs=2, seed=7, **FAST)
+    b = train_motion_model(train, MOTIONS, FEATURES, epochs=2, seed=7, **FAST)
+    c = train_motion_model(train, MOTIONS, FEATURES, epochs=2, seed=8, **FAST)
+    assert same_weights(a, b) and a.info == b.info
+    for key in ("W_ih", "W_hh", "b", "W_head", "b_head"):
+        assert not np.array_equal(getattr(a, key), getattr(c, key))
+
+
+def test_training_leaves_torch_global_state_alone(data: tuple[Sequences, Sequences, Sequences]) -> None:
+    torch.manual_seed(123)
+    expected = torch.rand(3)
+    torch.manual_seed(123)
+    threads = torch.get_num_threads()
+    train_motion_model(data[0][:3], MOTIONS, FEATURES, epochs=1, threads=2, **FAST)
+    assert torch.equal(torch.rand(3), expected)
+    assert torch.get_num_threads() == threads
+
+
+def test_validation_keeps_the_best_epoch(data: tuple[Sequences, Sequences, Sequences]) -> None:
+    train, valid, _ = data
+    train = train[:12]
+    E = 4
+    chosen = train_motion_model(train, MOTIONS, FEATURES, epochs=E, valid=valid, lr=0.03, **FAST)
+    # the model after e epochs, e = 1..E: training consumes the same random numbers with or without validation
+    per_epoch = [train_motion_model(train, MOTIONS, FEATURES, epochs=e, lr=0.03, **FAST) for e in range(1, E + 1)]
+    accuracies = [frame_accuracy(m, valid) for m in per_epoch]
+    best = int(np.argmax(accuracies)) + 1  # the first of ties
+    assert chosen.info["best_epoch"] == best
+    assert best < E  # with these settings validation accuracy peaks early (so the last epoch is not returned)
+    assert chosen.info["valid_accuracy"] == max(accuracies)
+    assert same_weights(chosen, per_epoch[best - 1])
+    assert chosen.info["n_valid_frames"] == sum(len(y) for _, y in valid)
+
+
+def test_ignored_labels_and_class_weights(data: tuple[Sequences, Sequences, Sequences]) -> None:
+    train, _, test = data
+    # hide every other label: training works on the rest
+    hidden = []
+    for X, y in train[:20]:
+        y = y.copy()
+        y[::2] = -1
+        hidden.append((X, y))
+    model = train_motion_model(hidden, MOTIONS, FEATURES, epochs=15, class_weight=True, **FAST)
+    assert model.info["n_labeled_frames"] == sum(int(np.sum(y >= 0)) for _, y in hidden)
+    assert model.info["class_weight"] == 1
+    assert frame_accuracy(model, test) > 0.85
+    # ignored frames do not count in the accuracy either
+    X, y = test[0]
+    y_hat = MotionClassifier(model).predict(X).argmax(axis=1)
+    kept = np.where(y_hat == y, y, -1)
+    assert np.any(kept >= 0) and frame_accuracy(model, [(X, kept)]) == 1.0
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "fragment"),
+    [
+        ({"hidden": 0}, "hidden"),
+        ({"epochs": 1.5}, "epochs"),
+        ({"lr": -1.0}, "lr"),
+        ({"lr": float("nan")}, "lr"),
+        ({"window": 0}, "window"),
+        ({"burn_in": 90}, "burn_in"),
+        ({"threads": 0}, "threads"),
+        ({"clip": 0.0}, "clip"),
+    ],
+)
+def test_bad_training_config_raises_config_error(kwargs: dict[str, Any], fragment: str) -> None:
+    seqs = [(np.zeros((10, 3)), np.zeros(10, dtype=np.int64))]
+    with pytest.raises(ConfigError, match=fragment):
+        train_motion_model(seqs, MOTIONS, FEATURES, **kwargs)
+
+
+@pytest.mark.parametrize(
+    ("seqs", "fragment"),
+    [
+        ([], "empty"),
+        ([(np.zeros((10, 2)), np.zeros(10, dtype=np.int64))], r"X of shape \(10, 2\)"),
+        ([(np.zeros((10, 3)), np.zeros(9, dtype=np.int64))], "y of shape"),
+        ([(np.zeros((10, 3)), np.zeros(10))], "dtype float64"),
+        ([(np.zeros((10, 3)), np.full(10, 3))], r"label 3 given, labels in range\(3\)"),
+        ([(np.zeros((10, 3)), np.full(10, -1))], "no labeled frame"),
+    ],
+)
+def test_bad_training_data_raises_config_error(seqs: Sequences, fragment: str) -> None:
+    with pytest.raises(ConfigError, match=fragment):
+        train_motion_model(seqs, MOTIONS, FEATURES, epochs=1)
+
+
+def test_unlabeled_validation_set_raises_config_error() -> None:
+    seqs = [(np.zeros((10, 3)), np.zeros(10, dtype=np.int64))]
+    with pytest.raises(ConfigError, match="valid: no labeled frame"):
+        train_motion_model(seqs, MOTIONS, FEATURES, epochs=1, valid=[(np.zeros((5, 3)), np.full(5, -1))])
+
+
+def test_bad_names_raise_config_error() -> None:
+    seqs = [(np.zeros((10, 3)), np.zeros(10, dtype=np.int64))]
+    with pytest.raises(ConfigError, match="motions"):
+        train_motion_model(seqs, ("a", "a", "b"), FEATURES, epochs=1)
+    with pytest.raises(ConfigError, match="feature_names"):
+        train_motion_model(seqs, MOTIONS, (), epochs=1)
+
+
+# --- streaming classifier -------------------------------------------------------------------------------------------
+
+ROBUST_MODEL = random_model(5, d=4, H=12, M=3, scale=30.0)
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    X=hnp.arrays(
+        np.float64,
+        st.tuples(st.integers(1, 30), st.just(4)),
+        elements=st.floats(allow_nan=True, allow_infinity=True),
+    )
+)
+def test_posterior_is_finite_and_normalized_for_any_input(X: np.ndarray[Any, Any]) -> None:
+    clf = MotionClassifier(ROBUST_MODEL)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no overflow or invalid-value warning either
+        P = clf.predict(X)
+    assert np.all(np.isfinite(P)) and np.all(P >= 0)
+    np.testing.assert_allclose(P.sum(axis=1), 1.0, atol=1e-12)
+    assert np.all(np.isfinite(clf.h)) and np.all(np.isfinite(clf.c))
+
+
+def test_non_finite_feature_counts_as_the_training_mean() -> None:
+    model = random_model(1)
+    X = np.random.default_rng(2).normal(size=(20, 9))
+    gaps = X.copy()
+    gaps[3, 2], gaps[7, 0], gaps[11, 8] = np.nan, np.inf, -np.inf
+    filled = X.copy()
+    for k, j in [(3, 2), (7, 0), (11, 8)]:
+        filled[k, j] = model.feature_mean[j]  # normalizes to exactly 0
+    np.testing.assert_array_equal(MotionClassifier(model).predict(gaps), MotionClassifier(model).predict(filled))
+
+
+def test_huge_features_are_clipped_not_propagated() -> None:
+    model = random_model(1)
+    x = np.zeros(9)
+    x[4] = 1e300
+    y = x.copy()
+    y[4] = model.feature_mean[4] + 100.0 * model.feature_std[4]  # Z_MAX standard deviations
+    np.testing.assert_array_equal(MotionClassifier(model).step(x), MotionClassifier(model).step(y))
+
+
+def test_reset_restores_the_initial_state() -> None:
+    model = random_model(2)
+    X = np.random.default_rng(3).normal(size=(40, 9))
+    clf = MotionClassifier(model)
+    first = clf.predict(X)
+    for x in X[::-1]:
+        clf.step(x)
+    assert np.abs(clf.h).max() > 0
+    clf.reset()
+    np.testing.assert_array_equal(clf.h, 0.0)
+    np.testing.assert_array_equal(clf.c, 0.0)
+    np.testing.assert_array_equal(np.stack([clf.step(x) for x in X]), first)
+    # predict starts from the initial state by default, or continues when asked
+    np.testing.assert_array_equal(clf.predict(X), first)
+    assert not np.array_equal(clf.predict(X, reset=False), first)
+
+
+def test_step_returns_a_new_array_and_checks_the_shape() -> None:
+    clf = MotionClassifier(random_model(0))
+    p = clf.step(np.zeros(9))
+    p_copy = p.copy()
+    clf.step(np.ones(9))
+    np.testing.assert_array_equal(p, p_copy)
+    with pytest.raises(MotionModelError, match=r"shape \(8,\) given, \(9,\) expected"):
+        clf.step(np.zeros(8))
+    with pytest.raises(MotionModelError, match=r"\(T, 9\) expected"):
+        clf.predict(np.zeros((5, 8)))
+
+
+# --- the model and its files ----------------------------------------------------------------------------------------
+
+
+def test_model_validates_shapes_and_values() -> None:
+    good = random_model(0, d=3, H=4, M=2)
+    fields: dict[str, Any] = {k: getattr(good, k) for k in ("motions", "feature_names", *ARRAY_KEYS, "info")}
+    assert good.W_ih.flags.writeable is False
+    cases: list[tuple[dict[str, Any], str]] = [
+        ({"W_hh": np.zeros((16, 5))}, r"W_hh: shape \(16, 5\)"),
+        ({"W_ih": np.zeros((16, 4))}, r"W_ih: shape \(16, 4\) given, \(16, 3\) expected"),
+        ({"b": np.zeros(15)}, "b: shape"),
+        ({"W_head": np.zeros((3, 4))}, "W_head: shape"),
+        ({"b_head": np.zeros(3)}, "b_head: shape"),
+        ({"feature_mean": np.zeros(2)}, "feature_mean: shape"),
+        ({"feature_std": np.array([1.0, 0.0, 1.0])}, "feature_std"),
+        ({"W_hh": np.full((16, 4), np.nan)}, "W_hh: non-finite"),
+        ({"motions": ("a", "a")}, "motions"),
+        ({"info": {"x": [1, 2]}}, "info"),
+        ({"info": {"x": float("inf")}}, "info"),
+        ({"W_ih": "weights"}, "W_ih: not convertible"),
+    ]
+    for change, fragment in cases:
+        with pytest.raises(MotionModelError, match=fragment):
+            MotionModel(**{**fields, **change})
+
+
+def test_save_load_round_trip_is_exact(tmp_path: Path, data: tuple[Sequences, Sequences, Sequences]) -> None:
+    model = train_motion_model(data[0][:5], MOTIONS, FEATURES, epochs=1, valid=data[1][:2], **FAST)
+    path = tmp_path / "motion"  # no suffix: the file is written under exactly this name
+    save_motion_model(model, path)
+    assert path.is_file()
+    loaded = load_motion_model(path)
+    assert same_weights(model, loaded)
+    for key in ARRAY_KEYS:
+        assert getattr(loaded, key).dtype == np.float64
+    assert loaded.motions == model.motions and loaded.feature_names == model.feature_names
+    assert loaded.info == model.info
+    assert {type(v) for v in loaded.info.values()} == {type(v) for v in model.info.values()}
+    X = data[2][0][0]
+    np.testing.assert_array_equal(MotionClassifier(loaded).predict(X), MotionClassifier(model).predict(X))
+
+
+def write_npz(path: Path, arrays: dict[str, Any], allow_pickle: bool = False) -> None:
+    with path.open("wb") as f:
+        np.savez(f, allow_pickle=allow_pickle, **arrays)
+
+
+def model_arrays(model: MotionModel) -> dict[str, Any]:
+    meta = {
+        "format": "workmate.motion_model",
+        "version": 1,
+        "motions": list(model.motions),
+        "feature_names": list(model.feature_names),
+        "info": model.info,
+    }
+    return {**{k: getattr(model, k) for k in ARRAY_KEYS}, "metadata": np.array(json.dumps(meta))}
+
+
+def with_meta(change: dict[str, Any]) -> dict[str, Any]:
+    arrays = model_arrays(random_model(0, d=3, H=4, M=2))
+    meta = json.loads(str(arrays["metadata"][()]))
+    meta.update(change)
+    arrays["metadata"] = np.array(json.dumps(meta))
+    return arrays
+
+
+def malformed_cases() -> list[tuple[str, Any, str]]:
+    """(id, writer(path), fragment of the message)."""
+    base = model_arrays(random_model(0, d=3, H=4, M=2))
+
+    def arrays(**change: Any) -> Any:
+        def write(path: Path) -> None:
+            a = {k: v for k, v in {**base, **change}.items() if v is not None}
+            write_npz(path, a, allow_pickle=any(v.dtype.kind == "O" for v in a.values()))
+
+        return write
+
+    def meta(**change: Any) -> Any:
+        return lambda path: write_npz(path, with_meta(change))
+
+    def raw(content: bytes) -> Any:
+        return lambda path: path.write_bytes(content)
+
+    def npy(path: Path) -> None:
+        with path.open("wb") as f:
+            np.save(f, np.zeros(3))
+
+    def truncated(path: Path) -> None:
+        write_npz(path, base)
+        path.write_bytes(path.read_bytes()[:700])
+
+    def flipped(path: Path) -> None:
+        write_npz(path, base)
+        content = bytearray(path.read_bytes())
+        i = content.index(b"W_hh.npy") + 200  # inside W_hh's data
+        content[i] ^= 0xFF
+        path.write_bytes(bytes(content))
+
+    return [
+        ("text file", raw(b"hello, this is not a model\n"), "not an .npz archive"),
+        ("empty file", raw(b""), "not an .npz archive"),
+        ("npy file", npy, "not an .npz archive"),
+        ("truncated", truncated, "corrupt .npz archive"),
+        ("flipped byte", flipped, "key 'W_hh': corrupt"),
+        ("missing key", arrays(W_hh=None), "missing key(s) ['W_hh']"),
+        ("missing metadata", arrays(metadata=None), "missing key(s) ['metadata']"),
+        ("unexpected key", arrays(extra=np.zeros(1)), "unexpected key(s) ['extra']"),
+        ("wrong shape", arrays(W_head=np.zeros((3, 4))), "W_head: shape (3, 4) given, (2, 4) expected"),
+        ("wrong hidden", arrays(W_hh=np.zeros((16, 5))), "W_hh: shape (16, 5)"),
+        ("wrong dtype", arrays(b=np.zeros(16, dtype=np.float32)), "key 'b': dtype float32 given, float64 expected"),
+        ("int dtype", arrays(b_head=np.zeros(2, dtype=np.int64)), "key 'b_head': dtype int64"),
+        ("object array", arrays(W_ih=np.array([None, 1], dtype=object)), "not readable without pickle"),
+        ("non-finite", arrays(W_hh=np.full((16, 4), np.inf)), "W_hh: non-finite"),
+        ("zero std", arrays(feature_std=np.zeros(3)), "feature_std"),
+        ("metadata not str", arrays(metadata=np.zeros(2)), "key 'metadata': dtype float64"),
+        ("metadata not JSON", arrays(metadata=np.array("{not json")), "not valid JSON"),
+        ("metadata a list", arrays(metadata=np.array("[1, 2]")), "a JSON list given, an object expected"),
+        ("wrong format", meta(format="something.else"), "format 'something.else'"),
+        ("wrong version", meta(version=2), "version 2 given"),
+        ("motions not a list", meta(motions="ab"), "'motions' is 'ab'"),
+        ("motions not str", meta(motions=[1, 2]), "motions"),
+        ("too few motions", meta(motions=["a"]), "W_head: shape (2, 4) given, (1, 4) expected"),
+        ("info not a dict", meta(info=[1]), "'info' is [1]"),
+        ("info value", meta(info={"a": {"b": 1}}), "info: entry 'a'"),
+    ]
+
+
+@pytest.mark.parametrize(
+    ("writer", "fragment"), [c[1:] for c in malformed_cases()], ids=[c[0] for c in malformed_cases()]
+)
+def test_malformed_file_raises_motion_model_error(tmp_path: Path, writer: Any, fragment: str) -> None:
+    path = tmp_path / "model.npz"
+    writer(path)
+    with pytest.raises(MotionModelError) as info:
+        load_motion_model(path)
+    message = str(info.value)
+    assert message.startswith(f"{path}: ")
+    assert fragment in message
+    assert isinstance(info.value, WorkmateError) and isinstance(info.value, ValueError)
+
+
+def test_missing_file_raises_motion_model_error(tmp_path: Path) -> None:
+    path = tmp_path / "absent.npz"
+    with pytest.raises(MotionModelError, match="absent.npz: no such file"):
+        load_motion_model(path)
