@@ -139,9 +139,7 @@ def experiment_robustness(
         if calibrate:
             cal = rb.calibrate_beta(reference_rate_hz=reference_rate)
             for b, ll, d, w in zip(cal.beta, cal.log_loss, cal.delay_s, cal.wrong_confident, strict=True):
-                typer.echo(
-                    f"beta {b:8.0f}  log loss {ll:8.5f}  delay {d:6.2f} s  wrong+confident {100 * w:5.2f} %"
-                )
+                typer.echo(f"beta {b:8.0f}  log loss {ll:8.5f}  delay {d:6.2f} s  wrong+confident {100 * w:5.2f} %")
             typer.echo(f"chosen beta (smallest within 0.001 of the lowest log loss): {cal.chosen:g}")
             return
         cfg = rb.RobustnessConfig(
