@@ -90,7 +90,8 @@ class PlanEstimate:
 
     ``posterior``, ``distance`` (normalized ``D_OE``) and ``position`` (the plan step matched at ``j*``, 0-based;
     the same as ``j*`` for the paper's one-element-per-action reference) have one entry per plan of the library.
-    ``corrected_action`` is ``R*(j*)`` of the best plan.
+    ``corrected_action`` is ``R*(j*)`` of the best plan. ``log_evidence`` is ``log sum_g exp(-beta D_OE) P(g)``,
+    which compares tasks: a recognizer holding several tasks weighs them by it.
     """
 
     k: int
@@ -100,6 +101,7 @@ class PlanEstimate:
     best: int
     second: int | None
     corrected_action: Action
+    log_evidence: float = 0.0
 
     @property
     def best_probability(self) -> float:
@@ -108,11 +110,16 @@ class PlanEstimate:
 
 def plan_posterior(distance: FloatArray, beta: float, log_prior: FloatArray) -> FloatArray:
     """``P(g) ∝ exp(-beta * D_OE(g)) P(g)``, computed stably; finite and summing to 1."""
-    # log P(g | a_1:k) = -beta * D_OE + log P(g) + const
+    return _posterior_and_evidence(distance, beta, log_prior)[0]
+
+
+def _posterior_and_evidence(distance: FloatArray, beta: float, log_prior: FloatArray) -> tuple[FloatArray, float]:
+    # log P(g | a_1:k) = -beta * D_OE + log P(g) - log sum_g' exp(-beta * D_OE(g')) P(g')
     logit = -beta * distance + log_prior
-    logit = logit - np.max(logit)
-    w = np.exp(logit)
-    return np.asarray(w / w.sum(), dtype=np.float64)
+    top = float(np.max(logit))
+    w = np.exp(logit - top)
+    total = float(w.sum())
+    return np.asarray(w / total, dtype=np.float64), top + float(np.log(total))
 
 
 def action_local_cost(
@@ -210,7 +217,7 @@ class PlanInference:
                 f"-1..{len(self.task.motions) - 1}, object index in -1..{len(self.task.objects) - 1}"
             )
         match = self._dtw.step_trusted(self._cost_of((int(m), int(o))))
-        posterior = plan_posterior(match.normalized_distance, self._beta, self._log_prior)
+        posterior, log_evidence = _posterior_and_evidence(match.normalized_distance, self._beta, self._log_prior)
         # best and second best; ties go to the lower plan index (argmax takes the first maximum)
         best = int(np.argmax(posterior))
         second: int | None = None
@@ -228,6 +235,7 @@ class PlanInference:
             best=best,
             second=second,
             corrected_action=self._actions_by_code[ref_code],
+            log_evidence=log_evidence,
         )
 
     def run(self, actions: Iterable[Action | str | tuple[str, str]]) -> list[PlanEstimate]:
