@@ -1,0 +1,280 @@
+"""The per-frame recognizer: skeleton frame in; motion, object, action, plan and corrected action out.
+
+One :meth:`Recognizer.step` per frame runs the paper's four steps (Fig. 3) on top of the frame-cleaning policy:
+
+1. the frame is cleaned (:class:`~workmate.perception.stream.StreamCleaner`): a dropped frame returns None and
+   is counted; a repaired one goes on, marked;
+2. features x_k = {w_k, h_k} feed the streaming LSTM: the motion posterior (Section III.A);
+3. the Bayesian filter gives the object posterior from the motion posterior, the wrist and where the objects
+   are now (Section III.B);
+4. the action a_k = (most likely motion, most likely object) enters open-end DTW plan inference for every task
+   the recognizer holds (Section III.C) and the best plan's reference gives the corrected action (III.D).
+
+Several tasks at once (the paper's Section VII): each task keeps its own object filter and plan inference; the
+task posterior is ``P(T | a_1:k) ∝ P(T) sum_g exp(-beta D_OE(a_1:k, R_g)) P(g | T)``, each task's evidence being
+the normalizer of its plan posterior. A motion or object that a task does not have matches none of its actions.
+
+Where the objects are: from the scene at the start; when the corrected action of the most likely task leaves a
+reaching action (one whose motion brings the hand to an object and back, e.g. fetching, receiving), the object
+it acted on is placed where the wrist is at that moment: the person has carried it to the working area. A caller
+that knows where some objects are (an object detector, or the robot, which knows where the tool it presents is)
+passes them to :meth:`step` as ``object_positions``; they replace the tracked positions of those objects.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from workmate.errors import ConfigError
+from workmate.perception.features import FeatureExtractor, FeatureSpec
+from workmate.perception.frame import PoseFrame
+from workmate.perception.stream import GapPolicy, StreamCleaner, StreamStats
+from workmate.recognition.motion import MotionClassifier, MotionModel
+from workmate.recognition.objects import ObjectFilter, ObjectFilterConfig
+from workmate.recognition.plan_inference import PlanEstimate, PlanInference, PlanInferenceConfig
+from workmate.task.model import Action, Plan, Task
+
+FloatArray = npt.NDArray[np.float64]
+
+WRIST = "wrist_right"
+#: The recognizer's default reference rate (Hz): time-expanded plan references, which tell plans apart within
+#: a fraction of a second where the paper's one-element-per-action reference needs the next subtask (see the
+#: robustness experiment in README.md).
+DEFAULT_REFERENCE_RATE_HZ = 10.0
+
+
+@dataclass(frozen=True)
+class RecognizerConfig:
+    """Settings of the recognizer's stages.
+
+    ``plan``: plan inference; by default with the time-expanded reference at :data:`DEFAULT_REFERENCE_RATE_HZ`,
+    which needs a nominal duration on every action of the tasks (use ``PlanInferenceConfig()`` for the paper's
+    one-element-per-action reference). ``velocity_smoothing`` in [0, 1): the weight of the previous wrist
+    velocity in an exponential average (finite differences at 30 Hz are noisy); ``task_prior`` one weight per
+    task (uniform if None).
+    """
+
+    plan: PlanInferenceConfig = field(
+        default_factory=lambda: PlanInferenceConfig(reference_rate_hz=DEFAULT_REFERENCE_RATE_HZ)
+    )
+    objects: ObjectFilterConfig = field(default_factory=ObjectFilterConfig)
+    gaps: GapPolicy = field(default_factory=GapPolicy)
+    velocity_smoothing: float = 0.6
+    task_prior: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.velocity_smoothing < 1.0:
+            raise ConfigError(f"velocity_smoothing must lie in [0, 1), got {self.velocity_smoothing}")
+
+
+@dataclass(frozen=True)
+class TaskEstimate:
+    """One task's view of a frame: its observed action, its plan estimate and its corrected action."""
+
+    task: Task
+    object_posterior: FloatArray
+    object: str
+    action: tuple[str, str]
+    plan: PlanEstimate
+
+    @property
+    def corrected_action(self) -> Action:
+        return self.plan.corrected_action
+
+    @property
+    def best_plans(self) -> tuple[Plan, Plan | None]:
+        plans = self.task.plans
+        return plans[self.plan.best], None if self.plan.second is None else plans[self.plan.second]
+
+
+@dataclass(frozen=True)
+class RecognitionStep:
+    """The recognizer's output for one accepted frame (the most likely task's view first)."""
+
+    t: float
+    stale: bool
+    repaired: bool
+    motion_posterior: FloatArray  # over the motion model's motions
+    motion: str
+    task_posterior: FloatArray  # over the recognizer's tasks
+    tasks: tuple[TaskEstimate, ...]  # one per task, in the recognizer's order
+
+    @property
+    def best(self) -> TaskEstimate:
+        """The most likely task's estimate (ties to the first task)."""
+        return self.tasks[int(np.argmax(self.task_posterior))]
+
+    @property
+    def object(self) -> str:
+        return self.best.object
+
+    @property
+    def action(self) -> tuple[str, str]:
+        return self.best.action
+
+    @property
+    def corrected_action(self) -> Action:
+        return self.best.corrected_action
+
+    @property
+    def plan(self) -> PlanEstimate:
+        return self.best.plan
+
+
+def feature_spec_from_names(names: Sequence[str]) -> FeatureSpec:
+    """The :class:`FeatureSpec` whose feature names are ``names`` (as a motion model records them)."""
+    pos = tuple(dict.fromkeys(n.rsplit(".", 1)[0] for n in names if n.rsplit(".", 1)[-1] in ("x", "y", "z")))
+    vel = tuple(dict.fromkeys(n.rsplit(".", 1)[0] for n in names if n.rsplit(".", 1)[-1] in ("vx", "vy", "vz")))
+    spec = FeatureSpec(pos, vel)
+    if spec.names != tuple(names):
+        raise ConfigError(f"the motion model's features {tuple(names)} are not a feature set this extractor makes")
+    return spec
+
+
+class _Task:
+    """The per-task state: object filter, plan inference, index maps, object positions."""
+
+    def __init__(self, task: Task, model_motions: tuple[str, ...], config: RecognizerConfig) -> None:
+        self.task = task
+        self.filter = ObjectFilter(task, config.objects)
+        self.inference = PlanInference(task, config.plan)
+        # model motion i -> task motion index (-1: the task has no such motion)
+        self.motion_map = np.array([task.motion_index.get(m, -1) for m in model_motions])
+        self.reaching = set(self.filter.reaching)
+        self.scene_positions: dict[str, FloatArray] = {}
+        self.positions: dict[str, FloatArray] = {}
+        self.last_corrected: Action | None = None
+
+    def task_motion_posterior(self, q: FloatArray) -> FloatArray:
+        """The motion posterior over this task's motions (mass on motions it lacks is dropped, then renormalized;
+        uniform if nothing is left)."""
+        out = np.zeros(len(self.task.motions))
+        known = self.motion_map >= 0
+        np.add.at(out, self.motion_map[known], q[known])
+        total = out.sum()
+        return out / total if total > 0 else np.full(len(out), 1.0 / len(out))
+
+
+class Recognizer:
+    """Plan recognition from skeleton frames, for one or several tasks.
+
+    ``object_positions``: where each object of the tasks is at the start (a scene's positions, world frame,
+    metres). ``model``: the trained motion classifier; its feature names say which features to extract.
+    """
+
+    def __init__(
+        self,
+        tasks: Task | Sequence[Task],
+        object_positions: Mapping[str, npt.ArrayLike],
+        model: MotionModel,
+        config: RecognizerConfig | None = None,
+    ) -> None:
+        self.config = config or RecognizerConfig()
+        task_list = (tasks,) if isinstance(tasks, Task) else tuple(tasks)
+        if not task_list:
+            raise ConfigError("a recognizer needs at least one task")
+        names = [t.name for t in task_list]
+        if len(set(names)) != len(names):
+            raise ConfigError(f"task names must differ, got {names}")
+        self.model = model
+        self.spec = feature_spec_from_names(model.feature_names)
+        self._tasks = [_Task(t, model.motions, self.config) for t in task_list]
+        start = {k: np.asarray(v, dtype=np.float64) for k, v in object_positions.items()}
+        for st in self._tasks:
+            missing = [o for o in st.task.objects if o not in start]
+            if missing:
+                raise ConfigError(f"no start position for objects {missing} of task {st.task.name!r}")
+            st.scene_positions = {o: start[o].copy() for o in st.task.objects}
+        prior = np.ones(len(task_list)) if self.config.task_prior is None else np.asarray(self.config.task_prior)
+        if prior.shape != (len(task_list),) or not np.all(prior >= 0) or prior.sum() <= 0:
+            raise ConfigError(f"task_prior needs {len(task_list)} non-negative weights with a positive sum")
+        with np.errstate(divide="ignore"):
+            self._log_task_prior = np.log(prior / prior.sum())
+        self._cleaner = StreamCleaner(self.config.gaps)
+        self._features = FeatureExtractor(self.spec)
+        self._classifier = MotionClassifier(model)
+        self.reset()
+
+    @property
+    def tasks(self) -> tuple[Task, ...]:
+        return tuple(st.task for st in self._tasks)
+
+    @property
+    def stats(self) -> StreamStats:
+        """What the frame-cleaning policy dropped and repaired so far."""
+        return self._cleaner.stats
+
+    def reset(self) -> None:
+        """Start a new recording: clear every stage's state and put the objects back where they started."""
+        self._cleaner.reset()
+        self._features.reset()
+        self._classifier.reset()
+        self._wrist: FloatArray | None = None
+        self._wrist_t = 0.0
+        self._velocity = np.zeros(3)
+        for st in self._tasks:
+            st.filter.reset()
+            st.inference.reset()
+            st.positions = {o: p.copy() for o, p in st.scene_positions.items()}
+            st.last_corrected = None
+
+    def step(
+        self, frame: PoseFrame, object_positions: Mapping[str, npt.ArrayLike] | None = None
+    ) -> RecognitionStep | None:
+        """Recognize one frame. None if the cleaning policy dropped it (see :attr:`stats` for why)."""
+        cleaned = self._cleaner.step(frame)
+        if cleaned is None:
+            return None
+        f = cleaned.frame
+        q = self._classifier.step(self._features.step(f))
+        motion = self.model.motions[int(np.argmax(q))]
+        wrist = f.position(WRIST)
+        velocity = self._wrist_velocity(f.t, wrist)
+        estimates = []
+        log_evidence = np.empty(len(self._tasks))
+        for i, st in enumerate(self._tasks):
+            if object_positions is not None:
+                for name, p in object_positions.items():
+                    if name in st.positions:
+                        st.positions[name] = np.asarray(p, dtype=np.float64)
+            q_task = st.task_motion_posterior(q)
+            obj = st.filter.step(q_task, wrist, velocity, st.positions)
+            m_idx = int(st.motion_map[int(np.argmax(q))])
+            plan = st.inference.step_code((m_idx, obj.best))
+            log_evidence[i] = plan.log_evidence
+            estimates.append(TaskEstimate(st.task, obj.posterior, obj.object, (motion, obj.object), plan))
+        logit = log_evidence + self._log_task_prior
+        w = np.exp(logit - np.max(logit))
+        task_posterior = w / w.sum()
+        self._track_objects(estimates[int(np.argmax(task_posterior))], wrist)
+        return RecognitionStep(
+            t=f.t,
+            stale=cleaned.stale,
+            repaired=bool(cleaned.held.any()),
+            motion_posterior=q,
+            motion=motion,
+            task_posterior=task_posterior,
+            tasks=tuple(estimates),
+        )
+
+    def _wrist_velocity(self, t: float, wrist: FloatArray | None) -> FloatArray | None:
+        if wrist is None:
+            return None
+        if self._wrist is not None and t > self._wrist_t:
+            raw = (wrist - self._wrist) / (t - self._wrist_t)
+            a = self.config.velocity_smoothing
+            self._velocity = a * self._velocity + (1.0 - a) * raw
+        self._wrist, self._wrist_t = wrist, t
+        return self._velocity
+
+    def _track_objects(self, est: TaskEstimate, wrist: FloatArray | None) -> None:
+        """Move an object to the wrist when a reaching action on it ends (the person carried it)."""
+        st = next(s for s in self._tasks if s.task is est.task)
+        now, before = est.corrected_action, st.last_corrected
+        st.last_corrected = now
+        if before is not None and now != before and before.motion in st.reaching and wrist is not None:
+            st.positions[before.object] = wrist.copy()
