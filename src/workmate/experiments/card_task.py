@@ -1,0 +1,226 @@
+"""Recognition on real recordings: the card-task data set (actor A trains, actor B is the new person).
+
+Third-party data read from ``shared/data/card_task`` at run time (:mod:`workmate.perception.card_task`); the
+experiment skips with a clear message when it is absent. The recordings carry the right wrist only, at 20 Hz,
+one clip per action, so the LSTM here runs on wrist features (position and velocity) and classifies the 12
+labelled actions directly (the reference figures of the data set's README do the same).
+
+Three results:
+
+1. **Action classification** of actor B's 121 test clips by the LSTM trained on actor A's train split (epoch
+   chosen on actor A's validation split, never on actor B): accuracy and per-class precision, recall and F0.5
+   after seeing 30 %, 50 % and 100 % of each clip (the streaming posterior at that frame), side by side with
+   the 1-nearest-neighbour reference of the data set's README (0.405 / 0.529 / 0.860).
+2. **Target-object estimation** on actor B's "take" clips: the Bayesian filter, fed the classifier's motion
+   posterior (action posteriors summed per motion), the wrist and its velocity, with each object placed where
+   actor A's train clips of taking it end (the place the training data shows). Accuracy against the share of
+   the clip seen.
+3. **Plan recognition** over the 6 plans of the card task on sequences chained from actor B's real clips in
+   plan order (a clip of each step's action, drawn at random among actor B's clips of that action). The clips
+   were recorded one by one, so the chained wrist jumps between clips; that is a property of this construction,
+   reported as such. PR accuracy by the paper's definition, with the paper's and the time-expanded reference.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from workmate.perception.card_task import CardClip, CardTaskData, load_card_task
+from workmate.perception.features import WRIST_FEATURES, extract_features
+from workmate.recognition.motion import MotionClassifier, MotionModel, train_motion_model
+from workmate.recognition.objects import ObjectFilter
+from workmate.recognition.plan_inference import PlanInference, PlanInferenceConfig
+from workmate.task.loader import load_task
+from workmate.task.model import Task
+
+FloatArray = npt.NDArray[np.float64]
+
+OBSERVED = (0.3, 0.5, 1.0)
+#: 1-NN on 20-point resampled xyz, actor A -> actor B (shared/data/card_task/README.md).
+NN_REFERENCE = (0.405, 0.529, 0.860)
+F_BETA = 0.5
+
+
+@dataclass(frozen=True)
+class CardTaskConfig:
+    seed: int = 0
+    epochs: int = 40
+    chains_per_plan: int = 5
+    reference_rate_hz: float = 10.0  # for the time-expanded plan reference
+    data: str | None = None  # path to human_kinect_traj.npz; None: look for shared/ (see perception.card_task)
+
+
+def _clip_features(clip: CardClip) -> FloatArray:
+    return extract_features(clip.to_recording().frames(), WRIST_FEATURES)
+
+
+def train_card_model(data: CardTaskData, task: Task, cfg: CardTaskConfig) -> MotionModel:
+    """The LSTM over wrist features, classifying the 12 actions; trained on actor A, chosen on actor A's valid."""
+
+    def seqs(split: str) -> list[tuple[FloatArray, npt.NDArray[np.int64]]]:
+        return [(_clip_features(c), np.full(len(c), c.action_id, dtype=np.int64)) for c in data.splits[split]]
+
+    return train_motion_model(
+        seqs("train"),
+        tuple(task.actions),
+        WRIST_FEATURES.names,
+        epochs=cfg.epochs,
+        window=40,
+        seed=cfg.seed,
+        valid=seqs("valid"),
+        description=f"card task actor A (train, valid for model choice), wrist features, seed {cfg.seed}",
+    )
+
+
+def _at_fraction(posteriors: FloatArray, f: float) -> FloatArray:
+    k = max(1, int(np.ceil(f * len(posteriors)))) - 1
+    return np.asarray(posteriors[k], dtype=np.float64)
+
+
+def _prf(y_true: Sequence[int], y_pred: Sequence[int], n: int) -> dict[str, list[float]]:
+    t, p = np.asarray(y_true), np.asarray(y_pred)
+    prec, rec, f05 = [], [], []
+    b2 = F_BETA**2
+    for c in range(n):
+        tp = float(np.sum((p == c) & (t == c)))
+        pp, ap = float(np.sum(p == c)), float(np.sum(t == c))
+        pr = tp / pp if pp else 0.0
+        rc = tp / ap if ap else 0.0
+        prec.append(pr)
+        rec.append(rc)
+        f05.append((1 + b2) * pr * rc / (b2 * pr + rc) if pr + rc > 0 else 0.0)
+    return {"precision": prec, "recall": rec, "f05": f05}
+
+
+def object_places(data: CardTaskData, task: Task) -> dict[str, FloatArray]:
+    """Where each taken object lies: the mean final wrist position of actor A's train clips taking it."""
+    out: dict[str, FloatArray] = {}
+    for obj in task.objects:
+        ends = [c.xyz[-1] for c in data.splits["train"] if c.motion == "taking" and c.object == obj]
+        if ends:
+            out[obj] = np.mean(ends, axis=0)
+    return out
+
+
+@dataclass(frozen=True)
+class CardTaskResult:
+    observed: list[float]
+    accuracy: list[float]
+    nn_reference: list[float]
+    per_class: list[dict[str, list[float]]]  # one per observed fraction
+    classes: list[str]
+    object_accuracy: list[float]
+    object_clips: int
+    pr_accuracy: float
+    pr_accuracy_paper_reference: float
+    chains: int
+    model_info: dict[str, Any]
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def run_card_task(cfg: CardTaskConfig | None = None) -> CardTaskResult:
+    """Run all three evaluations; raises :class:`~workmate.errors.DataNotFoundError` if the data is absent."""
+    cfg = cfg or CardTaskConfig()
+    data = load_card_task(Path(cfg.data) if cfg.data else None)
+    task = load_task("card_task")
+    model = train_card_model(data, task, cfg)
+    clf = MotionClassifier(model)
+    test = data.splits["test"]
+    posts = [clf.predict(_clip_features(c)) for c in test]
+    # 1. action classification after a share of each clip
+    acc, per_class = [], []
+    for f in OBSERVED:
+        pred = [int(np.argmax(_at_fraction(p, f))) for p in posts]
+        truth = [c.action_id for c in test]
+        acc.append(float(np.mean(np.array(pred) == np.array(truth))))
+        per_class.append(_prf(truth, pred, len(task.actions)))
+    # 2. target objects of the take clips
+    places = object_places(data, task)
+    actions = list(task.actions.values())
+    motion_of = np.array([task.motion_index[a.motion] for a in actions])
+    obj_ok = np.zeros(len(OBSERVED))
+    take = [(c, p) for c, p in zip(test, posts, strict=True) if c.motion == "taking"]
+    for clip, post in take:
+        filt = ObjectFilter(task)
+        est_by_k = []
+        for k in range(len(clip)):
+            q = np.zeros(len(task.motions))
+            np.add.at(q, motion_of, post[k])
+            v = (clip.xyz[k] - clip.xyz[k - 1]) * clip.rate_hz if k else np.zeros(3)
+            est_by_k.append(filt.step(q, clip.xyz[k], v, places).object)
+        for i, f in enumerate(OBSERVED):
+            obj_ok[i] += est_by_k[max(1, int(np.ceil(f * len(clip)))) - 1] == clip.object
+    # 3. plan recognition on chained clips of actor B
+    by_action: dict[str, list[int]] = {}
+    for i, c in enumerate(test):
+        by_action.setdefault(c.action, []).append(i)
+    rng = np.random.default_rng([cfg.seed, 3])
+    pr = {}
+    for name, rate in (("expanded", cfg.reference_rate_hz), ("paper", None)):
+        pi = PlanInference(task, PlanInferenceConfig(reference_rate_hz=rate))
+        hits = frames = 0
+        for plan in task.plans:
+            for _ in range(cfg.chains_per_plan):
+                chosen = [int(rng.choice(by_action[s.action])) for s in plan.steps]
+                seq = np.concatenate([test[i].xyz for i in chosen])
+                steps = np.concatenate([np.full(len(test[i]), s) for s, i in enumerate(chosen)])
+                clip = CardClip("chain", -1, "", "", "", seq)
+                post = clf.predict(_clip_features(clip))
+                pi.reset()
+                consistent = pi.library.shared_prefix(plan.index)
+                for k in range(len(seq)):
+                    a = actions[int(np.argmax(post[k]))]
+                    est = pi.step(a)
+                    hits += consistent[est.best] >= steps[k] + 1
+                    frames += 1
+        pr[name] = hits / frames
+    return CardTaskResult(
+        observed=list(OBSERVED),
+        accuracy=acc,
+        nn_reference=list(NN_REFERENCE),
+        per_class=per_class,
+        classes=list(task.actions),
+        object_accuracy=list(obj_ok / max(len(take), 1)),
+        object_clips=len(take),
+        pr_accuracy=pr["expanded"],
+        pr_accuracy_paper_reference=pr["paper"],
+        chains=cfg.chains_per_plan * len(task.plans),
+        model_info=dict(model.info),
+    )
+
+
+def format_table(r: CardTaskResult) -> str:
+    lines = [
+        "card task, actor A -> actor B (the new person)",
+        f"  {'seen':>6} {'LSTM acc':>9} {'1-NN ref':>9} {'object':>7}",
+    ]
+    for i, f in enumerate(r.observed):
+        acc, ref, obj = 100 * r.accuracy[i], 100 * r.nn_reference[i], 100 * r.object_accuracy[i]
+        lines.append(f"  {100 * f:5.0f}% {acc:8.1f}% {ref:8.1f}% {obj:6.1f}%")
+    lines.append(f"  object estimation on {r.object_clips} take clips of actor B")
+    lines.append("  per class at 100 %: precision / recall / F0.5")
+    pc = r.per_class[-1]
+    for c, name in enumerate(r.classes):
+        lines.append(f"    {name:<22} {pc['precision'][c]:.2f} / {pc['recall'][c]:.2f} / {pc['f05'][c]:.2f}")
+    lines.append(
+        f"  plan recognition on {r.chains} chains of actor B's clips: {100 * r.pr_accuracy:.1f} % "
+        f"(time-expanded reference), {100 * r.pr_accuracy_paper_reference:.1f} % (paper's reference)"
+    )
+    return "\n".join(lines)
+
+
+def write_report(result: CardTaskResult, cfg: CardTaskConfig, out: Path) -> Path:
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "card_task.json"
+    doc = {"experiment": "card-task", "seed": cfg.seed, "config": asdict(cfg), "results": result.to_json()}
+    path.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+    return path
