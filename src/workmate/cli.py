@@ -17,8 +17,10 @@ from workmate.errors import WorkmateError
 app = typer.Typer(no_args_is_help=True, add_completion=False, help="Human-robot collaboration on assembly tasks.")
 task_app = typer.Typer(no_args_is_help=True, help="Inspect tasks and their plan libraries.")
 experiment_app = typer.Typer(no_args_is_help=True, help="Rerun the paper's experiments.")
+train_app = typer.Typer(no_args_is_help=True, help="Train the learned models.")
 app.add_typer(task_app, name="task")
 app.add_typer(experiment_app, name="experiment")
+app.add_typer(train_app, name="train")
 
 err = Console(stderr=True)
 
@@ -155,6 +157,190 @@ def experiment_robustness(
         _robustness(cfg, as_json, out)
     except WorkmateError as exc:
         raise _fail(exc) from None
+
+
+def _plan_config(paper_reference: bool) -> Any:
+    from workmate.recognition.plan_inference import PlanInferenceConfig
+    from workmate.recognition.recognizer import DEFAULT_REFERENCE_RATE_HZ
+
+    return PlanInferenceConfig(reference_rate_hz=None if paper_reference else DEFAULT_REFERENCE_RATE_HZ)
+
+
+PAPER_REFERENCE_HELP = "Use the paper's one-element-per-action plan reference instead of the time-expanded one."
+
+
+@experiment_app.command("recognition")
+def experiment_recognition(
+    seed: Annotated[int, typer.Option(help="Random seed of the simulated trials.")] = 0,
+    subject: Annotated[list[str] | None, typer.Option(help="Evaluate only these subjects (repeatable).")] = None,
+    trials: Annotated[int, typer.Option(help="Trials per subject (one plan each, in turn).")] = 6,
+    model: Annotated[Path | None, typer.Option(help="A motion model file (default: the shipped one).")] = None,
+    paper_reference: Annotated[bool, typer.Option(help=PAPER_REFERENCE_HELP)] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the results as JSON on stdout.")] = False,
+    out: Annotated[Path | None, typer.Option(help="Write recognition.json (config, seed, results).")] = None,
+) -> None:
+    """Simulated Table I: MC and PR accuracy per subject, action accuracy before and after correction."""
+    from workmate.experiments import recognition as rc
+    from workmate.recognition.recognizer import RecognizerConfig
+
+    try:
+        kwargs: dict[str, Any] = {} if not subject else {"subjects": tuple(subject)}
+        cfg = rc.RecognitionConfig(
+            seed=seed,
+            trials_per_subject=trials,
+            model=None if model is None else str(model),
+            recognizer=RecognizerConfig(plan=_plan_config(paper_reference)),
+            **kwargs,
+        )
+        with _progress() as bar:
+            job = bar.add_task("recognition trials", total=None)
+            result = rc.run_recognition(cfg, progress=lambda d, t: bar.update(job, completed=d, total=t))
+    except WorkmateError as exc:
+        raise _fail(exc) from None
+    typer.echo(json.dumps(result.to_json(), indent=2) if as_json else rc.format_table(result))
+    if out is not None:
+        err.print(f"wrote {rc.write_report(result, out)}", highlight=False)
+
+
+@experiment_app.command("card-task")
+def experiment_card_task(
+    seed: Annotated[int, typer.Option(help="Random seed (training and clip chaining).")] = 0,
+    data: Annotated[Path | None, typer.Option(help="human_kinect_traj.npz (default: look for shared/data).")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the results as JSON on stdout.")] = False,
+    out: Annotated[Path | None, typer.Option(help="Write card_task.json (config, seed, results).")] = None,
+) -> None:
+    """Real recordings: actor A trains, actor B (a new person) is recognized."""
+    from workmate.errors import DataNotFoundError
+    from workmate.experiments import card_task as ct
+
+    cfg = ct.CardTaskConfig(seed=seed, data=None if data is None else str(data))
+    try:
+        result = ct.run_card_task(cfg)
+    except DataNotFoundError as exc:
+        err.print(f"skipped: the card-task recordings are not available ({escape(str(exc))})", highlight=False)
+        return
+    except WorkmateError as exc:
+        raise _fail(exc) from None
+    typer.echo(json.dumps(result.to_json(), indent=2) if as_json else ct.format_table(result))
+    if out is not None:
+        err.print(f"wrote {ct.write_report(result, cfg, out)}", highlight=False)
+
+
+@train_app.command("motion")
+def train_motion(
+    out: Annotated[Path, typer.Option(help="Where to write the model (.npz, weights only).")] = Path(
+        "desktop_motion.npz"
+    ),
+    seed: Annotated[int, typer.Option(help="Seed of the simulated subjects, trials and training.")] = 0,
+    subjects: Annotated[int, typer.Option(help="Simulated training subjects (none of S1..S8).")] = 16,
+    trials: Annotated[int, typer.Option(help="Trials per training subject.")] = 3,
+    epochs: Annotated[int, typer.Option(help="Training epochs (the best on validation subjects is kept).")] = 30,
+    recording: Annotated[
+        list[Path] | None,
+        typer.Option(help="Train on these labelled recordings (.npz/.csv with per-frame motion) instead."),
+    ] = None,
+    features: Annotated[str, typer.Option(help="Feature set for recordings: full or wrist.")] = "full",
+) -> None:
+    """Train the LSTM motion classifier (the shipped default: `workmate train motion --seed 0`)."""
+    from workmate.experiments import recognition as rc
+    from workmate.recognition.motion import save_motion_model
+
+    try:
+        if recording:
+            model = _train_from_recordings(recording, features, epochs, seed)
+        else:
+            cfg = rc.TrainingConfig(seed=seed, subjects=subjects, trials_per_subject=trials, epochs=epochs)
+            model = rc.train_default_motion_model(cfg)
+        save_motion_model(model, out)
+    except WorkmateError as exc:
+        raise _fail(exc) from None
+    info = model.info
+    typer.echo(f"wrote {out}: {info.get('description', '')}; validation accuracy {info.get('valid_accuracy', 'n/a')}")
+
+
+def _train_from_recordings(paths: list[Path], features: str, epochs: int, seed: int) -> Any:
+    """Train on user recordings: every frame labelled with its motion; the last recording validates."""
+    import numpy as np
+
+    from workmate.errors import ConfigError
+    from workmate.perception.features import extract_features, feature_spec
+    from workmate.perception.files import load_recording
+    from workmate.recognition.motion import train_motion_model
+
+    spec = feature_spec(features)
+    recs = [load_recording(p) for p in paths]
+    if any(r.motion is None for r in recs):
+        raise ConfigError("every training recording needs per-frame motion labels (the `motion` column or key)")
+    motions = tuple(sorted({m for r in recs for m in (r.motion or ()) if m}))
+    index = {m: i for i, m in enumerate(motions)}
+    seqs = [
+        (extract_features(r.frames(), spec), np.array([index.get(m, -1) for m in (r.motion or ())], dtype=np.int64))
+        for r in recs
+    ]
+    valid = seqs[-1:] if len(seqs) > 1 else None
+    return train_motion_model(seqs[:-1] if valid else seqs, motions, spec.names, epochs=epochs, seed=seed, valid=valid)
+
+
+@app.command()
+def recognize(
+    recording: Annotated[Path, typer.Argument(help="A recording (.npz or .csv; see workmate.perception.files).")],
+    task: Annotated[str, typer.Option(help="A built-in task or a task file.")] = "desktop_assembly",
+    scene: Annotated[str, typer.Option(help="A built-in scene or a scene file (object start positions).")] = (
+        "desktop_cell"
+    ),
+    model: Annotated[Path | None, typer.Option(help="A motion model file (default: the shipped one).")] = None,
+    paper_reference: Annotated[bool, typer.Option(help=PAPER_REFERENCE_HELP)] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="Print every frame as JSON on stdout.")] = False,
+) -> None:
+    """Recognize a recording frame by frame: motion, object, action, plan, corrected action."""
+    from workmate.experiments.recognition import default_motion_model
+    from workmate.perception.files import load_recording
+    from workmate.recognition.motion import load_motion_model
+    from workmate.recognition.recognizer import Recognizer, RecognizerConfig
+    from workmate.sim.scene import load_scene
+    from workmate.task import load_task
+
+    try:
+        t = load_task(task)
+        cell = load_scene(scene)
+        m = load_motion_model(model) if model else default_motion_model()
+        config = RecognizerConfig(plan=_plan_config(paper_reference))
+        rec = Recognizer(t, cell.object_positions, m, config, handover=cell.handover)
+        data = load_recording(recording)
+    except WorkmateError as exc:
+        raise _fail(exc) from None
+    rows: list[dict[str, Any]] = []
+    for frame in data.frames():
+        out = rec.step(frame)
+        if out is None:
+            continue
+        best, second = out.best.best_plans
+        rows.append(
+            {
+                "t": out.t,
+                "motion": out.motion,
+                "object": out.object,
+                "corrected_action": out.corrected_action.name,
+                "best_plan": best.name,
+                "best_probability": out.plan.best_probability,
+                "second_plan": None if second is None else second.name,
+                "stale": out.stale,
+            }
+        )
+    stats = rec.stats.to_dict()
+    if as_json:
+        typer.echo(json.dumps({"task": t.name, "frames": rows, "stream": stats}, indent=2))
+        return
+    previous = None
+    for r in rows:
+        key = (r["motion"], r["object"], r["corrected_action"], r["best_plan"])
+        if key != previous:
+            typer.echo(
+                f"{r['t']:8.2f} s  {r['motion']:<10} {r['object']:<14} -> {r['corrected_action']:<6} "
+                f"plan {r['best_plan']} ({100 * r['best_probability']:.0f} %)"
+            )
+            previous = key
+    typer.echo(f"{len(rows)} frames recognized; stream: {rec.stats.summary()}")
 
 
 @app.command()

@@ -164,6 +164,8 @@ class Recognizer:
 
     ``object_positions``: where each object of the tasks is at the start (a scene's positions, world frame,
     metres). ``model``: the trained motion classifier; its feature names say which features to extract.
+    ``handover``: where the robot presents the tools it delivers (the objects of the tasks' robot actions); a
+    person receiving a tool meets it there, so those objects are placed there unless a caller says otherwise.
     """
 
     def __init__(
@@ -172,6 +174,7 @@ class Recognizer:
         object_positions: Mapping[str, npt.ArrayLike],
         model: MotionModel,
         config: RecognizerConfig | None = None,
+        handover: npt.ArrayLike | None = None,
     ) -> None:
         self.config = config or RecognizerConfig()
         task_list = (tasks,) if isinstance(tasks, Task) else tuple(tasks)
@@ -184,6 +187,10 @@ class Recognizer:
         self.spec = feature_spec_from_names(model.feature_names)
         self._tasks = [_Task(t, model.motions, self.config) for t in task_list]
         start = {k: np.asarray(v, dtype=np.float64) for k, v in object_positions.items()}
+        if handover is not None:
+            for t in task_list:
+                for r in t.robot_actions.values():
+                    start[r.object] = np.asarray(handover, dtype=np.float64)
         for st in self._tasks:
             missing = [o for o in st.task.objects if o not in start]
             if missing:
