@@ -1,0 +1,156 @@
+"""The per-frame recognizer on simulated trials: outputs, bad frames, several tasks, object tracking."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from workmate.errors import ConfigError
+from workmate.experiments.recognition import default_motion_model, simulate_sensed
+from workmate.perception.features import FULL_FEATURES, WRIST_FEATURES
+from workmate.perception.frame import JOINTS, PoseFrame
+from workmate.recognition.recognizer import Recognizer, RecognizerConfig, feature_spec_from_names
+from workmate.sim import SUBJECTS, KinectConfig, load_scene
+from workmate.task import load_task, task_from_dict
+
+TASK = load_task("desktop_assembly")
+SCENE = load_scene("desktop_cell")
+MODEL = default_motion_model()
+
+
+@pytest.fixture(scope="module")
+def trial_p4():  # type: ignore[no-untyped-def]
+    return simulate_sensed(TASK, SCENE, SUBJECTS[0], 3, (7, 7, 7), KinectConfig())
+
+
+def run(rec: Recognizer, sensed, with_positions: bool = True):  # type: ignore[no-untyped-def]
+    rec.reset()
+    outs = []
+    for k in range(len(sensed)):
+        pos = {o: p[k] for o, p in sensed.object_positions.items()} if with_positions else None
+        outs.append((k, rec.step(sensed.pose_frame(k), pos)))
+    return [(k, o) for k, o in outs if o is not None]
+
+
+def test_recognizes_the_plan_and_corrects_actions(trial_p4) -> None:  # type: ignore[no-untyped-def]
+    rec = Recognizer(TASK, SCENE.object_positions, MODEL)
+    outs = run(rec, trial_p4)
+    assert len(outs) >= 0.95 * len(trial_p4)
+    for _, o in outs:
+        assert o.motion_posterior.sum() == pytest.approx(1.0)
+        assert o.best.object_posterior.sum() == pytest.approx(1.0)
+        assert o.plan.posterior.sum() == pytest.approx(1.0)
+        assert o.motion in TASK.motions and o.object in TASK.objects
+    assert outs[-1][1].plan.best == 3  # P4
+    truth = [(str(trial_p4.motion[k]), str(trial_p4.object[k])) for k, _ in outs]
+    corrected = np.mean(
+        [(o.corrected_action.motion, o.corrected_action.object) == t for (_, o), t in zip(outs, truth, strict=True)]
+    )
+    raw = np.mean([o.action == t for (_, o), t in zip(outs, truth, strict=True)])
+    assert corrected > 0.8
+    assert corrected >= raw - 0.02  # correction does not make things worse
+
+
+def test_bad_frames_are_dropped_counted_and_never_crash(trial_p4) -> None:  # type: ignore[no-untyped-def]
+    rec = Recognizer(TASK, SCENE.object_positions, MODEL)
+    f0, f1 = trial_p4.pose_frame(0), trial_p4.pose_frame(1)
+    assert rec.step(f0) is not None
+    assert rec.step(f0) is None  # duplicate timestamp
+    assert rec.step(PoseFrame(t=math.nan, joints=f1.joints, xyz=f1.xyz, valid=f1.valid)) is None
+    assert rec.step("not a frame") is None  # type: ignore[arg-type]
+    nan_arm = f1.xyz.copy()
+    nan_arm[f1.joints.index("wrist_right")] = np.nan
+    out = rec.step(PoseFrame(t=f1.t, joints=f1.joints, xyz=nan_arm, valid=f1.valid))
+    assert out is not None and out.repaired  # the wrist was held from the last frame
+    s = rec.stats
+    assert s.received == 5 and s.accepted == 2
+    assert s.dropped_duplicate == 1 and s.dropped_bad_time == 1 and s.dropped_malformed == 1
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            st.floats(allow_nan=True, allow_infinity=True, width=32),
+            st.lists(
+                st.one_of(st.floats(-1e6, 1e6, width=32), st.just(math.nan)),
+                min_size=3 * len(JOINTS),
+                max_size=3 * len(JOINTS),
+            ),
+        ),
+        min_size=1,
+        max_size=15,
+    )
+)
+def test_any_stream_of_frames_keeps_outputs_finite(frames: list[tuple[float, list[float]]]) -> None:
+    rec = Recognizer(TASK, SCENE.object_positions, MODEL)
+    for t, values in frames:
+        xyz = np.array(values, dtype=float).reshape(len(JOINTS), 3)
+        out = rec.step(PoseFrame(t=t, joints=JOINTS, xyz=xyz, valid=np.ones(len(JOINTS), dtype=bool)))
+        if out is not None:
+            assert np.isfinite(out.motion_posterior).all() and np.isfinite(out.plan.posterior).all()
+            assert out.task_posterior.sum() == pytest.approx(1.0)
+    s = rec.stats
+    assert s.received == len(frames) == s.accepted + s.dropped
+
+
+def test_several_tasks_the_task_posterior_finds_the_one_being_done(trial_p4) -> None:  # type: ignore[no-untyped-def]
+    doc = {
+        "name": "fans_only",
+        "motions": list(TASK.motions),
+        "objects": list(TASK.objects),
+        "actions": {
+            k: {"motion": a.motion, "object": a.object, "duration": a.duration}
+            for k, a in TASK.actions.items()
+            if k in ("H1", "H2", "H3", "H4", "H5", "H6")
+        },
+        "robot_actions": {
+            k: {"motion": r.motion, "object": r.object} for k, r in TASK.robot_actions.items() if k != "R3"
+        },
+        "subtasks": {
+            "cpu": {"steps": ["H1", {"action": "H2", "needs": "R1"}, "H3"]},
+            "sys": {"steps": ["H4", {"action": "H5", "needs": "R2"}, "H6"]},
+        },
+    }
+    other = task_from_dict(doc)
+    rec = Recognizer([other, TASK], SCENE.object_positions, MODEL)
+    outs = run(rec, trial_p4)
+    last = outs[-1][1]
+    assert last.best.task.name == "desktop_assembly"  # P4 tapes the cables, which fans_only cannot explain
+    assert last.task_posterior[1] > 0.9
+    assert len(last.tasks) == 2 and last.tasks[0].task.name == "fans_only"
+
+
+def test_objects_move_when_the_person_carries_them(trial_p4) -> None:  # type: ignore[no-untyped-def]
+    rec = Recognizer(TASK, SCENE.object_positions, MODEL, handover=SCENE.handover)
+    run(rec, trial_p4, with_positions=False)
+    moved = rec._tasks[0].positions["system_fan"]  # P4 fetches the system fan first
+    assert np.linalg.norm(moved - SCENE.object_positions["system_fan"]) > 0.1
+    assert np.linalg.norm(moved - SCENE.working_area) < 0.25
+    assert np.allclose(rec._tasks[0].scene_positions["scissors"], SCENE.handover)
+    rec.reset()
+    assert np.allclose(rec._tasks[0].positions["system_fan"], SCENE.object_positions["system_fan"])
+
+
+def test_feature_spec_from_names() -> None:
+    assert feature_spec_from_names(FULL_FEATURES.names) == FULL_FEATURES
+    assert feature_spec_from_names(WRIST_FEATURES.names) == WRIST_FEATURES
+    with pytest.raises(ConfigError, match="not a feature set"):
+        feature_spec_from_names(("wrist_right.vx", "wrist_right.x"))
+
+
+def test_configuration_errors() -> None:
+    with pytest.raises(ConfigError, match="at least one task"):
+        Recognizer([], SCENE.object_positions, MODEL)
+    with pytest.raises(ConfigError, match="task names must differ"):
+        Recognizer([TASK, TASK], SCENE.object_positions, MODEL)
+    with pytest.raises(ConfigError, match=r"no start position for objects \['cpu_fan'\]"):
+        Recognizer(TASK, {k: v for k, v in SCENE.object_positions.items() if k != "cpu_fan"}, MODEL)
+    with pytest.raises(ConfigError, match="task_prior"):
+        Recognizer(TASK, SCENE.object_positions, MODEL, RecognizerConfig(task_prior=(1.0, 1.0)))
+    with pytest.raises(ConfigError, match="velocity_smoothing"):
+        RecognizerConfig(velocity_smoothing=1.0)
