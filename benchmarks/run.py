@@ -473,6 +473,71 @@ def print_dtw(results: Sequence[DtwResult]) -> None:
             )
 
 
+# -- 3. the whole recognizer ----------------------------------------------------------------------------------
+TARGET_US_RECOGNIZER = 1000.0  # 1 ms per frame, the issue's aim
+
+
+@dataclass
+class RecognizerResult:
+    frames: int
+    median_us: float
+    p99_us: float
+    mean_us: float
+    target_us: float
+    median_met: bool
+
+
+def bench_recognizer(repeats: int) -> RecognizerResult:
+    """Per-frame cost of ``Recognizer.step`` (cleaning, features, LSTM, object filter, plan inference) on simulated
+    desktop-assembly trials as the Kinect model delivers them, with the default configuration."""
+    from workmate.experiments.recognition import default_motion_model, simulate_sensed
+    from workmate.recognition.recognizer import Recognizer
+    from workmate.sim import SUBJECTS, KinectConfig, load_scene
+
+    task, scene = load_task("desktop_assembly"), load_scene("desktop_cell")
+    rec = Recognizer(task, scene.object_positions, default_motion_model(), handover=scene.handover)
+    clock = time.perf_counter_ns
+    times: list[int] = []
+    for r in range(repeats):
+        sensed = simulate_sensed(task, scene, SUBJECTS[r % len(SUBJECTS)], r % 6, (99, r), KinectConfig())
+        frames = [sensed.pose_frame(k) for k in range(len(sensed))]
+        rec.reset()
+        gc.collect()
+        for f in frames:
+            t0 = clock()
+            rec.step(f)
+            times.append(clock() - t0)
+    us = np.array(times[50:]) / 1e3
+    median = float(np.median(us))
+    return RecognizerResult(
+        frames=len(us),
+        median_us=median,
+        p99_us=float(np.percentile(us, 99)),
+        mean_us=float(np.mean(us)),
+        target_us=TARGET_US_RECOGNIZER,
+        median_met=median < TARGET_US_RECOGNIZER,
+    )
+
+
+def print_recognizer(r: RecognizerResult) -> None:
+    print("\n3. the whole recognizer per frame (us), desktop_assembly, default configuration, simulated Kinect frames")
+    print(
+        table(
+            ["frames", "median", "p99", "mean", "target", "median met"],
+            [
+                [
+                    f"{r.frames:,}",
+                    f"{r.median_us:.1f}",
+                    f"{r.p99_us:.1f}",
+                    f"{r.mean_us:.1f}",
+                    f"< {r.target_us:,.0f}",
+                    yes_no(r.median_met),
+                ]
+            ],
+        )
+    )
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0] if __doc__ else None)
     parser.add_argument("--quick", action="store_true", help="small frame counts, a few seconds in all (smoke use)")
@@ -524,6 +589,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         dtws = [bench_dtw(desktop, n, rng, stride=args.dtw_stride, repeats=repeats) for n in dtw_frames]
     print_dtw(dtws)
     share_dtw.report()
+    with Contention() as share_rec:
+        recog = bench_recognizer(1 if args.quick else 4)
+    print_recognizer(recog)
+    share_rec.report()
     elapsed = (dt.datetime.now().astimezone() - started).total_seconds()
     print(f"\ndone in {elapsed:.1f} s")
 
@@ -535,7 +604,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             "seed": args.seed,
             "environment": env,
             "load_average_1min_at_start": load,
-            "contention": {"step": share_step.to_dict(), "dtw_vs_dtw_python": share_dtw.to_dict()},
+            "contention": {
+                "step": share_step.to_dict(),
+                "dtw_vs_dtw_python": share_dtw.to_dict(),
+                "recognizer": share_rec.to_dict(),
+            },
             "stream": {"noise": NOISE, "hold_frames": [MIN_HOLD, MAX_HOLD]},
             "targets": {
                 "step_us_6_plans": TARGET_US_6_PLANS,
@@ -544,6 +617,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             },
             "step": [asdict(r) for r in steps],
             "dtw_vs_dtw_python": [asdict(r) for r in dtws],
+            "recognizer": asdict(recog),
             "elapsed_s": elapsed,
         }
         args.json.parent.mkdir(parents=True, exist_ok=True)
