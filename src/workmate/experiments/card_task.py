@@ -13,8 +13,8 @@ Three results:
    the 1-nearest-neighbour reference of the data set's README (0.405 / 0.529 / 0.860).
 2. **Target-object estimation** on actor B's "take" clips: the Bayesian filter, fed the classifier's motion
    posterior (action posteriors summed per motion), the wrist and its velocity, with each object placed where
-   actor A's train clips of taking it end (the place the training data shows). Accuracy against the share of
-   the clip seen.
+   actor A's train clips of taking it end (the place the training data shows). The filter's ``beta`` is chosen
+   on actor A's validation take clips (:data:`OBJECT_BETAS`). Accuracy against the share of the clip seen.
 3. **Plan recognition** over the 6 plans of the card task on sequences chained from actor B's real clips in
    plan order (a clip of each step's action, drawn at random among actor B's clips of that action). The clips
    were recorded one by one, so the chained wrist jumps between clips; that is a property of this construction,
@@ -35,7 +35,7 @@ import numpy.typing as npt
 from workmate.perception.card_task import CardClip, CardTaskData, load_card_task
 from workmate.perception.features import WRIST_FEATURES, extract_features
 from workmate.recognition.motion import MotionClassifier, MotionModel, train_motion_model
-from workmate.recognition.objects import ObjectFilter
+from workmate.recognition.objects import ObjectFilter, ObjectFilterConfig
 from workmate.recognition.plan_inference import PlanInference, PlanInferenceConfig
 from workmate.task.loader import load_task
 from workmate.task.model import Task
@@ -46,6 +46,8 @@ OBSERVED = (0.3, 0.5, 1.0)
 #: 1-NN on 20-point resampled xyz, actor A -> actor B (shared/data/card_task/README.md).
 NN_REFERENCE = (0.405, 0.529, 0.860)
 F_BETA = 0.5
+#: Boltzmann betas tried for the object filter; the best on actor A's validation take clips is used.
+OBJECT_BETAS = (0.5, 1.0, 2.0, 5.0)
 
 
 @dataclass(frozen=True)
@@ -99,6 +101,21 @@ def _prf(y_true: Sequence[int], y_pred: Sequence[int], n: int) -> dict[str, list
     return {"precision": prec, "recall": rec, "f05": f05}
 
 
+def _object_track(
+    task: Task, clip: CardClip, post: FloatArray, places: dict[str, FloatArray], config: ObjectFilterConfig
+) -> list[str]:
+    """The object filter's estimate at every frame of a clip, fed the classifier's motion posterior."""
+    motion_of = np.array([task.motion_index[a.motion] for a in task.actions.values()])
+    filt = ObjectFilter(task, config)
+    out = []
+    for k in range(len(clip)):
+        q = np.zeros(len(task.motions))
+        np.add.at(q, motion_of, post[k])  # action posterior summed per motion
+        v = (clip.xyz[k] - clip.xyz[k - 1]) * clip.rate_hz if k else np.zeros(3)
+        out.append(filt.step(q, clip.xyz[k], v, places).object)
+    return out
+
+
 def object_places(data: CardTaskData, task: Task) -> dict[str, FloatArray]:
     """Where each taken object lies: the mean final wrist position of actor A's train clips taking it."""
     out: dict[str, FloatArray] = {}
@@ -118,6 +135,7 @@ class CardTaskResult:
     classes: list[str]
     object_accuracy: list[float]
     object_clips: int
+    object_beta: float
     pr_accuracy: float
     pr_accuracy_paper_reference: float
     chains: int
@@ -143,23 +161,25 @@ def run_card_task(cfg: CardTaskConfig | None = None) -> CardTaskResult:
         truth = [c.action_id for c in test]
         acc.append(float(np.mean(np.array(pred) == np.array(truth))))
         per_class.append(_prf(truth, pred, len(task.actions)))
-    # 2. target objects of the take clips
+    # 2. target objects of the take clips (beta chosen on actor A's validation clips)
     places = object_places(data, task)
-    actions = list(task.actions.values())
-    motion_of = np.array([task.motion_index[a.motion] for a in actions])
-    obj_ok = np.zeros(len(OBSERVED))
-    take = [(c, p) for c, p in zip(test, posts, strict=True) if c.motion == "taking"]
-    for clip, post in take:
-        filt = ObjectFilter(task)
-        est_by_k = []
-        for k in range(len(clip)):
-            q = np.zeros(len(task.motions))
-            np.add.at(q, motion_of, post[k])
-            v = (clip.xyz[k] - clip.xyz[k - 1]) * clip.rate_hz if k else np.zeros(3)
-            est_by_k.append(filt.step(q, clip.xyz[k], v, places).object)
-        for i, f in enumerate(OBSERVED):
-            obj_ok[i] += est_by_k[max(1, int(np.ceil(f * len(clip)))) - 1] == clip.object
+    valid = data.splits["valid"]
+    valid_posts = [clf.predict(_clip_features(c)) for c in valid]
+
+    def object_accuracy(clips: list[CardClip], posteriors: list[FloatArray], beta: float) -> FloatArray:
+        ok = np.zeros(len(OBSERVED))
+        takes = [(c, p) for c, p in zip(clips, posteriors, strict=True) if c.motion == "taking"]
+        for clip, post in takes:
+            seen = _object_track(task, clip, post, places, ObjectFilterConfig(beta=beta))
+            for i, f in enumerate(OBSERVED):
+                ok[i] += seen[max(1, int(np.ceil(f * len(clip)))) - 1] == clip.object
+        return ok / max(len(takes), 1)
+
+    beta = max(OBJECT_BETAS, key=lambda b: (object_accuracy(valid, valid_posts, b)[-1], -b))
+    obj_acc = object_accuracy(test, posts, beta)
+    n_take = sum(c.motion == "taking" for c in test)
     # 3. plan recognition on chained clips of actor B
+    actions = list(task.actions.values())
     by_action: dict[str, list[int]] = {}
     for i, c in enumerate(test):
         by_action.setdefault(c.action, []).append(i)
@@ -189,8 +209,9 @@ def run_card_task(cfg: CardTaskConfig | None = None) -> CardTaskResult:
         nn_reference=list(NN_REFERENCE),
         per_class=per_class,
         classes=list(task.actions),
-        object_accuracy=list(obj_ok / max(len(take), 1)),
-        object_clips=len(take),
+        object_accuracy=[float(v) for v in obj_acc],
+        object_clips=n_take,
+        object_beta=beta,
         pr_accuracy=pr["expanded"],
         pr_accuracy_paper_reference=pr["paper"],
         chains=cfg.chains_per_plan * len(task.plans),
@@ -206,7 +227,9 @@ def format_table(r: CardTaskResult) -> str:
     for i, f in enumerate(r.observed):
         acc, ref, obj = 100 * r.accuracy[i], 100 * r.nn_reference[i], 100 * r.object_accuracy[i]
         lines.append(f"  {100 * f:5.0f}% {acc:8.1f}% {ref:8.1f}% {obj:6.1f}%")
-    lines.append(f"  object estimation on {r.object_clips} take clips of actor B")
+    lines.append(
+        f"  object estimation on {r.object_clips} take clips of actor B (beta {r.object_beta:g}, chosen on A's valid)"
+    )
     lines.append("  per class at 100 %: precision / recall / F0.5")
     pc = r.per_class[-1]
     for c, name in enumerate(r.classes):
