@@ -7,10 +7,11 @@ class WorkmateError(Exception):
     """Root of every error workmate raises on purpose."""
 
 
-class TaskFileError(WorkmateError, ValueError):
-    """A task file (or a task built in Python) is malformed.
+class FileFormatError(WorkmateError, ValueError):
+    """A configuration file (or the same content built in Python) is malformed.
 
-    The message names the source (file path or ``<python>``), the field, what was given and what is allowed.
+    The message names the source (file path, ``<builtin:name>`` or ``<python>``), the field, what was given and
+    what is allowed.
     """
 
     def __init__(self, source: str, field: str, message: str) -> None:
@@ -18,6 +19,14 @@ class TaskFileError(WorkmateError, ValueError):
         self.field = field
         self.detail = message
         super().__init__(f"{source}: {field}: {message}")
+
+
+class TaskFileError(FileFormatError):
+    """A task file (or a task built in Python) is malformed."""
+
+
+class SceneFileError(FileFormatError):
+    """A scene file (or a scene built in Python) is malformed."""
 
 
 class UnknownActionError(WorkmateError, ValueError):

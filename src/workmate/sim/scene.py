@@ -33,16 +33,15 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import numpy as np
 import numpy.typing as npt
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from workmate.errors import WorkmateError
+from workmate.errors import SceneFileError
+from workmate.yamlfile import read_yaml
 
 if TYPE_CHECKING:
     from workmate.task.model import Task
@@ -65,20 +64,6 @@ _POINT_FIELDS = {
 
 #: Slack (m) for "on the table" checks, so that a position written exactly on an edge passes.
 _EPS = 1e-9
-
-
-class SceneFileError(WorkmateError, ValueError):
-    """A scene file (or a scene built in Python) is malformed.
-
-    The message names the source (file path, ``<builtin:name>`` or ``<python>``), the field, what was given and
-    what is allowed.
-    """
-
-    def __init__(self, source: str, field: str, message: str) -> None:
-        self.source = source
-        self.field = field
-        self.detail = message
-        super().__init__(f"{source}: {field}: {message}")
 
 
 # -- the scene ---------------------------------------------------------------------------------------------
@@ -376,52 +361,7 @@ def scene_from_dict(data: object, source: str = "<dict>") -> Scene:
     )
 
 
-class _UniqueKeyLoader(yaml.SafeLoader):
-    """SafeLoader that rejects duplicate mapping keys instead of keeping the last one."""
-
-
-def _construct_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
-    seen: set[Any] = set()
-    for key_node, _ in node.value:
-        key = loader.construct_object(key_node, deep=deep)
-        if key in seen:
-            raise yaml.constructor.ConstructorError(
-                None, None, f"duplicate key {key!r} (each name may appear once)", key_node.start_mark
-            )
-        seen.add(key)
-    return dict(loader.construct_mapping(node, deep=deep))
-
-
-_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
-
-
 def load_scene(name_or_path: str | Path) -> Scene:
     """Load a built-in scene by name (``desktop_cell``) or a scene file by path."""
-    key = str(name_or_path)
-    if key in BUILTIN_SCENES:
-        source = f"<builtin:{key}>"
-        text = resources.files("workmate.sim").joinpath("builtin", f"{key}.yaml").read_text(encoding="utf-8")
-    else:
-        path = Path(name_or_path)
-        source = str(path)
-        if not path.is_file():
-            raise SceneFileError(
-                source,
-                "(file)",
-                f"no such scene file; give a path or one of the built-in scenes: {', '.join(BUILTIN_SCENES)}",
-            )
-        try:
-            text = path.read_text(encoding="utf-8")
-        except UnicodeDecodeError as exc:
-            raise SceneFileError(source, "(file)", f"not UTF-8 text ({exc.reason} at byte {exc.start})") from None
-        except OSError as exc:
-            raise SceneFileError(source, "(file)", f"cannot be read: {exc.strerror or exc}") from None
-    loader = _UniqueKeyLoader(text)
-    loader.name = source  # error marks name the file, not "<unicode string>"
-    try:
-        data = loader.get_single_data()
-    except yaml.YAMLError as exc:
-        raise SceneFileError(source, "(yaml)", f"not valid YAML: {exc}") from None
-    finally:
-        loader.dispose()
+    data, source = read_yaml(name_or_path, "workmate.sim", BUILTIN_SCENES, "scene", SceneFileError)
     return scene_from_dict(data, source)

@@ -26,36 +26,15 @@ drops). Every problem raises :class:`~workmate.errors.TaskFileError` naming the 
 
 from __future__ import annotations
 
-from importlib import resources
 from pathlib import Path
-from typing import Any
 
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from workmate.errors import TaskFileError
 from workmate.task.model import DEFAULT_MAX_PLANS, Action, RobotAction, Step, Subtask, Task
+from workmate.yamlfile import read_yaml
 
 BUILTIN_TASKS = ("desktop_assembly", "card_task")
-
-
-class _UniqueKeyLoader(yaml.SafeLoader):
-    """SafeLoader that rejects duplicate mapping keys instead of keeping the last one."""
-
-
-def _construct_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
-    seen: set[Any] = set()
-    for key_node, _ in node.value:
-        key = loader.construct_object(key_node, deep=deep)
-        if key in seen:
-            raise yaml.constructor.ConstructorError(
-                None, None, f"duplicate key {key!r} (each name may appear once)", key_node.start_mark
-            )
-        seen.add(key)
-    return dict(loader.construct_mapping(node, deep=deep))
-
-
-_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
 
 
 class _Strict(BaseModel):
@@ -161,32 +140,5 @@ def task_from_dict(data: object, source: str = "<dict>") -> Task:
 
 def load_task(name_or_path: str | Path) -> Task:
     """Load a built-in task by name (``desktop_assembly``, ``card_task``) or a task file by path."""
-    text: str
-    key = str(name_or_path)
-    if key in BUILTIN_TASKS:
-        source = f"<builtin:{key}>"
-        text = resources.files("workmate.task").joinpath("builtin", f"{key}.yaml").read_text(encoding="utf-8")
-    else:
-        path = Path(name_or_path)
-        source = str(path)
-        if not path.is_file():
-            raise TaskFileError(
-                source,
-                "(file)",
-                f"no such task file; give a path or one of the built-in tasks: {', '.join(BUILTIN_TASKS)}",
-            )
-        try:
-            text = path.read_text(encoding="utf-8")
-        except UnicodeDecodeError as exc:
-            raise TaskFileError(source, "(file)", f"not UTF-8 text ({exc.reason} at byte {exc.start})") from None
-        except OSError as exc:
-            raise TaskFileError(source, "(file)", f"cannot be read: {exc.strerror or exc}") from None
-    loader = _UniqueKeyLoader(text)
-    loader.name = source  # error marks name the file, not "<unicode string>"
-    try:
-        data = loader.get_single_data()
-    except yaml.YAMLError as exc:
-        raise TaskFileError(source, "(yaml)", f"not valid YAML: {exc}") from None
-    finally:
-        loader.dispose()
+    data, source = read_yaml(name_or_path, "workmate.task", BUILTIN_TASKS, "task", TaskFileError)
     return task_from_dict(data, source)
