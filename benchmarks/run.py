@@ -538,6 +538,70 @@ def print_recognizer(r: RecognizerResult) -> None:
     )
 
 
+# -- 4. trajectory prediction ----------------------------------------------------------------------------------
+TARGET_US_PREDICTION = 300.0  # one prediction plus one adaptation step, the issue's aim
+
+
+@dataclass
+class PredictionBench:
+    frames: int
+    median_us: float
+    p99_us: float
+    updates: int
+    target_us: float
+    median_met: bool
+
+
+def bench_prediction(repeats: int) -> PredictionBench:
+    """Per-frame cost of the adapted network predictor (observe, predict, and the RLS-PAA update when a target
+    window completes), on simulated Kinect frames of the desktop task; the median is over the frames that
+    made one prediction and one adaptation step."""
+    from workmate.experiments.prediction import default_trajectory_model
+    from workmate.experiments.recognition import simulate_sensed
+    from workmate.prediction import DEFAULT_ADAPTATION, LabeledTrajectory, NetworkPredictor
+    from workmate.sim import SUBJECTS, KinectConfig, load_scene
+
+    task, scene = load_task("desktop_assembly"), load_scene("desktop_cell")
+    model = default_trajectory_model()
+    clock = time.perf_counter_ns
+    both: list[int] = []
+    for r in range(repeats):
+        sensed = simulate_sensed(task, scene, SUBJECTS[r % len(SUBJECTS)], r % 6, (98, r), KinectConfig())
+        ep = LabeledTrajectory.from_sensed(sensed)
+        pred = NetworkPredictor(model, DEFAULT_ADAPTATION)
+        P = ep.select(pred.joints)
+        gc.collect()
+        for k in range(len(ep)):
+            before = pred.adapter.stats.updates if pred.adapter is not None else 0
+            t0 = clock()
+            pred.observe(float(ep.t[k]), P[k], ep.motion[k], ep.object[k])
+            out = pred.predict()
+            dt = clock() - t0
+            after = pred.adapter.stats.updates if pred.adapter is not None else 0
+            if out is not None and after > before:
+                both.append(dt)
+    us = np.array(both) / 1e3
+    median = float(np.median(us))
+    return PredictionBench(
+        frames=len(us),
+        median_us=median,
+        p99_us=float(np.percentile(us, 99)),
+        updates=len(us),
+        target_us=TARGET_US_PREDICTION,
+        median_met=median < TARGET_US_PREDICTION,
+    )
+
+
+def print_prediction(r: PredictionBench) -> None:
+    print("\n4. trajectory prediction: one observe + predict + RLS-PAA update (us), adapted network, desktop frames")
+    print(
+        table(
+            ["frames timed", "median", "p99", "target", "median met"],
+            [[f"{r.frames:,}", f"{r.median_us:.1f}", f"{r.p99_us:.1f}", f"< {r.target_us:,.0f}", yes_no(r.median_met)]],
+        )
+    )
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0] if __doc__ else None)
     parser.add_argument("--quick", action="store_true", help="small frame counts, a few seconds in all (smoke use)")
@@ -593,6 +657,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         recog = bench_recognizer(1 if args.quick else 4)
     print_recognizer(recog)
     share_rec.report()
+    with Contention() as share_pred:
+        pred = bench_prediction(1 if args.quick else 4)
+    print_prediction(pred)
+    share_pred.report()
     elapsed = (dt.datetime.now().astimezone() - started).total_seconds()
     print(f"\ndone in {elapsed:.1f} s")
 
@@ -608,6 +676,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 "step": share_step.to_dict(),
                 "dtw_vs_dtw_python": share_dtw.to_dict(),
                 "recognizer": share_rec.to_dict(),
+                "prediction": share_pred.to_dict(),
             },
             "stream": {"noise": NOISE, "hold_frames": [MIN_HOLD, MAX_HOLD]},
             "targets": {
@@ -618,6 +687,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             "step": [asdict(r) for r in steps],
             "dtw_vs_dtw_python": [asdict(r) for r in dtws],
             "recognizer": asdict(recog),
+            "prediction": asdict(pred),
             "elapsed_s": elapsed,
         }
         args.json.parent.mkdir(parents=True, exist_ok=True)

@@ -258,6 +258,54 @@ def train_motion(
     typer.echo(f"wrote {out}: {info.get('description', '')}; validation accuracy {info.get('valid_accuracy', 'n/a')}")
 
 
+@train_app.command("trajectory")
+def train_trajectory(
+    out: Annotated[Path, typer.Option(help="Where to write the model (.npz, weights only).")] = Path(
+        "desktop_trajectory.npz"
+    ),
+    seed: Annotated[int, typer.Option(help="Seed of the simulated subjects, trials and training.")] = 0,
+    subjects: Annotated[int, typer.Option(help="Simulated training subjects (none of S1..S8).")] = 12,
+    trials: Annotated[int, typer.Option(help="Trials per training subject.")] = 2,
+    epochs: Annotated[int, typer.Option(help="Training epochs (the best on validation subjects is kept).")] = 60,
+) -> None:
+    """Train the trajectory transition network (the shipped default: `workmate train trajectory --seed 0`)."""
+    from workmate.experiments import prediction as pr
+    from workmate.prediction.network import save_trajectory_model
+
+    try:
+        cfg = pr.PredictionConfig(seed=seed, train_subjects=subjects, trials_per_subject=trials, epochs=epochs)
+        model = pr.train_desktop_trajectory_model(cfg)
+        save_trajectory_model(model, out)
+    except WorkmateError as exc:
+        raise _fail(exc) from None
+    typer.echo(f"wrote {out}: {model.info.get('description', '')}")
+
+
+@experiment_app.command("prediction")
+def experiment_prediction(
+    seed: Annotated[int, typer.Option(help="Random seed of the simulated trials and the card-task training.")] = 0,
+    trials: Annotated[int, typer.Option(help="Evaluation trials per simulated subject.")] = 2,
+    card_task: Annotated[bool, typer.Option(help="Also evaluate on the card-task recordings (if present).")] = True,
+    model: Annotated[Path | None, typer.Option(help="A trajectory model file (default: the shipped one).")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the results as JSON on stdout.")] = False,
+    out: Annotated[Path | None, typer.Option(help="Write prediction.json and a PNG of one episode.")] = None,
+) -> None:
+    """Trajectory prediction 1 s ahead, with and without online adaptation, simulated and real."""
+    from workmate.experiments import prediction as pr
+
+    cfg = pr.PredictionConfig(
+        seed=seed, eval_trials_per_subject=trials, card_task=card_task, model=None if model is None else str(model)
+    )
+    try:
+        result, figure = pr.run_prediction(cfg)
+    except WorkmateError as exc:
+        raise _fail(exc) from None
+    typer.echo(json.dumps(result.to_json(), indent=2) if as_json else pr.format_table(result))
+    if out is not None:
+        paths = pr.write_report(result, cfg, figure, out)
+        err.print(f"wrote {paths['json']} and {paths['figure']}", highlight=False)
+
+
 def _train_from_recordings(paths: list[Path], features: str, epochs: int, seed: int) -> Any:
     """Train on user recordings: every frame labelled with its motion; the last recording validates."""
     import numpy as np

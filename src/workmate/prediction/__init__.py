@@ -1,5 +1,66 @@
-"""Trajectory prediction: the online adaptation of a network's output layer (RLS-PAA)."""
+"""Trajectory prediction: the transition network, its RLS-PAA adaptation, baselines, uncertainty radius."""
 
+from workmate.prediction.network import (
+    LabeledTrajectory,
+    TrajectoryModel,
+    TrajectoryModelError,
+    TrajectoryNet,
+    TrajectorySamples,
+    TrajectorySpec,
+    load_trajectory_model,
+    make_samples,
+    save_trajectory_model,
+    train_trajectory_model,
+)
+from workmate.prediction.predictors import (
+    DEFAULT_ADAPTATION,
+    ConstantAcceleration,
+    ConstantPosition,
+    ConstantVelocity,
+    DisplacementErrors,
+    HistoryPredictor,
+    NetworkPredictor,
+    Prediction,
+    PredictionError,
+    Predictor,
+    PredictorStats,
+    calibrate_radius,
+    collect_predictions,
+    coverage,
+    displacement_errors,
+    run_predictor,
+)
 from workmate.prediction.rls import RLSAdapter, RLSConfig, RLSStats, rls_step
 
-__all__ = ["RLSAdapter", "RLSConfig", "RLSStats", "rls_step"]
+__all__ = [
+    "DEFAULT_ADAPTATION",
+    "ConstantAcceleration",
+    "ConstantPosition",
+    "ConstantVelocity",
+    "DisplacementErrors",
+    "HistoryPredictor",
+    "LabeledTrajectory",
+    "NetworkPredictor",
+    "Prediction",
+    "PredictionError",
+    "Predictor",
+    "PredictorStats",
+    "RLSAdapter",
+    "RLSConfig",
+    "RLSStats",
+    "TrajectoryModel",
+    "TrajectoryModelError",
+    "TrajectoryNet",
+    "TrajectorySamples",
+    "TrajectorySpec",
+    "calibrate_radius",
+    "collect_predictions",
+    "coverage",
+    "displacement_errors",
+    "load_trajectory_model",
+    "make_samples",
+    "rls_step",
+    "run_predictor",
+    "save_trajectory_model",
+    "train_trajectory_model",
+]

@@ -1,0 +1,387 @@
+"""Human trajectory prediction with online adaptation (paper Section IV, VI.C; Cheng et al., ACC 2019).
+
+Two data sets, the same predictors behind one interface (:mod:`workmate.prediction.predictors`):
+constant position, constant velocity, constant acceleration, the transition network frozen, and the network
+with RLS-PAA on its output layer.
+
+``simulated``
+    The network (3 x 40 tanh, past 1 s -> next 1 s of shoulder, elbow and wrist at 10 Hz, plus the action label)
+    is trained on simulated *training* subjects (drawn as in the recognition experiment, none of S1..S8), chosen
+    and its uncertainty radius calibrated on validation subjects, and evaluated on S1..S8: each a new person, as
+    a deployed robot meets one. One predictor per subject runs through that subject's trials (the adapter keeps
+    what it learned; the history is cleared between trials). Inputs are the Kinect model's noisy frames; errors
+    are against the true joints. Labels are the true actions (an oracle recognizer; the integrated episode will
+    feed the recognizer's).
+``card_task``
+    Real wrist trajectories (``shared/data/card_task``; skipped when absent): trained on actor A (train split;
+    valid for model choice and the radius), evaluated on actor B over the test stream, clip after clip, in
+    recording order (clip time stamps) and shuffled. The recording comes in blocks of repeats of one action,
+    which favours adaptation; the shuffled order shows how much of the gain that is. Windows need 2 s of a clip
+    (1 s of history, 1 s to predict).
+
+Reported per predictor: ADE and FDE (m) at 0.5 s and 1 s, and the share of true positions inside the calibrated
+95 % radius; ``adaptation_gain``: the relative reduction of the 1 s ADE of the adapted network against the frozen
+one (the upstream authors report more than 28 % on the card task).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from functools import partial
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from workmate.errors import DataNotFoundError
+from workmate.prediction.network import (
+    LabeledTrajectory,
+    TrajectoryModel,
+    TrajectorySpec,
+    load_trajectory_model,
+    make_samples,
+    train_trajectory_model,
+)
+from workmate.prediction.predictors import (
+    ConstantAcceleration,
+    ConstantPosition,
+    ConstantVelocity,
+    HistoryPredictor,
+    NetworkPredictor,
+    Prediction,
+    Predictor,
+    calibrate_radius,
+    coverage,
+    displacement_errors,
+    run_predictor,
+)
+from workmate.prediction.rls import RLSConfig
+
+PREDICTORS = ("constant_position", "constant_velocity", "constant_acceleration", "network", "network_rls")
+DEFAULT_MODEL = "desktop_trajectory.npz"
+#: The upstream card-task paper (arXiv:1909.05089): adaptation lowers the new actor's error by more than 28 %.
+UPSTREAM_ADAPTATION_GAIN = 0.28
+
+
+def default_trajectory_model() -> TrajectoryModel:
+    """The trajectory model shipped in the package (``workmate train trajectory --seed 0``)."""
+    ref = resources.files("workmate.prediction").joinpath("models", DEFAULT_MODEL)
+    with resources.as_file(ref) as path:
+        return load_trajectory_model(path)
+
+
+@dataclass(frozen=True)
+class PredictionConfig:
+    seed: int = 0
+    train_subjects: int = 12
+    valid_subjects: int = 3
+    trials_per_subject: int = 2
+    eval_trials_per_subject: int = 2
+    epochs: int = 60
+    lam: float = 0.999
+    stride: int = 3  # predict at every 3rd frame (10 Hz at 30 Hz frames)
+    card_task: bool = True
+    card_data: str | None = None
+    model: str | None = None  # a trajectory model file for the simulated set; None: the shipped default
+    rls: RLSConfig | None = None  # None: chosen on the validation episodes from RLS_GRID
+
+
+def _episodes(cfg: PredictionConfig, subjects: Sequence[Any], trials: int, stream: int) -> list[LabeledTrajectory]:
+    from workmate.experiments.recognition import simulate_sensed
+    from workmate.sim import KinectConfig, load_scene
+    from workmate.task import load_task
+
+    task, scene = load_task("desktop_assembly"), load_scene("desktop_cell")
+    out = []
+    for si, subject in enumerate(subjects):
+        for trial in range(trials):
+            g = (si + trial) % len(task.plans)
+            sensed = simulate_sensed(task, scene, subject, g, (cfg.seed, 200 + stream, si, trial), KinectConfig())
+            out.append(LabeledTrajectory.from_sensed(sensed))
+    return out
+
+
+def desktop_spec() -> TrajectorySpec:
+    from workmate.task import load_task
+
+    task = load_task("desktop_assembly")
+    return TrajectorySpec(motions=task.motions, objects=task.objects)
+
+
+def train_desktop_trajectory_model(cfg: PredictionConfig | None = None) -> TrajectoryModel:
+    """The shipped default: trained on simulated training subjects, chosen on validation subjects."""
+    from workmate.experiments.recognition import training_subjects
+
+    cfg = cfg or PredictionConfig()
+    rng = np.random.default_rng([cfg.seed, 10])
+    train = _episodes(cfg, training_subjects(cfg.train_subjects, rng, "T"), cfg.trials_per_subject, 1)
+    valid = _episodes(cfg, training_subjects(cfg.valid_subjects, rng, "V"), cfg.trials_per_subject, 2)
+    spec = desktop_spec()
+    return train_trajectory_model(
+        make_samples(train, spec),
+        valid=make_samples(valid, spec),
+        epochs=cfg.epochs,
+        seed=cfg.seed,
+        description=(
+            f"simulated desktop_assembly: {cfg.train_subjects} training subjects x {cfg.trials_per_subject} trials, "
+            f"{cfg.valid_subjects} validation subjects; none of S1..S8; seed {cfg.seed}"
+        ),
+    )
+
+
+@dataclass(frozen=True)
+class PredictorResult:
+    ade_05s: float
+    fde_05s: float
+    ade_1s: float
+    fde_1s: float
+    coverage: float
+    predictions: int
+
+
+@dataclass(frozen=True)
+class DataSetResult:
+    predictors: dict[str, PredictorResult]
+    adaptation_gain: float
+    radius: dict[str, list[float]]
+    rls: dict[str, float]
+
+
+def _factories(
+    model: TrajectoryModel, radius: dict[str, Any] | None, rls: RLSConfig
+) -> dict[str, Callable[[], Predictor]]:
+    spec = model.spec
+
+    def r(name: str) -> Any:
+        return None if radius is None else radius[name]
+
+    return {
+        "constant_position": lambda: ConstantPosition(spec, radius=r("constant_position")),
+        "constant_velocity": lambda: ConstantVelocity(spec, radius=r("constant_velocity")),
+        "constant_acceleration": lambda: ConstantAcceleration(spec, radius=r("constant_acceleration")),
+        "network": lambda: NetworkPredictor(model, radius=r("network")),
+        "network_rls": lambda: NetworkPredictor(model, rls, radius=r("network_rls")),
+    }
+
+
+#: RLS-PAA settings tried on the validation episodes (forgetting factor, initial covariance scale).
+RLS_GRID = tuple((lam, F0) for lam in (0.99, 0.999) for F0 in (0.01, 0.1, 1.0))
+
+
+def _run_groups(
+    factory: Callable[[], Predictor], groups: Sequence[Sequence[LabeledTrajectory]], stride: int
+) -> tuple[list[Prediction], list[Any]]:
+    """One predictor per group, its history cleared between the group's episodes (an adapter keeps learning)."""
+    preds: list[Prediction] = []
+    truths: list[Any] = []
+    for group in groups:
+        predictor = factory()
+        for episode in group:
+            if isinstance(predictor, HistoryPredictor):
+                predictor.clear_history()
+            p, t = run_predictor(predictor, episode, stride=stride)
+            preds += p
+            truths += t
+    return preds, truths
+
+
+def choose_rls(model: TrajectoryModel, validation: Sequence[LabeledTrajectory], stride: int) -> RLSConfig:
+    """The RLS-PAA setting of :data:`RLS_GRID` with the lowest 1 s ADE on the validation episodes (run as one
+    stream, as a deployed predictor would)."""
+    best: tuple[float, RLSConfig] | None = None
+    for lam, F0 in RLS_GRID:
+        cfg = RLSConfig(lam=lam, F0=F0)
+        preds, truths = _run_groups(partial(NetworkPredictor, model, cfg), [validation], stride)
+        ade = displacement_errors(preds, truths).ade_1s
+        if best is None or ade < best[0]:
+            best = (ade, cfg)
+    assert best is not None
+    return best[1]
+
+
+def evaluate(
+    model: TrajectoryModel,
+    calibration: Sequence[LabeledTrajectory],
+    groups: Sequence[Sequence[LabeledTrajectory]],
+    rls: RLSConfig | None,
+    stride: int,
+) -> DataSetResult:
+    """Choose the RLS setting (if not given) and calibrate every predictor's radius on ``calibration``, then run
+    each predictor over ``groups`` and score."""
+    rls = rls or choose_rls(model, calibration, stride)
+    radius = {name: calibrate_radius(f, calibration, stride=stride) for name, f in _factories(model, None, rls).items()}
+    results = {}
+    for name, factory in _factories(model, radius, rls).items():
+        preds, truths = _run_groups(factory, groups, stride)
+        d = displacement_errors(preds, truths)
+        results[name] = PredictorResult(d.ade_05s, d.fde_05s, d.ade_1s, d.fde_1s, coverage(preds, truths), d.n)
+    gain = 1.0 - results["network_rls"].ade_1s / results["network"].ade_1s
+    radii = {k: [float(x) for x in v] for k, v in radius.items()}
+    return DataSetResult(results, gain, radii, {"lam": rls.lam, "F0": rls.F0})
+
+
+Figure = tuple[list[Prediction], LabeledTrajectory]
+
+
+def run_simulated(cfg: PredictionConfig) -> tuple[DataSetResult, Figure]:
+    from workmate.experiments.recognition import training_subjects
+    from workmate.sim import SUBJECTS
+
+    model = load_trajectory_model(cfg.model) if cfg.model else default_trajectory_model()
+    rng = np.random.default_rng([cfg.seed, 10])
+    training_subjects(cfg.train_subjects, rng, "T")  # the same draws as training: the next ones validate
+    calib = _episodes(cfg, training_subjects(cfg.valid_subjects, rng, "V"), cfg.trials_per_subject, 2)
+    groups = [_episodes(cfg, [s], cfg.eval_trials_per_subject, 3 + i) for i, s in enumerate(SUBJECTS)]
+    res = evaluate(model, calib, groups, cfg.rls, cfg.stride)
+    # the figure: the adapted network alone on S1's first trial
+    episode = groups[0][0]
+    adapted = NetworkPredictor(model, RLSConfig(lam=res.rls["lam"], F0=res.rls["F0"]))
+    preds, _ = run_predictor(adapted, episode, stride=cfg.stride)
+    return res, (preds, episode)
+
+
+def _card_episodes(clips: Sequence[Any]) -> list[LabeledTrajectory]:
+    out = []
+    for c in clips:
+        rec = c.to_recording()
+        out.append(
+            LabeledTrajectory(
+                t=rec.t,
+                joints=rec.joints,
+                positions=rec.xyz,
+                motion=tuple(rec.motion or ()),
+                object=tuple(rec.object or ()),
+            )
+        )
+    return out
+
+
+def run_card_task(cfg: PredictionConfig) -> dict[str, DataSetResult]:
+    """Actor A trains, actor B is predicted in recording order and shuffled; DataNotFoundError if absent."""
+    from workmate.perception.card_task import load_card_task
+    from workmate.task import load_task
+
+    data = load_card_task(Path(cfg.card_data) if cfg.card_data else None)
+    task = load_task("card_task")
+    spec = TrajectorySpec(joints=("wrist_right",), reference="wrist_right", motions=task.motions, objects=task.objects)
+    train, valid = _card_episodes(data.splits["train"]), _card_episodes(data.splits["valid"])
+    model = train_trajectory_model(
+        make_samples(train, spec),
+        valid=make_samples(valid, spec),
+        epochs=cfg.epochs,
+        seed=cfg.seed,
+        description=f"card task actor A, wrist only, seed {cfg.seed}",
+    )
+    test = data.splits["test"]
+    order = sorted(range(len(test)), key=lambda i: test[i].clip_id.split("_")[1])  # clip time stamps
+    shuffled = list(np.random.default_rng([cfg.seed, 11]).permutation(len(test)))
+    episodes = _card_episodes(test)
+    out = {}
+    for name, idx in (("recording_order", order), ("shuffled", shuffled)):
+        out[name] = evaluate(model, valid, [[episodes[i] for i in idx]], cfg.rls, 1)
+    return out
+
+
+@dataclass(frozen=True)
+class PredictionResult:
+    simulated: DataSetResult
+    card_task: dict[str, DataSetResult] | None
+    card_task_note: str
+
+    def to_json(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"simulated": asdict(self.simulated)}
+        if self.card_task is not None:
+            card = asdict(self.card_task["recording_order"])
+            card["shuffled"] = asdict(self.card_task["shuffled"])
+            card["upstream_adaptation_gain"] = UPSTREAM_ADAPTATION_GAIN
+            out["card_task"] = card
+        else:
+            out["card_task"] = {"skipped": self.card_task_note}
+        return out
+
+
+def run_prediction(cfg: PredictionConfig | None = None) -> tuple[PredictionResult, Figure]:
+    cfg = cfg or PredictionConfig()
+    sim, figure = run_simulated(cfg)
+    card, note = None, ""
+    if cfg.card_task:
+        try:
+            card = run_card_task(cfg)
+        except DataNotFoundError as exc:
+            note = f"card-task recordings not available: {exc}"
+    return PredictionResult(sim, card, note), figure
+
+
+def format_table(result: PredictionResult) -> str:
+    lines = []
+    sets: list[tuple[str, DataSetResult]] = [("simulated (S1..S8, new people)", result.simulated)]
+    if result.card_task is not None:
+        sets += [
+            ("card task, actor B, recording order", result.card_task["recording_order"]),
+            ("card task, actor B, shuffled clips", result.card_task["shuffled"]),
+        ]
+    for title, r in sets:
+        lines.append(title)
+        lines.append(
+            f"  {'predictor':<22} {'ADE 0.5s':>9} {'FDE 0.5s':>9} {'ADE 1s':>8} {'FDE 1s':>8} {'in radius':>9}"
+        )
+        for name, p in r.predictors.items():
+            lines.append(
+                f"  {name:<22} {100 * p.ade_05s:7.2f}cm {100 * p.fde_05s:7.2f}cm {100 * p.ade_1s:6.2f}cm "
+                f"{100 * p.fde_1s:6.2f}cm {100 * p.coverage:8.1f}%"
+            )
+        lines.append(
+            f"  adaptation gain (1 s ADE, adapted vs frozen network): {100 * r.adaptation_gain:.1f} % "
+            f"(RLS lam {r.rls['lam']:g}, F0 {r.rls['F0']:g}, chosen on validation)"
+        )
+    if result.card_task is None:
+        lines.append(f"card task skipped: {result.card_task_note}")
+    else:
+        gain = 100 * UPSTREAM_ADAPTATION_GAIN
+        lines.append(f"upstream (card task): adaptation lowers the new person's error by more than {gain:.0f} %")
+    return "\n".join(lines)
+
+
+def plot_episode(figure: Figure, path: Path) -> None:
+    """Predicted (one prediction a second) against true wrist trajectories over the first 20 s of one episode."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    preds, episode = figure
+    t_end = float(episode.t[0]) + 20.0
+    wrist = episode.select(("wrist_right",), truth=True)[:, 0]
+    keep = episode.t <= t_end
+    shown, last = [], -np.inf
+    for p in preds:
+        if p.t0 <= t_end and p.t0 >= last + 1.0:
+            shown.append(p)
+            last = p.t0
+    fig, axes = plt.subplots(3, 1, figsize=(10, 7), sharex=True)
+    j = preds[0].joints.index("wrist_right") if preds else 0
+    for axis, ax in enumerate(axes):
+        ax.plot(episode.t[keep], wrist[keep, axis], "k-", lw=1.2, label="true wrist")
+        for i, p in enumerate(shown):
+            label = "predicted, next 1 s" if i == 0 else None
+            ax.plot(p.times, p.positions[:, j, axis], "-", color="tab:orange", lw=1.2, label=label)
+            ax.plot(p.times[:1], p.positions[:1, j, axis], ".", color="tab:orange")
+        ax.set_ylabel(f"wrist {'xyz'[axis]} (m)")
+    axes[0].legend(loc="upper right", fontsize=8)
+    axes[-1].set_xlabel("time (s)")
+    fig.suptitle("network with RLS-PAA: predicted vs true wrist, S1's first trial (simulated)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def write_report(result: PredictionResult, cfg: PredictionConfig, figure: Figure, out: Path) -> dict[str, Path]:
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {"json": out / "prediction.json", "figure": out / "prediction.png"}
+    doc = {"experiment": "prediction", "seed": cfg.seed, "config": asdict(cfg), "results": result.to_json()}
+    paths["json"].write_text(json.dumps(doc, indent=2, default=str) + "\n", encoding="utf-8")
+    plot_episode(figure, paths["figure"])
+    return paths
