@@ -67,3 +67,24 @@ def test_cli_train_trajectory_smoke(tmp_path: Path) -> None:
     model = load_trajectory_model(out)
     assert model.info["epochs"] == 1
     NetworkPredictor(model, RLSConfig(F0=0.01))  # loads into a predictor
+
+
+def test_cli_train_trajectory_from_recordings(tmp_path: Path) -> None:
+    from workmate.experiments.recognition import simulate_sensed
+    from workmate.perception.files import Recording, save_recording
+    from workmate.sim import SUBJECTS, KinectConfig, load_scene
+    from workmate.task import load_task
+
+    task, scene = load_task("desktop_assembly"), load_scene("desktop_cell")
+    paths = []
+    for i in range(2):
+        s = simulate_sensed(task, scene, SUBJECTS[i], i, (4, i), KinectConfig())
+        rec = Recording(t=s.t, joints=s.joints, xyz=s.xyz, valid=s.valid, motion=tuple(str(m) for m in s.motion))
+        paths.append(tmp_path / f"r{i}.npz")
+        save_recording(rec, paths[-1])
+    out = tmp_path / "t.npz"
+    args = ["train", "trajectory", "--out", str(out), "--epochs", "1"]
+    res = runner.invoke(app, args + [a for p in paths for a in ("--recording", str(p))])
+    assert res.exit_code == 0, res.output
+    model = load_trajectory_model(out)
+    assert set(model.spec.motions) == set(task.motions) and model.spec.objects == ()

@@ -267,14 +267,21 @@ def train_trajectory(
     subjects: Annotated[int, typer.Option(help="Simulated training subjects (none of S1..S8).")] = 12,
     trials: Annotated[int, typer.Option(help="Trials per training subject.")] = 2,
     epochs: Annotated[int, typer.Option(help="Training epochs (the best on validation subjects is kept).")] = 60,
+    recording: Annotated[
+        list[Path] | None,
+        typer.Option(help="Train on these recordings (.npz/.csv; labels optional) instead; the last validates."),
+    ] = None,
 ) -> None:
     """Train the trajectory transition network (the shipped default: `workmate train trajectory --seed 0`)."""
     from workmate.experiments import prediction as pr
     from workmate.prediction.network import save_trajectory_model
 
     try:
-        cfg = pr.PredictionConfig(seed=seed, train_subjects=subjects, trials_per_subject=trials, epochs=epochs)
-        model = pr.train_desktop_trajectory_model(cfg)
+        if recording:
+            model = pr.train_from_recordings(recording, epochs=epochs, seed=seed)
+        else:
+            cfg = pr.PredictionConfig(seed=seed, train_subjects=subjects, trials_per_subject=trials, epochs=epochs)
+            model = pr.train_desktop_trajectory_model(cfg)
         save_trajectory_model(model, out)
     except WorkmateError as exc:
         raise _fail(exc) from None

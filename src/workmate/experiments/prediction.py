@@ -132,6 +132,35 @@ def train_desktop_trajectory_model(cfg: PredictionConfig | None = None) -> Traje
     )
 
 
+def train_from_recordings(paths: Sequence[Path], *, epochs: int = 60, seed: int = 0) -> TrajectoryModel:
+    """Train the network on a user's recordings (the default arm joints; the motion and object labels the files
+    carry, if any, become the label inputs). With several files the last one is the validation set."""
+    from workmate.perception.files import load_recording
+
+    recs = [load_recording(p) for p in paths]
+    motions = tuple(sorted({m for r in recs for m in (r.motion or ()) if m}))
+    objects = tuple(sorted({o for r in recs for o in (r.object or ()) if o}))
+    n = len(recs)
+    episodes = [
+        LabeledTrajectory(
+            t=r.t,
+            joints=r.joints,
+            positions=np.where(r.valid[..., None], r.xyz, np.nan),
+            motion=tuple(r.motion) if r.motion else (None,) * len(r),
+            object=tuple(r.object) if r.object else (None,) * len(r),
+        )
+        for r in recs
+    ]
+    spec = TrajectorySpec(motions=motions, objects=objects)
+    return train_trajectory_model(
+        make_samples(episodes[: n - 1] if n > 1 else episodes, spec),
+        valid=make_samples(episodes[-1:], spec) if n > 1 else None,
+        epochs=epochs,
+        seed=seed,
+        description=f"recordings: {', '.join(str(p) for p in paths)}; seed {seed}",
+    )
+
+
 @dataclass(frozen=True)
 class PredictorResult:
     ade_05s: float
