@@ -41,9 +41,7 @@ stays the zero vector), and a constant column (e.g. the reference joint relative
 
 from __future__ import annotations
 
-import json
 import math
-import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -54,6 +52,7 @@ import numpy.typing as npt
 
 from workmate.errors import ConfigError, WorkmateError
 from workmate.perception.frame import finite_rows
+from workmate.weightsfile import load_weights, save_weights
 
 if TYPE_CHECKING:
     import torch
@@ -87,7 +86,6 @@ MAX_LAYERS = 16
 FILE_FORMAT = "workmate.trajectory_model"
 FILE_VERSION = 1
 NORM_KEYS = ("input_mean", "input_std", "output_mean", "output_std")
-METADATA_KEY = "metadata"
 
 
 class TrajectoryModelError(WorkmateError, ValueError):
@@ -845,11 +843,9 @@ def save_trajectory_model(model: TrajectoryModel, path: str | Path) -> None:
         "n_layers": len(model.weights),
         "info": model.info,
     }
-    arrays: dict[str, Any] = {key: np.asarray(getattr(model, key), dtype=np.float64) for key in NORM_KEYS}
+    arrays: dict[str, Any] = {key: getattr(model, key) for key in NORM_KEYS}
     arrays.update(_layer_items(model.weights, model.biases))
-    arrays[METADATA_KEY] = np.array(json.dumps(metadata, allow_nan=False))
-    with Path(path).open("wb") as f:
-        np.savez(f, **arrays)
+    save_weights(path, arrays, metadata)
 
 
 def load_trajectory_model(path: str | Path) -> TrajectoryModel:
@@ -864,54 +860,14 @@ def load_trajectory_model(path: str | Path) -> TrajectoryModel:
     def error(message: str) -> TrajectoryModelError:
         return TrajectoryModelError(f"{p}: {message}")
 
-    readable = (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile)
-    if not p.is_file():
-        raise error("no such file")
-    try:
-        with p.open("rb") as f:
-            signature = f.read(4)
-    except OSError as exc:
-        raise error(f"cannot be read ({exc})") from exc
-    if signature != b"PK\x03\x04":
-        raise error(f"not an .npz archive (starts with {signature!r}, not the zip signature b'PK\\x03\\x04')")
-    try:
-        archive = np.load(p, allow_pickle=False)
-    except readable as exc:
-        raise error(f"corrupt .npz archive ({type(exc).__name__}: {exc})") from exc
-    if not isinstance(archive, np.lib.npyio.NpzFile):
-        raise error(f"not an .npz archive (it holds a single {type(archive).__name__})")
-    with archive:
-        keys = set(archive.files)
-        if METADATA_KEY not in keys:
-            raise error(
-                f"missing key {METADATA_KEY!r}; a trajectory model has {METADATA_KEY!r}, {NORM_KEYS}, W0, b0..."
-            )
-        try:
-            meta_arr = archive[METADATA_KEY]
-        except readable as exc:
-            raise error(f"key {METADATA_KEY!r}: corrupt, or not readable without pickle ({exc})") from exc
-        meta = _read_metadata(meta_arr, error)
-        n_layers = meta["n_layers"]
-        expected = {*NORM_KEYS, METADATA_KEY, *(f"{c}{i}" for i in range(n_layers) for c in "Wb")}
-        if expected - keys:
-            raise error(
-                f"missing key(s) {sorted(expected - keys)}; this model (n_layers {n_layers}) has {sorted(expected)}"
-            )
-        if keys - expected:
-            raise error(
-                f"unexpected key(s) {sorted(keys - expected)}; this model (n_layers {n_layers}) has {sorted(expected)}"
-            )
-        arrays: dict[str, np.ndarray[Any, Any]] = {}
-        for key in sorted(expected - {METADATA_KEY}):
-            try:
-                arrays[key] = archive[key]
-            except readable as exc:
-                raise error(
-                    f"key {key!r}: corrupt, or not readable without pickle ({type(exc).__name__}: {exc})"
-                ) from exc
-    for key, arr in arrays.items():
-        if arr.dtype != np.float64:
-            raise error(f"key {key!r}: dtype {arr.dtype} given, float64 expected")
+    def expected(meta: dict[str, Any]) -> set[str]:
+        _check_metadata(meta, error)
+        return {*NORM_KEYS, *(f"{c}{i}" for i in range(meta["n_layers"]) for c in "Wb")}
+
+    arrays, meta = load_weights(
+        p, kind="trajectory model", file_format=FILE_FORMAT, version=FILE_VERSION, expected_keys=expected, error=error
+    )
+    n_layers = meta["n_layers"]
     s = meta["spec"]
     try:
         spec = TrajectorySpec(
@@ -940,20 +896,7 @@ def load_trajectory_model(path: str | Path) -> TrajectoryModel:
         raise error(str(exc)) from exc
 
 
-def _read_metadata(meta_arr: np.ndarray[Any, Any], error: Any) -> dict[str, Any]:
-    if meta_arr.dtype.kind != "U" or meta_arr.shape != ():
-        raise error(f"key {METADATA_KEY!r}: dtype {meta_arr.dtype}, shape {meta_arr.shape} given, a JSON str expected")
-    try:
-        meta = json.loads(str(meta_arr[()]))
-    except ValueError as exc:
-        raise error(f"key {METADATA_KEY!r}: not valid JSON ({exc})") from exc
-    if not isinstance(meta, dict):
-        raise error(f"key {METADATA_KEY!r}: a JSON {type(meta).__name__} given, an object expected")
-    if meta.get("format") != FILE_FORMAT or meta.get("version") != FILE_VERSION:
-        raise error(
-            f"metadata: format {meta.get('format')!r} version {meta.get('version')!r} given, "
-            f"{FILE_FORMAT!r} version {FILE_VERSION} expected"
-        )
+def _check_metadata(meta: dict[str, Any], error: Any) -> None:
     n_layers = meta.get("n_layers")
     if isinstance(n_layers, bool) or not isinstance(n_layers, int) or not 1 <= n_layers <= MAX_LAYERS:
         raise error(f"metadata: 'n_layers' is {n_layers!r}, an int in 1..{MAX_LAYERS} expected")
@@ -967,4 +910,3 @@ def _read_metadata(meta_arr: np.ndarray[Any, Any], error: Any) -> dict[str, Any]
     for name, kind in fields_.items():
         if not isinstance(spec[name], kind) or isinstance(spec[name], bool):
             raise error(f"metadata: spec: {name!r} is {spec[name]!r}, of the wrong JSON type")
-    return meta

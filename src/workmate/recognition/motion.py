@@ -25,9 +25,7 @@ hidden state and the posterior therefore stay finite for any input.
 
 from __future__ import annotations
 
-import json
 import math
-import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -37,6 +35,7 @@ import numpy as np
 import numpy.typing as npt
 
 from workmate.errors import ConfigError, WorkmateError
+from workmate.weightsfile import load_weights, save_weights
 
 if TYPE_CHECKING:
     import torch
@@ -55,7 +54,6 @@ FILE_FORMAT = "workmate.motion_model"
 FILE_VERSION = 1
 #: The float64 arrays of a model file, in the order of the :class:`MotionModel` fields.
 ARRAY_KEYS = ("feature_mean", "feature_std", "W_ih", "W_hh", "b", "W_head", "b_head")
-METADATA_KEY = "metadata"
 
 LabeledSequence = tuple[npt.ArrayLike, npt.ArrayLike]
 
@@ -541,10 +539,7 @@ def save_motion_model(model: MotionModel, path: str | Path) -> None:
         "feature_names": list(model.feature_names),
         "info": model.info,
     }
-    arrays: dict[str, Any] = {key: np.asarray(getattr(model, key), dtype=np.float64) for key in ARRAY_KEYS}
-    arrays[METADATA_KEY] = np.array(json.dumps(metadata, allow_nan=False))
-    with Path(path).open("wb") as f:
-        np.savez(f, **arrays)
+    save_weights(path, {key: getattr(model, key) for key in ARRAY_KEYS}, metadata)
 
 
 def load_motion_model(path: str | Path) -> MotionModel:
@@ -559,54 +554,14 @@ def load_motion_model(path: str | Path) -> MotionModel:
     def error(message: str) -> MotionModelError:
         return MotionModelError(f"{p}: {message}")
 
-    readable = (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile)
-    if not p.is_file():
-        raise error("no such file")
-    try:
-        with p.open("rb") as f:
-            signature = f.read(4)
-    except OSError as exc:
-        raise error(f"cannot be read ({exc})") from exc
-    if signature != b"PK\x03\x04":
-        raise error(f"not an .npz archive (starts with {signature!r}, not the zip signature b'PK\\x03\\x04')")
-    try:
-        archive = np.load(p, allow_pickle=False)
-    except readable as exc:
-        raise error(f"corrupt .npz archive ({type(exc).__name__}: {exc})") from exc
-    if not isinstance(archive, np.lib.npyio.NpzFile):
-        raise error(f"not an .npz archive (it holds a single {type(archive).__name__})")
-    with archive:
-        keys = set(archive.files)
-        expected = {*ARRAY_KEYS, METADATA_KEY}
-        if expected - keys:
-            raise error(f"missing key(s) {sorted(expected - keys)}; a motion model has {sorted(expected)}")
-        if keys - expected:
-            raise error(f"unexpected key(s) {sorted(keys - expected)}; a motion model has {sorted(expected)}")
-        arrays: dict[str, np.ndarray[Any, Any]] = {}
-        for key in sorted(expected):
-            try:
-                arrays[key] = archive[key]
-            except readable as exc:
-                raise error(
-                    f"key {key!r}: corrupt, or not readable without pickle ({type(exc).__name__}: {exc})"
-                ) from exc
-    for key in ARRAY_KEYS:
-        if arrays[key].dtype != np.float64:
-            raise error(f"key {key!r}: dtype {arrays[key].dtype} given, float64 expected")
-    meta_arr = arrays[METADATA_KEY]
-    if meta_arr.dtype.kind != "U" or meta_arr.shape != ():
-        raise error(f"key {METADATA_KEY!r}: dtype {meta_arr.dtype}, shape {meta_arr.shape} given, a JSON str expected")
-    try:
-        meta = json.loads(str(meta_arr[()]))
-    except ValueError as exc:
-        raise error(f"key {METADATA_KEY!r}: not valid JSON ({exc})") from exc
-    if not isinstance(meta, dict):
-        raise error(f"key {METADATA_KEY!r}: a JSON {type(meta).__name__} given, an object expected")
-    if meta.get("format") != FILE_FORMAT or meta.get("version") != FILE_VERSION:
-        raise error(
-            f"metadata: format {meta.get('format')!r} version {meta.get('version')!r} given, "
-            f"{FILE_FORMAT!r} version {FILE_VERSION} expected"
-        )
+    arrays, meta = load_weights(
+        p,
+        kind="motion model",
+        file_format=FILE_FORMAT,
+        version=FILE_VERSION,
+        expected_keys=lambda _meta: set(ARRAY_KEYS),
+        error=error,
+    )
     for name, kind in (("motions", list), ("feature_names", list), ("info", dict)):
         if not isinstance(meta.get(name), kind):
             raise error(f"metadata: {name!r} is {meta.get(name)!r}, a JSON {kind.__name__} expected")
