@@ -1,0 +1,347 @@
+"""Capsule geometry for the safety controller: exact segment and capsule distances, vectorized.
+
+A capsule is the set of points within ``radius`` of the segment ``p -> q`` (metres). Robot links, the tool the
+robot carries and the person's torso, arms, hands and head are capsules (the head a sphere: ``p == q``). The safety
+index (DESIGN.md, "Safety controller") uses the minimum robot-human capsule distance ``d`` and its gradient.
+
+All functions broadcast over leading axes: ``(..., 3)`` endpoints and ``(...)`` radii give ``(...)`` results, so
+all robot x human pairs are one call (``robot[:, None]`` against ``human[None, :]``).
+
+Conventions (documented once, used everywhere below):
+
+- Inputs are finite; magnitudes well below 1e150 m (squares must not overflow). Nothing is checked on the hot
+  path; :class:`Capsule` validates its fields.
+- A segment shorter than ``sqrt(DEGENERATE_SQ)`` = 1e-12 m is treated as its point ``p`` (``s = 0`` or ``t = 0``).
+- Where the closest points coincide (segment distance <= ``COINCIDENT`` = 1e-12 m, e.g. crossing or overlapping
+  segments) the normal and the gradient are **zero**: no direction is defined there, and none is invented. The
+  capsules then penetrate by the sum of the radii; a caller that needs a direction must choose one itself.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+import numpy.typing as npt
+
+from workmate.errors import ConfigError
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.intp]
+
+#: Squared length (m^2) at or below which a segment is treated as a point.
+DEGENERATE_SQ: float = 1e-24
+#: Segment distance (m) at or below which the closest points count as coincident (zero normal and gradient).
+COINCIDENT: float = 1e-12
+
+
+def _dot(a: FloatArray, b: FloatArray) -> FloatArray:
+    return np.asarray(np.einsum("...i,...i->...", a, b), dtype=np.float64)
+
+
+def _clip01(x: FloatArray) -> FloatArray:
+    # np.minimum/np.maximum: half the per-call overhead of np.clip on small arrays.
+    return np.minimum(np.maximum(x, 0.0), 1.0)
+
+
+class SegmentDistance(NamedTuple):
+    """Closest points of two segments: ``d = |c1 - c2|`` (m), ``c1 = p1 + s (q1 - p1)``, ``c2 = p2 + t (q2 - p2)``."""
+
+    d: FloatArray
+    s: FloatArray
+    t: FloatArray
+    c1: FloatArray
+    c2: FloatArray
+
+
+class CapsuleDistance(NamedTuple):
+    """Signed capsule distance and its gradient with respect to the four segment endpoints.
+
+    ``d = |c1 - c2| - r1 - r2`` (m, negative = penetration); ``n`` is the unit vector from ``c2`` to ``c1`` (zero
+    where the closest points coincide). ``grad_p1 = (1 - s) n``, ``grad_q1 = s n``, ``grad_p2 = -(1 - t) n``,
+    ``grad_q2 = -t n`` (dimensionless, m/m): the envelope theorem, exact wherever the closest points are unique.
+    """
+
+    d: FloatArray
+    s: FloatArray
+    t: FloatArray
+    c1: FloatArray
+    c2: FloatArray
+    n: FloatArray
+    grad_p1: FloatArray
+    grad_q1: FloatArray
+    grad_p2: FloatArray
+    grad_q2: FloatArray
+
+
+def segment_distance(p1: npt.ArrayLike, q1: npt.ArrayLike, p2: npt.ArrayLike, q2: npt.ArrayLike) -> SegmentDistance:
+    """Exact minimum distance (m) between segments ``p1 -> q1`` and ``p2 -> q2``, broadcast over leading axes.
+
+    Endpoints are ``(..., 3)`` arrays in metres. Returns ``(d, s, t, c1, c2)`` with ``s, t`` in [0, 1]. Parallel,
+    collinear and zero-length segments are handled (see the module conventions).
+    """
+    P1 = np.asarray(p1, dtype=np.float64)
+    Q1 = np.asarray(q1, dtype=np.float64)
+    P2 = np.asarray(p2, dtype=np.float64)
+    Q2 = np.asarray(q2, dtype=np.float64)
+    # The clamped closest-point algorithm of Ericson, "Real-Time Collision Detection" (2005), Section 5.1.9
+    # (ClosestPtSegmentSegment), written here branch-free with np.where so that it vectorizes.
+    d1 = Q1 - P1
+    d2 = Q2 - P2
+    r = P1 - P2
+    a = _dot(d1, d1)
+    e = _dot(d2, d2)
+    b = _dot(d1, d2)
+    c = _dot(d1, r)
+    f = _dot(d2, r)
+    point1 = a <= DEGENERATE_SQ
+    point2 = e <= DEGENERATE_SQ
+    a_safe = np.where(point1, 1.0, a)
+    e_safe = np.where(point2, 1.0, e)
+    # Lines' closest point on segment 1: s = (b f - c e) / (a e - b^2), clamped; any s (here 0) when parallel.
+    denom = a * e - b * b
+    nonparallel = denom > 0.0
+    s = np.where(nonparallel, _clip01((b * f - c * e) / np.where(nonparallel, denom, 1.0)), 0.0)
+    # t = (b s + f) / e; where it leaves [0, 1], clamp it and recompute s = (b t - c) / a for t = 0 or 1, clamped.
+    t = (b * s + f) / e_safe
+    s = np.where(t < 0.0, _clip01(-c / a_safe), np.where(t > 1.0, _clip01((b - c) / a_safe), s))
+    t = _clip01(t)
+    if point1.any() or point2.any():
+        # Degenerate segments: point-segment (s = 0 or t = 0) and point-point.
+        s = np.where(point2, _clip01(-c / a_safe), s)
+        t = np.where(point2, 0.0, t)
+        t = np.where(point1, np.where(point2, 0.0, _clip01(f / e_safe)), t)
+        s = np.where(point1, 0.0, s)
+    c1 = P1 + s[..., None] * d1
+    c2 = P2 + t[..., None] * d2
+    diff = c1 - c2
+    d = np.sqrt(_dot(diff, diff))
+    return SegmentDistance(d=d, s=s, t=t, c1=c1, c2=c2)
+
+
+def capsule_distance(
+    p1: npt.ArrayLike,
+    q1: npt.ArrayLike,
+    r1: npt.ArrayLike,
+    p2: npt.ArrayLike,
+    q2: npt.ArrayLike,
+    r2: npt.ArrayLike,
+) -> CapsuleDistance:
+    """Signed distance (m) between capsules ``(p1, q1, r1)`` and ``(p2, q2, r2)`` and its endpoint gradient.
+
+    Endpoints ``(..., 3)`` and radii ``(...)`` in metres, broadcast together. Negative = penetration depth. See
+    :class:`CapsuleDistance` for the gradient and the zero-normal convention where the closest points coincide.
+    """
+    seg = segment_distance(p1, q1, p2, q2)
+    apart = seg.d > COINCIDENT
+    # n = (c1 - c2) / |c1 - c2|, zero where the closest points coincide.
+    n = (seg.c1 - seg.c2) / np.where(apart, seg.d, 1.0)[..., None] * apart[..., None]
+    d = seg.d - np.asarray(r1, dtype=np.float64) - np.asarray(r2, dtype=np.float64)
+    s = seg.s[..., None]
+    t = seg.t[..., None]
+    return CapsuleDistance(
+        d=d,
+        s=seg.s,
+        t=seg.t,
+        c1=seg.c1,
+        c2=seg.c2,
+        n=n,
+        grad_p1=(1.0 - s) * n,
+        grad_q1=s * n,
+        grad_p2=-(1.0 - t) * n,
+        grad_q2=-t * n,
+    )
+
+
+@dataclass(frozen=True)
+class Capsule:
+    """Points within ``radius`` (m) of the segment ``p -> q`` (m, any one frame); ``p == q`` is a sphere."""
+
+    p: FloatArray
+    q: FloatArray
+    radius: float
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        for fld in ("p", "q"):
+            v = np.array(getattr(self, fld), dtype=np.float64)
+            if v.shape != (3,) or not np.isfinite(v).all():
+                raise ConfigError(f"Capsule {self.name!r}: {fld} must be 3 finite coordinates (m), got {v!r}")
+            v.setflags(write=False)
+            object.__setattr__(self, fld, v)
+        radius = float(self.radius)
+        if not np.isfinite(radius) or radius < 0.0:
+            raise ConfigError(f"Capsule {self.name!r}: radius must be finite and >= 0 m, got {self.radius!r}")
+        object.__setattr__(self, "radius", radius)
+
+
+@dataclass(frozen=True)
+class CapsuleArray:
+    """Many capsules stacked: ``p``, ``q`` of shape ``(N, 3)`` (m), ``radius`` ``(N,)`` (m), ``names`` of length N."""
+
+    p: FloatArray
+    q: FloatArray
+    radius: FloatArray
+    names: tuple[str, ...]
+
+    def __post_init__(self) -> None:
+        p = np.array(self.p, dtype=np.float64)
+        q = np.array(self.q, dtype=np.float64)
+        radius = np.array(self.radius, dtype=np.float64)
+        n = len(self.names)
+        if p.shape != (n, 3) or q.shape != (n, 3) or radius.shape != (n,):
+            raise ConfigError(
+                f"CapsuleArray: p and q must be ({n}, 3) and radius ({n},) for {n} names, "
+                f"got {p.shape}, {q.shape}, {radius.shape}"
+            )
+        if not (np.isfinite(p).all() and np.isfinite(q).all() and np.isfinite(radius).all()) or (radius < 0).any():
+            raise ConfigError("CapsuleArray: endpoints must be finite and radii finite and >= 0 m")
+        for fld, v in (("p", p), ("q", q), ("radius", radius)):
+            v.setflags(write=False)
+            object.__setattr__(self, fld, v)
+        object.__setattr__(self, "names", tuple(self.names))
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def __getitem__(self, i: int) -> Capsule:
+        return Capsule(p=self.p[i], q=self.q[i], radius=float(self.radius[i]), name=self.names[i])
+
+
+def stack_capsules(capsules: Iterable[Capsule]) -> CapsuleArray:
+    """Stack capsules into one :class:`CapsuleArray` (order kept)."""
+    caps = list(capsules)
+    return CapsuleArray(
+        p=np.array([c.p for c in caps], dtype=np.float64).reshape(len(caps), 3),
+        q=np.array([c.q for c in caps], dtype=np.float64).reshape(len(caps), 3),
+        radius=np.array([c.radius for c in caps], dtype=np.float64),
+        names=tuple(c.name for c in caps),
+    )
+
+
+def _as_array(caps: CapsuleArray | Sequence[Capsule]) -> CapsuleArray:
+    return caps if isinstance(caps, CapsuleArray) else stack_capsules(caps)
+
+
+def capsule_distance_matrix(
+    robot_caps: CapsuleArray | Sequence[Capsule], human_caps: CapsuleArray | Sequence[Capsule]
+) -> CapsuleDistance:
+    """All robot x human pairs in one call: every field has leading shape ``(N_robot, N_human)``.
+
+    Side 1 is the robot, side 2 the human, so ``n`` points from the human's closest point to the robot's.
+    """
+    R = _as_array(robot_caps)
+    H = _as_array(human_caps)
+    return capsule_distance(
+        R.p[:, None, :], R.q[:, None, :], R.radius[:, None], H.p[None, :, :], H.q[None, :, :], H.radius[None, :]
+    )
+
+
+class MinCapsuleDistance(NamedTuple):
+    """The closest robot-human capsule pair.
+
+    ``d_min`` (m, negative = penetration); ``i``, ``j`` the robot and human capsule indices; ``c_robot``,
+    ``c_human`` the closest points on the two capsules' axis segments (m; the surface points are
+    ``c_robot - r_i n`` and ``c_human + r_j n``); ``n`` the unit normal from ``c_human`` to ``c_robot`` (zero where
+    they coincide), which is also the gradient of ``d_min`` with respect to ``c_robot``.
+    """
+
+    d_min: float
+    i: int
+    j: int
+    c_robot: FloatArray
+    c_human: FloatArray
+    n: FloatArray
+
+
+def min_capsule_distance(
+    robot_caps: CapsuleArray | Sequence[Capsule], human_caps: CapsuleArray | Sequence[Capsule]
+) -> MinCapsuleDistance:
+    """Minimum signed capsule distance (m) over all robot x human pairs (vectorized, one call).
+
+    Ties go to the first pair in row-major order (robot index, then human index). Raises :class:`ConfigError`
+    when either side has no capsules (no minimum exists; the caller decides what an unseen person means).
+    """
+    R = _as_array(robot_caps)
+    H = _as_array(human_caps)
+    if len(R) == 0 or len(H) == 0:
+        raise ConfigError(f"min_capsule_distance needs >= 1 capsule on each side, got {len(R)} robot, {len(H)} human")
+    res = capsule_distance_matrix(R, H)
+    i, j = np.unravel_index(int(np.argmin(res.d)), res.d.shape)
+    return MinCapsuleDistance(
+        d_min=float(res.d[i, j]),
+        i=int(i),
+        j=int(j),
+        c_robot=res.c1[i, j].copy(),
+        c_human=res.c2[i, j].copy(),
+        n=res.n[i, j].copy(),
+    )
+
+
+@dataclass(frozen=True)
+class HumanRadii:
+    """Capsule radii (m) of the person's body parts.
+
+    Assumed values, not measured by us: each is about half the matching adult breadth in anthropometric
+    tables of the ISO 7250-1 kind (chest breadth ~0.30-0.35 m, upper-arm and forearm circumference ~0.27-0.32 m,
+    i.e. radius ~0.045-0.05 m, hand breadth ~0.085-0.095 m, head breadth ~0.155 m and length ~0.195 m), rounded
+    up so that a larger-than-median person, loose clothing and Kinect joint noise stay inside the capsule.
+    """
+
+    #: spine_base -> neck; half the chest breadth, rounded up.
+    torso: float = 0.15
+    #: shoulder -> elbow.
+    upper_arm: float = 0.06
+    #: elbow -> wrist.
+    forearm: float = 0.05
+    #: wrist -> hand tip (or hand centre); half the hand breadth, rounded up.
+    hand: float = 0.05
+    #: sphere at the head joint; half the head length, rounded up.
+    head: float = 0.11
+
+    def __post_init__(self) -> None:
+        for fld in ("torso", "upper_arm", "forearm", "hand", "head"):
+            v = getattr(self, fld)
+            if not isinstance(v, (int, float)) or not np.isfinite(v) or v < 0:
+                raise ConfigError(f"HumanRadii.{fld} must be a finite number >= 0 m, got {v!r}")
+
+
+def human_capsules(joints: Mapping[str, npt.ArrayLike], radii: HumanRadii | None = None) -> tuple[Capsule, ...]:
+    """The person's capsules from a skeleton (Kinect V2 joint names, positions in m, any one frame).
+
+    Order and names: ``torso`` (spine_base -> neck), ``head`` (sphere at head), then for each side ``right``,
+    ``left``: ``upper_arm_<side>`` (shoulder -> elbow), ``forearm_<side>`` (elbow -> wrist), ``hand_<side>``
+    (wrist -> hand_tip, or wrist -> hand when the tip is absent). A capsule whose joints are missing or not
+    finite (an invalid Kinect joint) is skipped.
+    """
+    rad = HumanRadii() if radii is None else radii
+
+    def joint(name: str) -> FloatArray | None:
+        if name not in joints:
+            return None
+        v = np.asarray(joints[name], dtype=np.float64)
+        if v.shape != (3,):
+            raise ConfigError(f"human_capsules: joint {name!r} must be 3 coordinates (m), got shape {v.shape}")
+        return v if np.isfinite(v).all() else None
+
+    out: list[Capsule] = []
+
+    def add(name: str, a: str, b: str | tuple[str, ...], radius: float) -> None:
+        pa = joint(a)
+        pb = None
+        for cand in (b,) if isinstance(b, str) else b:
+            pb = joint(cand)
+            if pb is not None:
+                break
+        if pa is not None and pb is not None:
+            out.append(Capsule(p=pa, q=pb, radius=radius, name=name))
+
+    add("torso", "spine_base", "neck", rad.torso)
+    add("head", "head", "head", rad.head)
+    for side in ("right", "left"):
+        add(f"upper_arm_{side}", f"shoulder_{side}", f"elbow_{side}", rad.upper_arm)
+        add(f"forearm_{side}", f"elbow_{side}", f"wrist_{side}", rad.forearm)
+        add(f"hand_{side}", f"wrist_{side}", (f"hand_tip_{side}", f"hand_{side}"), rad.hand)
+    return tuple(out)
