@@ -1,0 +1,402 @@
+"""The safe set algorithm (SSA) for the velocity-commanded LR Mate 200iD/7L, with optional predicted humans.
+
+Control. The robot is velocity-commanded: ``u = qd`` (rad/s, shape (6,)), held over one control period ``dt`` and
+integrated by the caller (``q <- q + u dt``).
+
+Safety index. For each robot capsule ``i`` and human capsule ``j`` with signed capsule distance ``d`` (m), unit
+normal ``n`` from the human's closest axis point to the robot's, ``J`` the positional Jacobian (m/rad) of the robot's
+closest axis point and ``v_h`` the velocity (m/s) of the human's closest axis point::
+
+    d_dot(u) = n^T (J u - v_h)                                   (envelope theorem: exact where n is unique)
+    phi(u)   = D^2 - d^2 - k_v d_dot(u),    D = d_min + margin
+
+Derivation of the constraint. In the SSA for a force-input robot (Liu & Tomizuka, arXiv:1808.03983; BIS
+``SafeSet.py``) phi has relative degree one in u, and the rule "where phi >= 0, dphi/dt <= -eta" is linear in u.
+Here u is a velocity, so ``d_dot`` - and with it phi itself - depends on u directly (relative degree zero);
+``dphi/dt`` would contain ``d_ddot``, i.e. ``du/dt``, which a per-step velocity command does not set. The
+first-order form evaluates the index *with the command*, and keeps it below ``-eta`` (``eta`` in m^2)::
+
+    phi(u) <= -eta   <=>   d_dot(u) >= (D^2 - d^2 + eta) / k_v
+                      <=>   -k_v n^T J u <= d^2 - D^2 - eta - k_v n^T v_h        i.e.  L u <= S,
+    L = -k_v n^T J  (1 x 6, m^2/rad),   S = d^2 - D^2 - eta - k_v n^T v_h  (m^2).
+
+What it guarantees (continuous time, exact v_h): at ``d = D`` the distance grows at least at ``eta / k_v`` > 0, so
+``{d >= D}`` is forward invariant (comparison lemma), and from ``d < D`` the distance recovers at ``>= eta / k_v``.
+Away from the boundary the index allows an approach speed ``(d^2 - D^2 - eta) / k_v``, which grows with d: the
+robot slows as it closes in. Sampling (the human moves up to ``v dt`` between frames, 5 cm at 1.5 m/s and 30 Hz)
+and capsule/estimate errors are what ``margin`` absorbs; ``d_min`` itself is the distance never to be crossed.
+
+Predicted humans. With a :class:`~workmate.prediction.predictors.Prediction`, the capsules of every predicted
+sample ``h`` (radii inflated by ``prediction.radius[h]``) add constraints of the same form with ``v_h = 0`` (each
+predicted capsule is treated as fixed over the step).
+
+Only pairs with ``d < D + band`` get a constraint (farther pairs cannot bind this step). Projection: a single
+violated constraint uses the closed form ``u = u_ref - max(0, L u_ref - S) L^T / (L L^T)`` (kept only when it also
+respects the box below), otherwise the QP ``min ||u - u_ref||^2 s.t. L u <= S, lb <= u <= ub`` with daqp through
+qpsolvers. An infeasible or failed QP stops the robot (``u -> 0`` as fast as the acceleration bound allows; logged).
+
+The box ``lb <= u <= ub`` is the joint limits: the speed cap ``RobotModel.qd_cap`` (collaborative), the
+acceleration bound ``|u - u_prev| <= qdd_max dt`` relative to the previous command, and the position limits (no
+command takes ``q + u dt`` past ``q_min``/``q_max``; and, so that braking stays possible under the acceleration
+bound, ``|u| <= sqrt(2 qdd_max * distance to the limit)`` toward a limit). Where the acceleration bound and the
+position limits conflict (a state that the controller's own commands never produce), the position limit wins.
+
+Fail-safe: stale perception (or a prediction required but missing) scales the last safe command down linearly to
+zero over ``failsafe_ramp`` s ("slowing"), then stops ("stopped"); the reason string says why.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+import numpy.typing as npt
+import qpsolvers
+
+from workmate.control.geometry import Capsule, CapsuleArray, capsule_distance_matrix, human_capsules, stack_capsules
+from workmate.control.robot import N_JOINTS, RobotModel
+from workmate.errors import ConfigError
+from workmate.prediction.predictors import Prediction
+
+FloatArray = npt.NDArray[np.float64]
+Mode = Literal["free", "projected", "slowing", "stopped"]
+
+logger = logging.getLogger(__name__)
+
+#: LR Mate 200iD/7L link capsules: (name, link index, local p, local q, radius). Segments between successive link
+#: frame origins (the forearm runs along the joint-4 axis, so it is fixed in link 3). Radii are ASSUMED, read off
+#: the published outline drawing (base ~0.2 m wide, upper arm ~0.15 m, forearm ~0.12 m, wrist ~0.1 m) and rounded
+#: up; not measured by us.
+LR_MATE_CAPSULES: tuple[tuple[str, int, tuple[float, float, float], tuple[float, float, float], float], ...] = (
+    ("base", 0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.33), 0.09),
+    ("link_1", 1, (0.0, 0.0, 0.0), (0.05, 0.0, 0.0), 0.09),
+    ("upper_arm", 2, (0.0, 0.0, 0.0), (0.0, 0.0, 0.44), 0.08),
+    ("elbow", 3, (0.0, 0.0, 0.0), (0.0, 0.0, 0.035), 0.08),
+    ("forearm", 3, (0.0, 0.0, 0.035), (0.42, 0.0, 0.035), 0.07),
+    ("wrist", 5, (0.0, 0.0, 0.0), (0.08, 0.0, 0.0), 0.06),
+)
+TOOL_LINK = 6
+
+
+@dataclass(frozen=True)
+class RobotCapsuleSpec:
+    """For each robot capsule: the link it is fixed on and its endpoints in that link's frame (m)."""
+
+    links: tuple[int, ...]
+    local_p: FloatArray  # (N, 3)
+    local_q: FloatArray  # (N, 3)
+
+
+@dataclass(frozen=True)
+class ToolCapsule:
+    """A tool capsule fixed on link 6 (the flange frame, x along the tool axis): endpoints in m, radius in m."""
+
+    p: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    q: tuple[float, float, float] = (0.12, 0.0, 0.0)
+    radius: float = 0.05
+
+
+def robot_capsules(
+    model: RobotModel, q: npt.ArrayLike, tool: ToolCapsule | None = None
+) -> tuple[CapsuleArray, RobotCapsuleSpec]:
+    """World capsules of the LR Mate links (plus ``tool`` on link 6) at joint angles ``q`` (rad), and their spec."""
+    rows = list(LR_MATE_CAPSULES)
+    if tool is not None:
+        rows.append(("tool", TOOL_LINK, tool.p, tool.q, float(tool.radius)))
+    T = model.fk(q)
+    links = tuple(r[1] for r in rows)
+    lp = np.array([r[2] for r in rows], dtype=np.float64)
+    lq = np.array([r[3] for r in rows], dtype=np.float64)
+    R = T[list(links), :3, :3]
+    t = T[list(links), :3, 3]
+    wp = np.einsum("nij,nj->ni", R, lp) + t
+    wq = np.einsum("nij,nj->ni", R, lq) + t
+    caps = CapsuleArray(p=wp, q=wq, radius=np.array([r[4] for r in rows]), names=tuple(r[0] for r in rows))
+    return caps, RobotCapsuleSpec(links=links, local_p=lp, local_q=lq)
+
+
+@dataclass(frozen=True)
+class SafetyParams:
+    """Parameters of :class:`SafetyController` (SI units)."""
+
+    #: Distance (m) never to be crossed. 0.10 m: chosen so that capsule-radius and skeleton errors of a few cm
+    #: still leave clearance; the capsules already contain the bodies.
+    d_min: float = 0.10
+    #: SSA margin (m), from ANCHORS (LR Mate 200iD/7L handover controller): absorbs sampling and estimate errors.
+    margin: float = 0.05
+    #: Weight of d_dot in phi (m s). 0.1: at d = 0.3 m the robot may close in at ~0.65 m/s, at 0.2 m at ~0.15 m/s.
+    k_v: float = 0.1
+    #: Required decrease of phi (m^2): at d = D the distance must grow by >= eta / k_v = 0.02 m/s.
+    eta: float = 0.002
+    #: Pairs with d < D + band (m) get constraints; beyond that the index cannot bind within a step.
+    band: float = 0.6
+    #: Time (s) over which a stale-perception fail-safe ramps the command to zero.
+    failsafe_ramp: float = 0.3
+    #: Whether a missing prediction counts as a perception failure.
+    require_prediction: bool = False
+    #: Optional tool on link 6.
+    tool: ToolCapsule | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("d_min", "margin", "k_v", "eta", "band", "failsafe_ramp"):
+            v = getattr(self, name)
+            if not math.isfinite(v) or v < 0 or (name in ("k_v", "failsafe_ramp") and v <= 0):
+                raise ConfigError(f"SafetyParams.{name}: invalid value {v!r}")
+
+
+@dataclass(frozen=True)
+class SafetyCommand:
+    """The output of one step: joint velocity ``u`` (rad/s), number of active (violated-by-u_ref) constraints,
+    number of constraints built, minimum robot-human distance (m, current humans; inf when none), the largest phi
+    (m^2) at ``u`` over the constraints built (-inf if none), the mode and a reason."""
+
+    u: FloatArray
+    n_active: int
+    n_constraints: int
+    min_distance: float
+    phi: float
+    mode: Mode
+    reason: str
+
+
+@dataclass(frozen=True)
+class Constraints:
+    """Stacked linear constraints ``L u <= S`` and the current-human distance/phi information."""
+
+    L: FloatArray  # (m, 6)
+    S: FloatArray  # (m,)
+    phi0: FloatArray  # (m,) D^2 - d^2 - k_v * (-n^T v_h): phi at u = 0, m^2
+    min_distance: float
+
+
+def _zero_constraints(min_distance: float) -> Constraints:
+    return Constraints(np.zeros((0, N_JOINTS)), np.zeros(0), np.zeros(0), min_distance)
+
+
+@dataclass
+class SafetyController:
+    """The SSA safety filter; stateful (previous command, previous human capsules, stale timer)."""
+
+    model: RobotModel
+    params: SafetyParams = field(default_factory=SafetyParams)
+    u_prev: FloatArray = field(default_factory=lambda: np.zeros(N_JOINTS))
+    _prev_humans: CapsuleArray | None = None
+    _prev_t: float | None = None
+    _stale_since: float | None = None
+    _last_safe: FloatArray | None = None
+
+    def reset(self) -> None:
+        self.u_prev = np.zeros(N_JOINTS)
+        self._prev_humans, self._prev_t, self._stale_since, self._last_safe = None, None, None, None
+
+    # -- pieces -------------------------------------------------------------------------------------------------
+
+    def box(self, q: FloatArray, dt: float) -> tuple[FloatArray, FloatArray]:
+        """Bounds ``lb <= u <= ub`` (rad/s): speed cap, acceleration from ``u_prev``, position limits."""
+        lim = self.model.limits
+        cap = self.model.qd_cap
+        a = lim.qdd_max * dt
+        to_max = np.maximum(lim.q_max - q, 0.0)
+        to_min = np.maximum(q - lim.q_min, 0.0)
+        ub_pos = np.minimum(to_max / dt, np.sqrt(2.0 * lim.qdd_max * to_max))
+        lb_pos = -np.minimum(to_min / dt, np.sqrt(2.0 * lim.qdd_max * to_min))
+        lb = np.maximum(-cap, self.u_prev - a)
+        ub = np.minimum(cap, self.u_prev + a)
+        # Position limits win over the acceleration bound where they conflict.
+        lb = np.minimum(np.maximum(lb, lb_pos), ub_pos)
+        ub = np.maximum(np.minimum(ub, ub_pos), lb_pos)
+        lb = np.minimum(lb, ub)
+        return lb, ub
+
+    def constraints(
+        self,
+        q: FloatArray,
+        humans: CapsuleArray,
+        v_p: FloatArray,
+        v_q: FloatArray,
+        predicted: CapsuleArray | None = None,
+    ) -> Constraints:
+        """Constraints ``L u <= S`` from current humans (endpoint velocities ``v_p``, ``v_q``, m/s) and predicted
+        (fixed) humans, for the pairs within the band."""
+        P = self.params
+        D = P.d_min + P.margin
+        robot, spec = robot_capsules(self.model, q, P.tool)
+        n_cur = len(humans)
+        all_h = humans if predicted is None or len(predicted) == 0 else _concat(humans, predicted)
+        if len(all_h) == 0:
+            return _zero_constraints(math.inf)
+        vp = np.zeros((len(all_h), 3))
+        vq = np.zeros((len(all_h), 3))
+        vp[:n_cur], vq[:n_cur] = v_p, v_q
+        res = capsule_distance_matrix(robot, all_h)
+        min_d = float(res.d[:, :n_cur].min()) if n_cur else math.inf
+        ii, jj = np.nonzero(res.d < D + P.band)
+        if ii.size == 0:
+            return _zero_constraints(min_d)
+        d = res.d[ii, jj]
+        n = res.n[ii, jj]
+        s = res.s[ii, jj]
+        tt = res.t[ii, jj][:, None]
+        v_h = (1.0 - tt) * vp[jj] + tt * vq[jj]
+        local = (1.0 - s)[:, None] * spec.local_p[ii] + s[:, None] * spec.local_q[ii]
+        J = np.zeros((ii.size, 3, N_JOINTS))
+        links = np.array(spec.links)[ii]
+        for link in np.unique(links):
+            sel = np.nonzero(links == link)[0]
+            if link == 0:
+                continue  # the base does not move
+            J[sel] = self.model.jacobian(q, int(link), local[sel])
+        nJ = np.einsum("mi,mij->mj", n, J)
+        nv = np.einsum("mi,mi->m", n, v_h)
+        # phi(u) = D^2 - d^2 - k_v (n^T J u - n^T v_h) <= -eta
+        L = -P.k_v * nJ
+        S = d**2 - D**2 - P.eta - P.k_v * nv
+        phi0 = D**2 - d**2 + P.k_v * nv
+        return Constraints(L=L, S=S, phi0=phi0, min_distance=min_d)
+
+    def project(
+        self, u_ref: FloatArray, c: Constraints, lb: FloatArray, ub: FloatArray
+    ) -> tuple[FloatArray | None, int]:
+        """The command closest to ``u_ref`` within the constraints and the box; None if infeasible. Also returns
+        the number of constraints ``u_ref`` violates."""
+        u0 = np.clip(u_ref, lb, ub)
+        viol = c.L @ u0 - c.S > 1e-12
+        n_active = int(np.count_nonzero(c.L @ u_ref - c.S > 1e-12))
+        if not viol.any():
+            return u0, n_active
+        if c.S.size == 1:
+            Lr = c.L[0]
+            nn = float(Lr @ Lr)
+            if nn > 1e-18:
+                u1 = u_ref - max(0.0, float(Lr @ u_ref - c.S[0])) * Lr / nn
+                if np.all(u1 >= lb - 1e-12) and np.all(u1 <= ub + 1e-12):
+                    return np.clip(u1, lb, ub), n_active
+        # Rows with no authority (L ~ 0) are feasible iff S >= 0.
+        norm = np.linalg.norm(c.L, axis=1)
+        weak = norm < 1e-9
+        if np.any(weak & (c.S < 0.0)):
+            return None, n_active
+        L, S = c.L[~weak], c.S[~weak]
+        # Scale rows to unit norm for conditioning.
+        sc = np.linalg.norm(L, axis=1)
+        try:
+            u = qpsolvers.solve_qp(np.eye(N_JOINTS), -u_ref, L / sc[:, None], S / sc, lb=lb, ub=ub, solver="daqp")
+        except Exception:  # noqa: BLE001 - any solver failure means: stop
+            logger.exception("safety QP failed")
+            return None, n_active
+        if u is None or not np.all(np.isfinite(u)):
+            return None, n_active
+        u = np.clip(np.asarray(u, dtype=np.float64), lb, ub)
+        if np.any(L @ u - S > 1e-6 * np.maximum(1.0, np.abs(S))):
+            return None, n_active
+        return u, n_active
+
+    def _stop(self, q: FloatArray, dt: float) -> FloatArray:
+        lb, ub = self.box(q, dt)
+        return np.clip(np.zeros(N_JOINTS), lb, ub)
+
+    # -- the step -----------------------------------------------------------------------------------------------
+
+    def step(
+        self,
+        q: npt.ArrayLike,
+        u_ref: npt.ArrayLike,
+        humans: CapsuleArray | Sequence[Capsule] | None,
+        prediction: Prediction | None,
+        t: float,
+        dt: float,
+        perception_stale: bool = False,
+    ) -> SafetyCommand:
+        """One control step at time ``t`` (s) with period ``dt`` (s): the safe joint velocity (rad/s)."""
+        q_ = np.asarray(q, dtype=np.float64)
+        ur = np.asarray(u_ref, dtype=np.float64)
+        if q_.shape != (N_JOINTS,) or ur.shape != (N_JOINTS,):
+            raise ValueError(f"q and u_ref must have shape ({N_JOINTS},), got {q_.shape}, {ur.shape}")
+        if not (dt > 0 and math.isfinite(dt)):
+            raise ValueError(f"dt must be > 0 s, got {dt!r}")
+        if not np.all(np.isfinite(ur)):
+            ur = np.zeros(N_JOINTS)
+        H = _as_caps(humans)
+        failure = ""
+        if perception_stale:
+            failure = "perception stale"
+        elif self.params.require_prediction and prediction is None:
+            failure = "prediction required but missing"
+        if failure:
+            return self._failsafe(q_, H, t, dt, failure)
+        self._stale_since = None
+        # Human velocities from the last two frames (same capsules by name), else zero.
+        v_p = np.zeros((len(H), 3))
+        v_q = np.zeros((len(H), 3))
+        Hp = self._prev_humans
+        if Hp is not None and self._prev_t is not None and t > self._prev_t and Hp.names == H.names:
+            v_p = (H.p - Hp.p) / (t - self._prev_t)
+            v_q = (H.q - Hp.q) / (t - self._prev_t)
+        self._prev_humans, self._prev_t = H, t
+        pred = _predicted_capsules(prediction) if prediction is not None else None
+        c = self.constraints(q_, H, v_p, v_q, pred)
+        lb, ub = self.box(q_, dt)
+        u, n_active = self.project(ur, c, lb, ub)
+        if u is None:
+            logger.warning("safety: no feasible command at t=%.3f s; stopping", t)
+            u = self._stop(q_, dt)
+            mode: Mode = "stopped"
+            reason = "safety constraints infeasible: stopping"
+        elif n_active:
+            mode, reason = "projected", f"{n_active} safety constraint(s) active"
+        else:
+            mode, reason = "free", "no active constraint"
+        self.u_prev = u
+        self._last_safe = u
+        phi = float(np.max(c.phi0 + c.L @ u)) if c.S.size else -math.inf  # phi(u) = phi0 + L u
+        return SafetyCommand(u, n_active, int(c.S.size), c.min_distance, phi, mode, reason)
+
+    def _failsafe(self, q: FloatArray, H: CapsuleArray, t: float, dt: float, why: str) -> SafetyCommand:
+        if self._stale_since is None:
+            self._stale_since = t
+        elapsed = t - self._stale_since
+        scale = max(0.0, 1.0 - (elapsed + dt) / self.params.failsafe_ramp)
+        base = self._last_safe if self._last_safe is not None else np.zeros(N_JOINTS)
+        lb, ub = self.box(q, dt)
+        u = np.clip(scale * base, lb, ub)
+        stopped = scale == 0.0
+        mode: Mode = "stopped" if stopped else "slowing"
+        reason = f"{why}: {'stopped' if stopped else f'slowing (x{scale:.2f})'} after {elapsed:.2f} s"
+        if stopped and self.u_prev.any():
+            logger.warning("safety fail-safe at t=%.3f s: %s", t, why)
+        self.u_prev = u
+        min_d = math.inf
+        if len(H):
+            robot, _ = robot_capsules(self.model, q, self.params.tool)
+            min_d = float(capsule_distance_matrix(robot, H).d.min())
+        return SafetyCommand(u, 0, 0, min_d, math.nan, mode, reason)
+
+
+def _as_caps(humans: CapsuleArray | Sequence[Capsule] | None) -> CapsuleArray:
+    if humans is None:
+        return CapsuleArray(p=np.zeros((0, 3)), q=np.zeros((0, 3)), radius=np.zeros(0), names=())
+    return humans if isinstance(humans, CapsuleArray) else stack_capsules(humans)
+
+
+def _concat(a: CapsuleArray, b: CapsuleArray) -> CapsuleArray:
+    return CapsuleArray(
+        p=np.concatenate([a.p, b.p]),
+        q=np.concatenate([a.q, b.q]),
+        radius=np.concatenate([a.radius, b.radius]),
+        names=a.names + b.names,
+    )
+
+
+def _predicted_capsules(pred: Prediction) -> CapsuleArray:
+    """Capsules of every predicted sample, radii inflated by that sample's ``pred.radius`` (m)."""
+    rows: list[Capsule] = []
+    for h in range(pred.times.shape[0]):
+        joints = {name: pred.positions[h, k] for k, name in enumerate(pred.joints)}
+        r = float(pred.radius[h])
+        for c in human_capsules(joints):
+            rows.append(Capsule(p=c.p, q=c.q, radius=c.radius + r, name=f"{c.name}@{h}"))
+    return _as_caps(rows)

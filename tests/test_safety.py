@@ -1,0 +1,219 @@
+"""Tests of the SSA safety controller (workmate.control.safety)."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import qpsolvers
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from workmate.control.geometry import Capsule, CapsuleArray, capsule_distance_matrix, stack_capsules
+from workmate.control.robot import lr_mate_200id7l
+from workmate.control.safety import (
+    Constraints,
+    SafetyController,
+    SafetyParams,
+    ToolCapsule,
+    robot_capsules,
+)
+from workmate.prediction.predictors import Prediction
+
+MODEL = lr_mate_200id7l()
+DT = 1.0 / 30.0
+Q0 = np.array([0.0, 0.3, -0.2, 0.0, -0.6, 0.0])
+
+
+def hand(center: np.ndarray, r: float = 0.05) -> CapsuleArray:
+    return stack_capsules([Capsule(p=center, q=center + np.array([0.0, 0.0, 0.08]), radius=r, name="hand_right")])
+
+
+def far_humans() -> CapsuleArray:
+    return hand(np.array([3.0, 3.0, 0.5]))
+
+
+floats6 = st.lists(st.floats(-1.0, 1.0), min_size=6, max_size=6).map(np.array)
+
+
+def braking_bounds(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Half the speeds (rad/s) from which braking before the position limits is possible, within the cap."""
+    lim = MODEL.limits
+    a = lim.qdd_max
+    up, down = np.maximum(lim.q_max - q, 0.0), np.maximum(q - lim.q_min, 0.0)
+    ub = np.minimum(np.sqrt(2 * a * up), up / DT)
+    lb = -np.minimum(np.sqrt(2 * a * down), down / DT)
+    return 0.5 * np.maximum(lb, -MODEL.qd_cap), 0.5 * np.minimum(ub, MODEL.qd_cap)
+
+
+@settings(max_examples=150, deadline=None)
+@given(qf=floats6, uref=floats6.map(lambda x: 5.0 * x), uprev=floats6, hx=st.floats(0.2, 0.9), hz=st.floats(0.2, 1.0))
+def test_command_respects_joint_limits(
+    qf: np.ndarray, uref: np.ndarray, uprev: np.ndarray, hx: float, hz: float
+) -> None:
+    lim = MODEL.limits
+    q = lim.q_min + (qf + 1.0) / 2.0 * (lim.q_max - lim.q_min)
+    ctrl = SafetyController(MODEL)
+    cap = MODEL.qd_cap
+    # A previous command the controller could have produced: within the cap, able to brake before the limits.
+    u_prev = np.clip(uprev * cap, *braking_bounds(q))
+    ctrl.u_prev = u_prev.copy()
+    cmd = ctrl.step(q, uref, hand(np.array([hx, 0.1, hz])), None, 0.0, DT)
+    u = cmd.u
+    assert np.all(np.abs(u) <= cap + 1e-9)
+    q1 = q + u * DT
+    assert np.all(q1 <= lim.q_max + 1e-9) and np.all(q1 >= lim.q_min - 1e-9)
+    assert np.all(np.abs(u - u_prev) <= lim.qdd_max * DT + 1e-9)
+
+
+@settings(max_examples=50, deadline=None)
+@given(qf=floats6.map(lambda x: 0.5 * x), uref=floats6.map(lambda x: 0.1 * x))
+def test_free_when_human_far(qf: np.ndarray, uref: np.ndarray) -> None:
+    ctrl = SafetyController(MODEL)
+    ctrl.u_prev = uref.copy()
+    cmd = ctrl.step(qf, uref, far_humans(), None, 0.0, DT)
+    assert cmd.mode == "free" and cmd.n_constraints == 0
+    np.testing.assert_array_equal(cmd.u, uref)
+
+
+def test_closed_form_equals_qp_single_constraint() -> None:
+    rng = np.random.default_rng(0)
+    ctrl = SafetyController(MODEL)
+    big = np.full(6, 1e3)
+    for _ in range(50):
+        L = rng.normal(size=(1, 6))
+        u_ref = rng.normal(size=6)
+        S = np.array([float(L[0] @ u_ref) - abs(rng.normal())])  # violated by u_ref
+        c = Constraints(L=L, S=S, phi0=np.zeros(1), min_distance=0.0)
+        u_cf, n = ctrl.project(u_ref, c, -big, big)
+        assert n == 1 and u_cf is not None
+        u_qp = qpsolvers.solve_qp(np.eye(6), -u_ref, L, S, lb=-big, ub=big, solver="daqp")
+        np.testing.assert_allclose(u_cf, u_qp, atol=1e-8)
+        assert abs(float(L[0] @ u_cf) - S[0]) < 1e-9
+
+
+def test_jacobian_d_dot_matches_finite_difference() -> None:
+    rng = np.random.default_rng(1)
+    ctrl = SafetyController(MODEL, SafetyParams(band=5.0, tool=ToolCapsule()))
+    checked = 0
+    for _ in range(30):
+        q = rng.uniform(-1.0, 1.0, 6)
+        u = rng.normal(size=6)
+        H = hand(rng.uniform([0.2, -0.5, 0.1], [0.9, 0.5, 1.0]))
+        c = ctrl.constraints(q, H, np.zeros((1, 3)), np.zeros((1, 3)))
+        robot, _ = robot_capsules(MODEL, q, ctrl.params.tool)
+        d0 = capsule_distance_matrix(robot, H).d[:, 0]
+        eps = 1e-6
+        d1 = capsule_distance_matrix(robot_capsules(MODEL, q + eps * u, ctrl.params.tool)[0], H).d[:, 0]
+        dm = capsule_distance_matrix(robot_capsules(MODEL, q - eps * u, ctrl.params.tool)[0], H).d[:, 0]
+        fd = (d1 - dm) / (2 * eps)
+        # L u = -k_v d_dot (v_h = 0); all pairs are within the band, in robot-capsule order.
+        assert c.L.shape[0] == len(robot)
+        d_dot = -(c.L @ u) / ctrl.params.k_v
+        mask = d0 > 1e-3
+        np.testing.assert_allclose(d_dot[mask], fd[mask], atol=1e-5)
+        checked += int(mask.sum())
+    assert checked > 100
+
+
+def run_episode(seed: int, prediction: bool = False) -> tuple[float, float]:
+    """Robot moves toward a goal; a hand approaches a point on the robot's path at <= 0.25 m/s. Returns the
+    minimum distance (m) and the distance travelled by the flange (m)."""
+    rng = np.random.default_rng(seed)
+    ctrl = SafetyController(MODEL)
+    q = np.array([rng.uniform(-0.6, 0.6), 0.2, -0.1, 0.0, -0.5, 0.0])
+    q_goal = np.array([rng.uniform(-0.6, 0.6), rng.uniform(0.0, 0.6), rng.uniform(-0.4, 0.2), 0.0, -0.5, 0.0])
+    mid = MODEL.flange(0.5 * (q + q_goal))[:3, 3]
+    start = mid + rng.uniform([0.3, -0.6, -0.2], [0.8, 0.6, 0.3])
+    start[2] = max(start[2], 0.2)
+    target = mid + rng.normal(scale=0.03, size=3)
+    speed = rng.uniform(0.1, 0.25)
+    p = start.copy()
+    worst = np.inf
+    f0 = MODEL.flange(q)[:3, 3]
+    for k in range(int(4.0 / DT)):
+        t = k * DT
+        H = hand(p)
+        u_ref = np.clip(2.0 * (q_goal - q), -MODEL.qd_cap, MODEL.qd_cap)
+        cmd = ctrl.step(q, u_ref, H, None, t, DT)
+        q = q + cmd.u * DT
+        # the hand moves toward its target at a bounded speed, until 5 cm away
+        step = target - p
+        dist = np.linalg.norm(step)
+        if dist > 0.05:
+            p = p + step / dist * min(speed * DT, dist - 0.05)
+        robot, _ = robot_capsules(MODEL, q)
+        worst = min(worst, float(capsule_distance_matrix(robot, hand(p)).d.min()))
+    return worst, float(np.linalg.norm(MODEL.flange(q)[:3, 3] - f0))
+
+
+def test_random_episodes_keep_d_min() -> None:
+    d_min = SafetyParams().d_min
+    results = [run_episode(s) for s in range(40)]
+    worst = min(r[0] for r in results)
+    print(f"worst distance over 40 episodes: {worst:.4f} m (margin over d_min {worst - d_min:+.4f} m)")
+    assert worst >= d_min
+    assert sum(r[1] > 0.05 for r in results) >= 20  # the robot still moves
+
+
+def test_stale_perception_slows_then_stops() -> None:
+    ctrl = SafetyController(MODEL)
+    u_ref = np.full(6, 0.3)
+    q = Q0.copy()
+    for k in range(30):
+        cmd = ctrl.step(q, u_ref, far_humans(), None, k * DT, DT)
+        q = q + cmd.u * DT
+    assert cmd.mode == "free"
+    norms, modes = [], []
+    for k in range(30, 60):
+        cmd = ctrl.step(q, u_ref, far_humans(), None, k * DT, DT, perception_stale=True)
+        q = q + cmd.u * DT
+        norms.append(float(np.linalg.norm(cmd.u)))
+        modes.append(cmd.mode)
+        assert "perception stale" in cmd.reason
+    assert modes[0] == "slowing" and modes[-1] == "stopped"
+    assert all(b <= a + 1e-12 for a, b in zip(norms, norms[1:], strict=False))
+    assert norms[-1] == 0.0
+    # a required prediction that is missing fails safe too
+    ctrl2 = SafetyController(MODEL, SafetyParams(require_prediction=True))
+    cmd = ctrl2.step(Q0, u_ref, far_humans(), None, 0.0, DT)
+    assert cmd.mode in ("slowing", "stopped") and "prediction" in cmd.reason
+
+
+def make_prediction(center: np.ndarray, H: int = 10) -> Prediction:
+    joints = ("shoulder_right", "elbow_right", "wrist_right", "hand_tip_right", "spine_base", "neck")
+    base = np.array(
+        [[0.0, -0.2, 0.4], [0.0, -0.1, 0.1], [0.0, 0.0, 0.0], [0.0, 0.05, 0.0], [0.2, -0.4, -0.2], [0.2, -0.4, 0.4]]
+    )
+    pos = np.array([center + base + np.array([-0.02 * h, 0.0, 0.0]) for h in range(H)])
+    return Prediction(
+        t0=0.0, times=DT * np.arange(1, H + 1) * 3, joints=joints, positions=pos, radius=0.01 * np.arange(1, H + 1)
+    )
+
+
+def test_prediction_adds_constraints_and_timing() -> None:
+    ctrl = SafetyController(MODEL)
+    center = MODEL.flange(Q0)[:3, 3] + np.array([0.35, 0.0, 0.0])
+    pred = make_prediction(center)
+    H = hand(center + np.array([0.1, 0.0, 0.0]))
+    c_no = ctrl.step(Q0, np.zeros(6), H, None, 0.0, DT)
+    ctrl.reset()
+    c_pr = ctrl.step(Q0, np.zeros(6), H, pred, 0.0, DT)
+    assert c_pr.n_constraints > c_no.n_constraints
+    u_ref = np.array([0.0, 0.5, -0.5, 0.0, 0.0, 0.0])
+    times = []
+    for k in range(60):
+        t0 = time.perf_counter()
+        ctrl.step(Q0, u_ref, H, pred, (k + 1) * DT, DT)
+        times.append(time.perf_counter() - t0)
+    print(f"median step with prediction (10 samples): {1e3 * float(np.median(times)):.3f} ms")
+
+
+def test_infeasible_stops_within_acceleration() -> None:
+    ctrl = SafetyController(MODEL)
+    ctrl.u_prev = np.full(6, 0.5) * MODEL.qd_cap
+    # a hand at the (immovable) base: no command can satisfy the constraint
+    cmd = ctrl.step(Q0, np.full(6, 0.5) * MODEL.qd_cap, hand(np.array([0.12, 0.0, 0.1])), None, 0.0, DT)
+    assert cmd.mode == "stopped" and "infeasible" in cmd.reason
+    assert np.all(np.abs(cmd.u - 0.5 * MODEL.qd_cap) <= MODEL.limits.qdd_max * DT + 1e-12)
+    assert np.all(np.abs(cmd.u) < 0.5 * MODEL.qd_cap)
