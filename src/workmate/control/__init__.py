@@ -1,5 +1,50 @@
-"""Robot control: the kinematic model of the FANUC LR Mate 200iD/7L."""
+"""Robot control: the LR Mate 200iD/7L kinematic model, capsule geometry, the efficiency and safety controllers."""
 
+from workmate.control.efficiency import (
+    EfficiencyCommand,
+    EfficiencyConfig,
+    EfficiencyController,
+    IKResult,
+    JointMotion,
+    solve_ik,
+)
+from workmate.control.geometry import (
+    Capsule,
+    CapsuleArray,
+    HumanRadii,
+    capsule_distance,
+    capsule_distance_matrix,
+    human_capsules,
+    min_capsule_distance,
+    segment_distance,
+    stack_capsules,
+)
 from workmate.control.robot import JointLimits, RobotModel, dh_transforms, lr_mate_200id7l
+from workmate.control.safety import SafetyCommand, SafetyController, SafetyParams, ToolCapsule, robot_capsules
 
-__all__ = ["JointLimits", "RobotModel", "dh_transforms", "lr_mate_200id7l"]
+__all__ = [
+    "Capsule",
+    "CapsuleArray",
+    "EfficiencyCommand",
+    "EfficiencyConfig",
+    "EfficiencyController",
+    "HumanRadii",
+    "IKResult",
+    "JointLimits",
+    "JointMotion",
+    "RobotModel",
+    "SafetyCommand",
+    "SafetyController",
+    "SafetyParams",
+    "ToolCapsule",
+    "capsule_distance",
+    "capsule_distance_matrix",
+    "dh_transforms",
+    "human_capsules",
+    "lr_mate_200id7l",
+    "min_capsule_distance",
+    "robot_capsules",
+    "segment_distance",
+    "solve_ik",
+    "stack_capsules",
+]
