@@ -19,6 +19,16 @@ METADATA_KEY = "metadata"
 _READ_ERRORS = (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile)
 
 
+def frozen_float64(key: str, value: Any, error: Callable[[str], Exception]) -> np.ndarray[Any, Any]:
+    """``value`` as a read-only float64 array (a model's weights); ``error`` if it is not convertible."""
+    try:
+        a = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise error(f"{key}: not convertible to a float64 array ({exc})") from exc
+    a.setflags(write=False)
+    return a
+
+
 def save_weights(path: str | Path, arrays: Mapping[str, Any], metadata: Mapping[str, Any]) -> None:
     """Write ``arrays`` (as float64) and ``metadata`` (as a JSON string) to exactly ``path``."""
     out: dict[str, Any] = {key: np.asarray(a, dtype=np.float64) for key, a in arrays.items()}

@@ -52,7 +52,7 @@ import numpy.typing as npt
 
 from workmate.errors import ConfigError, WorkmateError
 from workmate.perception.frame import finite_rows
-from workmate.weightsfile import load_weights, save_weights
+from workmate.weightsfile import frozen_float64, load_weights, save_weights
 
 if TYPE_CHECKING:
     import torch
@@ -256,9 +256,9 @@ class TrajectoryModel:
         if not isinstance(self.spec, TrajectorySpec):
             raise TrajectoryModelError(f"spec: {type(self.spec).__name__} given, a TrajectorySpec expected")
         for key in NORM_KEYS:
-            object.__setattr__(self, key, _float_array(key, getattr(self, key)))
-        weights = tuple(_float_array(f"weights[{i}]", w) for i, w in enumerate(self.weights))
-        biases = tuple(_float_array(f"biases[{i}]", b) for i, b in enumerate(self.biases))
+            object.__setattr__(self, key, frozen_float64(key, getattr(self, key), TrajectoryModelError))
+        weights = tuple(frozen_float64(f"weights[{i}]", w, TrajectoryModelError) for i, w in enumerate(self.weights))
+        biases = tuple(frozen_float64(f"biases[{i}]", b, TrajectoryModelError) for i, b in enumerate(self.biases))
         if not 1 <= len(weights) <= MAX_LAYERS or len(biases) != len(weights):
             raise TrajectoryModelError(
                 f"{len(weights)} weight and {len(biases)} bias arrays given, the same number in 1..{MAX_LAYERS}"
@@ -330,15 +330,6 @@ def _layer_items(weights: Sequence[FloatArray], biases: Sequence[FloatArray]) ->
     for i, (W, b) in enumerate(zip(weights, biases, strict=True)):
         out += [(f"W{i}", W), (f"b{i}", b)]
     return out
-
-
-def _float_array(key: str, value: Any) -> FloatArray:
-    try:
-        a = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise TrajectoryModelError(f"{key}: not convertible to a float64 array ({exc})") from exc
-    a.setflags(write=False)
-    return a
 
 
 class TrajectoryNet:

@@ -29,13 +29,13 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
 
 from workmate.errors import ConfigError, WorkmateError
-from workmate.weightsfile import load_weights, save_weights
+from workmate.weightsfile import frozen_float64, load_weights, save_weights
 
 if TYPE_CHECKING:
     import torch
@@ -96,7 +96,7 @@ class MotionModel:
         object.__setattr__(self, "motions", _names("motions", self.motions))
         object.__setattr__(self, "feature_names", _names("feature_names", self.feature_names))
         for key in ARRAY_KEYS:
-            object.__setattr__(self, key, _float_array(key, getattr(self, key)))
+            object.__setattr__(self, key, frozen_float64(key, getattr(self, key), MotionModelError))
         d, M = len(self.feature_names), len(self.motions)
         if self.W_hh.ndim != 2 or self.W_hh.shape[1] < 1 or self.W_hh.shape[0] != 4 * self.W_hh.shape[1]:
             raise MotionModelError(f"W_hh: shape {self.W_hh.shape} given, (4H, H) with H >= 1 expected")
@@ -151,15 +151,6 @@ def _names(what: str, names: Sequence[str], error: type[ValueError] = MotionMode
     if not out or not all(isinstance(n, str) and n for n in out) or len(set(out)) != len(out):
         raise error(f"{what}: {list(out)!r} given, a non-empty sequence of distinct non-empty str expected")
     return out
-
-
-def _float_array(key: str, value: Any) -> FloatArray:
-    try:
-        a = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise MotionModelError(f"{key}: not convertible to a float64 array ({exc})") from exc
-    a.setflags(write=False)
-    return a
 
 
 class MotionClassifier:
