@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import json
 import re
 from pathlib import Path
@@ -11,6 +12,7 @@ import pytest
 import yaml
 from typer.testing import CliRunner, Result
 
+from taskdocs import MINI_TASK_DOC
 from workmate.cli import app
 from workmate.task import load_task
 
@@ -18,24 +20,10 @@ runner = CliRunner()
 
 CPU, SYS, TAPE = "install_cpu_fan", "install_system_fan", "tape_cables"
 
-VALID_DOC: dict[str, Any] = {
-    "name": "mini",
-    "description": "a small valid task",
-    "motions": ["fetching", "screwing"],
-    "objects": ["part", "lid", "tool"],
-    "actions": {
-        "fetch_part": {"motion": "fetching", "object": "part"},
-        "screw_part": {"motion": "screwing", "object": "part"},
-        "fetch_lid": {"motion": "fetching", "object": "lid"},
-    },
-    "robot_actions": {"deliver_tool": {"motion": "delivering", "object": "tool"}},
-    "subtasks": {
-        "mount_part": {"steps": ["fetch_part", {"action": "screw_part", "needs": "deliver_tool"}]},
-        "place_lid": {"steps": ["fetch_lid"]},
-        "check": {"steps": ["fetch_part"]},
-    },
-    "precedence": [["mount_part", "check"]],
-}
+# the shared small task, plus a third subtask ordered after the first
+VALID_DOC: dict[str, Any] = copy.deepcopy(MINI_TASK_DOC)
+VALID_DOC["subtasks"]["check"] = {"steps": ["fetch_part"]}
+VALID_DOC["precedence"] = [["mount_part", "check"]]
 
 
 def invoke(*args: str) -> Result:

@@ -16,6 +16,7 @@ import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from taskdocs import MINI_TASK_DOC
 from workmate.errors import TaskFileError, UnknownActionError, WorkmateError
 from workmate.task import (
     BUILTIN_TASKS,
@@ -140,22 +141,7 @@ def common_prefix(a: Sequence[str], b: Sequence[str]) -> int:
     return k
 
 
-VALID_DOC: dict[str, Any] = {
-    "name": "mini",
-    "description": "a small valid task",
-    "motions": ["fetching", "screwing"],
-    "objects": ["part", "lid", "tool"],
-    "actions": {
-        "fetch_part": {"motion": "fetching", "object": "part"},
-        "screw_part": {"motion": "screwing", "object": "part"},
-        "fetch_lid": {"motion": "fetching", "object": "lid"},
-    },
-    "robot_actions": {"deliver_tool": {"motion": "delivering", "object": "tool"}},
-    "subtasks": {
-        "mount_part": {"steps": ["fetch_part", {"action": "screw_part", "needs": "deliver_tool"}]},
-        "place_lid": {"steps": ["fetch_lid"]},
-    },
-}
+VALID_DOC: dict[str, Any] = MINI_TASK_DOC
 
 
 def write_doc(tmp_path: Path, doc: object, name: str = "task.yaml") -> Path:
