@@ -1,0 +1,582 @@
+"""H1 in simulation: is the framework safe? (Cheng et al., RA-L 2020, Section VI.B, "H1").
+
+**Work in progress, not yet a result:** in this loop the safety controller often finds its constraints
+infeasible and stops the robot, which completes only about a third of its deliveries; the distances and collision
+counts it reports are therefore not comparable with the paper's yet, and no command exposes it.
+
+A closed loop at 30 Hz in simulated time. The robot (kinematic, ``q <- q + u dt``) delivers the tools the
+person's plan needs (R1, R2, R3 in plan order); each delivery starts when the person starts the step before the
+receiving step, and ``handed_over()`` is called when the person's palm is within :data:`HANDOVER_REACH` of the
+handover point during the receiving step (or, if the robot was held up and the person already took the tool in
+the offline trajectory, once that step's grasp time has passed). Every efficiency command goes through the SSA
+safety controller, fed with the human capsules of the latest Kinect frame that has *arrived* (capture time +
+latency <= t) and, with trajectory prediction on, the :class:`NetworkPredictor` prediction (shoulder, elbow,
+wrist -> upper arm and forearm capsules over the next second, inflated by the prediction radius).
+
+Workers:
+
+* normal: the simulated worker (:func:`simulate_worker`, offline). ``robot_ready`` is tied to the robot: the time
+  the unobstructed robot needs from the start of a delivery to the handover point (measured by running the
+  efficiency controller alone) after the start of the step before the receiving one, by a fixed-point iteration
+  over the deliveries. If the safety controller slows the robot further, the offline person does not wait longer.
+* aggressive: the same, but once per trial, at a random moment of one random delivery (before the handover wait),
+  the right hand is driven toward the robot's end effector *as it is now* (in the loop) at a speed drawn from
+  :data:`LUNGE_SPEED` for a duration drawn from :data:`LUNGE_DURATION`, then returns at the same speed. The wrist,
+  palm, hand tip and thumb move together; the elbow follows by two-link inverse kinematics (bone lengths and the
+  elbow's swivel kept); if the target is out of arm's reach the upper body leans in (all other joints shift by the
+  excess). The Kinect sees the moved arm (its noise and drops on top).
+
+Labels for the predictor are the true actions (an oracle recognizer). The prediction radius is calibrated (95 %
+per horizon step, :func:`calibrate_radius`) on simulated validation workers (none of S1..S8) unless a constant is
+given.
+
+Metrics per trial (true capsules, not the sensed ones): collision (some robot capsule at signed distance <= 0 from
+some true human capsule), the minimum true distance (m), the time (s) the safety controller modified the command
+(``projected``) and the time it slowed or stopped the robot (``slowing``/``stopped``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from workmate.control import (
+    EfficiencyConfig,
+    EfficiencyController,
+    SafetyController,
+    human_capsules,
+    lr_mate_200id7l,
+    robot_capsules,
+    stack_capsules,
+)
+from workmate.control.geometry import CapsuleArray, capsule_distance_matrix
+from workmate.control.robot import RobotModel
+from workmate.errors import ConfigError
+from workmate.prediction import DEFAULT_ADAPTATION, NetworkPredictor, Prediction, calibrate_radius
+from workmate.sim import SUBJECTS, KinectConfig, Scene, SensedTrial, WorkerTrial, load_scene, sense, simulate_worker
+from workmate.task import load_task
+from workmate.task.model import RobotAction, Task
+
+FloatArray = npt.NDArray[np.float64]
+
+#: Control rate (Hz), as the Kinect's.
+CONTROL_HZ = 30.0
+#: The palm within this distance (m) of the handover point counts as "at the handover point".
+HANDOVER_REACH = 0.12
+#: Hand speed (m/s) of an aggressive reach toward the robot, uniform. ASSUMED: point-to-point reaching peaks at
+#: about 0.5-1.5 m/s (minimum-jerk reaches of 0.3-0.5 m in 0.5-1 s; Flash & Hogan 1985), under the ISO 13855
+#: design value of 2.0 m/s for hand approach speed.
+LUNGE_SPEED = (0.5, 1.5)
+#: How long (s) the hand is driven toward the end effector before it returns, uniform (the brief: ~1-2 s).
+LUNGE_DURATION = (1.0, 2.0)
+#: Joints that move with the right wrist in a lunge.
+HAND_JOINTS = ("wrist_right", "hand_right", "hand_tip_right", "thumb_right")
+#: The robot's settings here: rest 0.25 m farther from the person than the controller's default, and the tool
+#: presented 0.2 m short of the handover point (toward the robot) and 5 cm up, so that the palm reaching the
+#: handover point stays clear of the robot's wrist (ASSUMED; the efficiency defaults put the resting TCP about
+#: 0.2 m from the person, where the safety controller keeps stopping the robot).
+EFFICIENCY = EfficiencyConfig(rest_point=(0.0, -0.05, 0.45), handover_offset=(0.0, 0.2, 0.05))
+#: A frame older than this (s, by arrival) makes the perception stale for the safety controller.
+STALE_AFTER = 0.2
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    """Sizes and settings of :func:`run_safety` (SI units).
+
+    ``trials``: normal trials per condition (the paper: 72; default 24, 3 per subject, to run in a few minutes);
+    ``aggressive_trials``: per condition (the paper: 100). ``prediction_radius``: None to calibrate the radius
+    (m) on validation workers, else a constant radius (m) for every horizon step.
+    """
+
+    trials: int = 24
+    aggressive_trials: int = 100
+    seed: int = 0
+    prediction_radius: float | None = None
+    calibration_subjects: int = 2
+    kinect: KinectConfig = field(default_factory=KinectConfig)
+
+    def __post_init__(self) -> None:
+        for name in ("trials", "aggressive_trials", "calibration_subjects"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise ConfigError(f"SafetyConfig.{name}: {v!r} given, an integer >= 0 expected")
+        if self.calibration_subjects < 1:
+            raise ConfigError(f"SafetyConfig.calibration_subjects: {self.calibration_subjects} given, >= 1 expected")
+        r = self.prediction_radius
+        if r is not None and not (math.isfinite(r) and r >= 0):
+            raise ConfigError(f"SafetyConfig.prediction_radius: {r!r} given, None or a finite radius >= 0 m expected")
+
+
+@dataclass(frozen=True)
+class TrialResult:
+    """One closed-loop trial."""
+
+    subject: str
+    plan: int
+    aggressive: bool
+    prediction: bool
+    collision: bool
+    min_distance: float
+    projected_time: float
+    stopped_time: float
+    duration: float
+    handovers: int
+    lunge_speed: float | None = None
+    lunge_start: float | None = None
+
+
+@dataclass(frozen=True)
+class ConditionSummary:
+    """Summary of the trials of one condition (distances in m, times in s)."""
+
+    trials: int
+    collisions: int
+    min_distance_mean: float
+    min_distance_std: float
+    projected_time_mean: float
+    stopped_time_mean: float
+
+
+@dataclass(frozen=True)
+class Trace:
+    """Distance (m) over time (s) of one trial, for the figure."""
+
+    t: list[float]
+    distance: list[float]
+    lunge: tuple[float, float] | None
+
+
+@dataclass(frozen=True)
+class SafetyResult:
+    """``summary[worker][condition]`` with worker ``normal``/``aggressive``, condition ``tp_on``/``tp_off``."""
+
+    config: dict[str, Any]
+    radius: list[float]
+    summary: dict[str, dict[str, ConditionSummary]]
+    trials: list[TrialResult]
+    traces: dict[str, Trace]
+
+    def to_json(self) -> dict[str, Any]:
+        """The ``--json`` shape: ``normal``/``aggressive`` -> ``tp_on``/``tp_off`` -> the summary fields."""
+        out: dict[str, Any] = {w: {c: asdict(s) for c, s in conds.items()} for w, conds in self.summary.items()}
+        out["config"] = self.config
+        out["prediction_radius"] = self.radius
+        return out
+
+
+# -- helpers ---------------------------------------------------------------------------------------------------
+
+
+def robot_for(scene: Scene) -> RobotModel:
+    """The LR Mate at the scene's robot base."""
+    T = np.eye(4)
+    T[:3, 3] = scene.robot_base
+    return lr_mate_200id7l(base=T)
+
+
+@lru_cache(maxsize=4)
+def _calibrated_radius(seed: int, n_subjects: int) -> tuple[float, ...]:
+    from workmate.experiments.prediction import default_trajectory_model
+    from workmate.experiments.recognition import simulate_sensed, training_subjects
+    from workmate.prediction import LabeledTrajectory
+
+    task, scene = load_task("desktop_assembly"), load_scene("desktop_cell")
+    model = default_trajectory_model()
+    subjects = training_subjects(n_subjects, np.random.default_rng([seed, 77]), "V")
+    episodes = [
+        LabeledTrajectory.from_sensed(
+            simulate_sensed(task, scene, s, i % len(task.plans), (seed, 77, i), KinectConfig())
+        )
+        for i, s in enumerate(subjects)
+    ]
+    r = calibrate_radius(lambda: NetworkPredictor(model, DEFAULT_ADAPTATION), episodes, stride=3)
+    return tuple(float(x) for x in r)
+
+
+def _delivery_times(eff: EfficiencyController, task: Task, dt: float) -> dict[str, float]:
+    """Unobstructed time (s) from the start of each delivery to the handover wait."""
+    out = {}
+    for name, action in task.robot_actions.items():
+        q = eff.q_rest.copy()
+        eff.start(action, q)
+        t = 0.0
+        while eff.phase != "wait_handover" and t < 60.0:
+            cmd = eff.step(q, t, dt)
+            q = q + cmd.u_ref * dt
+            t += dt
+        out[name] = t
+    eff._run = None
+    return out
+
+
+def _deliveries(task: Task, trial: WorkerTrial) -> list[tuple[RobotAction, float, int]]:
+    """(robot action, start time, receiving step index) in plan order."""
+    out = []
+    for i, st in enumerate(trial.steps):
+        if st.needs is not None:
+            start = trial.timings[i - 1].start if i > 0 else 0.0
+            out.append((task.robot_actions[st.needs], start, i))
+    return out
+
+
+def _worker(
+    task: Task, scene: Scene, subject: Any, plan: int, seed: tuple[int, ...], d_deliver: dict[str, float]
+) -> WorkerTrial:
+    """The worker with ``robot_ready`` tied to the unobstructed robot (fixed point over the deliveries)."""
+    ready: dict[str, float] = {}
+    trial = simulate_worker(task, task.plans[plan], scene, subject, np.random.default_rng(list(seed)))
+    for _ in range(len(task.robot_actions)):
+        new = {a.object: start + d_deliver[a.name] for a, start, _ in _deliveries(task, trial)}
+        if new == ready:
+            break
+        ready = new
+
+        def robot_ready(tool: str, t: float, r: dict[str, float] = ready) -> float:
+            return r.get(tool, t)
+
+        trial = simulate_worker(
+            task,
+            task.plans[plan],
+            scene,
+            subject,
+            np.random.default_rng(list(seed)),
+            robot_ready=robot_ready,
+        )
+    return trial
+
+
+def _unit(v: FloatArray) -> FloatArray:
+    n = float(np.linalg.norm(v))
+    out: FloatArray = v / n if n > 1e-12 else np.zeros(3)
+    return out
+
+
+def _move_arm(xyz: FloatArray, joints: tuple[str, ...], w_goal: FloatArray) -> FloatArray:
+    """The pose with the right wrist at ``w_goal`` (hand joints along, elbow by two-link IK, leaning in if needed)."""
+    J = {n: i for i, n in enumerate(joints)}
+    out = xyz.copy()
+    s, e, w = xyz[J["shoulder_right"]], xyz[J["elbow_right"]], xyz[J["wrist_right"]]
+    a, b = float(np.linalg.norm(e - s)), float(np.linalg.norm(w - e))
+    reach = 0.97 * (a + b)
+    d_vec = w_goal - s
+    d = float(np.linalg.norm(d_vec))
+    lean = np.zeros(3)
+    if d > reach:
+        # the upper body leans in by the excess
+        lean = d_vec * (1.0 - reach / d)
+        out += lean  # every joint; the arm is set below
+        s = s + lean
+        d_vec = w_goal - s
+        d = reach
+    d = max(d, abs(a - b) + 1e-3)
+    u = _unit(d_vec)
+    perp = (e - xyz[J["shoulder_right"]]) - float((e - xyz[J["shoulder_right"]]) @ u) * u
+    v = _unit(perp)
+    if not v.any():
+        v = _unit(np.cross(u, np.array([0.0, 0.0, 1.0])))
+    # law of cosines: b^2 = a^2 + d^2 - 2 a d cos(alpha)
+    ca = float(np.clip((a * a + d * d - b * b) / (2.0 * a * d), -1.0, 1.0))
+    e_new = s + a * (ca * u + math.sqrt(1.0 - ca * ca) * v)
+    w_new = s + d * u
+    shift = w_new - w
+    for name in HAND_JOINTS:
+        if name in J:
+            out[J[name]] = xyz[J[name]] + shift
+    out[J["elbow_right"]] = e_new
+    return out
+
+
+def _capsules(joints: tuple[str, ...], xyz: FloatArray) -> CapsuleArray:
+    return stack_capsules(human_capsules({n: xyz[k] for k, n in enumerate(joints)}))
+
+
+# -- one trial -------------------------------------------------------------------------------------------------
+
+
+@dataclass
+class _Lunge:
+    delivery: int
+    trigger_progress: float
+    speed: float
+    duration: float
+    t_start: float | None = None
+    offset: FloatArray = field(default_factory=lambda: np.zeros(3))
+    done: bool = False
+
+
+def run_trial(
+    task: Task,
+    scene: Scene,
+    model: RobotModel,
+    eff: EfficiencyController,
+    d_deliver: dict[str, float],
+    subject: Any,
+    plan: int,
+    seed: tuple[int, ...],
+    *,
+    prediction: bool,
+    aggressive: bool,
+    radius: FloatArray,
+    kinect: KinectConfig,
+    trace: bool = False,
+) -> tuple[TrialResult, Trace | None, list[tuple[float, float]]]:
+    """One closed-loop trial; also the trace (if asked) and the (arrival time used, control time) log."""
+    from workmate.experiments.prediction import default_trajectory_model
+
+    rng = np.random.default_rng([*seed, 1])
+    trial = _worker(task, scene, subject, plan, seed, d_deliver)
+    sensed: SensedTrial = sense(trial, kinect, np.random.default_rng([*seed, 2]))
+    dt = 1.0 / CONTROL_HZ
+    deliveries = _deliveries(task, trial)
+    lunge: _Lunge | None = None
+    if aggressive and deliveries:
+        lunge = _Lunge(
+            delivery=int(rng.integers(len(deliveries))),
+            trigger_progress=float(rng.uniform(0.1, 0.6)),  # wait_handover starts at 5/8 = 0.625
+            speed=float(rng.uniform(*LUNGE_SPEED)),
+            duration=float(rng.uniform(*LUNGE_DURATION)),
+        )
+    safety = SafetyController(model)
+    predictor = NetworkPredictor(default_trajectory_model(), DEFAULT_ADAPTATION, radius=radius) if prediction else None
+    pj = [sensed.joints.index(n) for n in predictor.joints] if predictor is not None else []
+    joints = trial.joints
+    n_steps = int(math.floor(trial.duration * CONTROL_HZ))
+    deltas = np.zeros((n_steps + 1, len(joints), 3))  # true pose - offline pose at each control step (= capture)
+    q = eff.q_rest.copy()
+    eff._run = None
+    next_delivery, active, receiving = 0, False, -1
+    handovers = 0
+    min_d = math.inf
+    collision = False
+    projected = stopped = 0.0
+    k_frame = -1  # the latest frame fed
+    pred: Prediction | None = None
+    log: list[tuple[float, float]] = []
+    tr_t: list[float] = []
+    tr_d: list[float] = []
+    t_end = n_steps
+    hand_i = joints.index("hand_right")
+    for k in range(n_steps + 1):
+        if k > t_end:
+            break
+        t = k * dt
+        i_true = min(int(round(t * trial.rate_hz)), len(trial) - 1)
+        xyz = trial.xyz[i_true]
+        # the robot: start deliveries
+        if not active and next_delivery < len(deliveries) and t >= deliveries[next_delivery][1] - 1e-9:
+            eff.start(deliveries[next_delivery][0], q)
+            receiving = deliveries[next_delivery][2]
+            active = True
+            next_delivery += 1
+        cmd = eff.step(q, t, dt)
+        # the aggressive hand
+        if lunge is not None and not lunge.done:
+            if (
+                lunge.t_start is None
+                and active
+                and next_delivery - 1 == lunge.delivery
+                and cmd.phase != "wait_handover"
+                and cmd.progress >= lunge.trigger_progress
+            ):
+                lunge.t_start = t
+                t_end = min(n_steps, k + int((lunge.duration + 3.0) * CONTROL_HZ))
+            if lunge.t_start is not None:
+                w0 = xyz[joints.index("wrist_right")]
+                if t - lunge.t_start < lunge.duration:
+                    goal = eff.tcp(q) - w0  # toward where the end effector is now
+                else:
+                    goal = np.zeros(3)
+                step = goal - lunge.offset
+                n = float(np.linalg.norm(step))
+                lunge.offset = lunge.offset + (step if n <= lunge.speed * dt else step * (lunge.speed * dt / n))
+                if t - lunge.t_start >= lunge.duration and not lunge.offset.any():
+                    lunge.done = True
+                if lunge.offset.any():
+                    xyz = _move_arm(xyz, joints, w0 + lunge.offset)
+        deltas[k] = xyz - trial.xyz[i_true]
+        # perception: the latest frame that has arrived
+        k_new = k_frame
+        while k_new + 1 < len(sensed) and sensed.arrival_t[k_new + 1] <= t + 1e-9:
+            k_new += 1
+        for kf in range(k_frame + 1, k_new + 1):
+            if predictor is not None and not sensed.dropped[kf]:
+                P = sensed.xyz[kf][pj] + deltas[min(kf, n_steps)][pj]
+                predictor.observe(float(sensed.t[kf]), P, str(sensed.motion[kf]), str(sensed.object[kf]))
+        k_frame = k_new
+        humans = None
+        stale = True
+        k_valid = k_frame
+        while k_valid >= 0 and sensed.dropped[k_valid]:
+            k_valid -= 1
+        if k_valid >= 0:
+            log.append((float(sensed.arrival_t[k_valid]), t))
+            stale = t - float(sensed.arrival_t[k_valid]) > STALE_AFTER
+            seen = sensed.xyz[k_valid] + deltas[min(k_valid, n_steps)]
+            humans = _capsules(joints, seen)
+        if predictor is not None:
+            pred = predictor.predict()
+        sc = safety.step(q, cmd.u_ref, humans, pred, t, dt, perception_stale=stale)
+        if sc.mode == "projected":
+            projected += dt
+        elif sc.mode in ("slowing", "stopped"):
+            stopped += dt
+        # the true distance, at the state this step starts from
+        robot, _ = robot_capsules(model, q)
+        d = float(capsule_distance_matrix(robot, _capsules(joints, xyz)).d.min())
+        min_d = min(min_d, d)
+        collision = collision or d <= 0.0
+        if trace:
+            tr_t.append(t)
+            tr_d.append(d)
+        # the handover
+        if active and cmd.phase == "wait_handover":
+            at_point = float(np.linalg.norm(xyz[hand_i] - scene.handover)) < HANDOVER_REACH
+            in_step = int(trial.step[i_true]) == receiving
+            grasp = trial.timings[receiving].grasp
+            late = grasp is not None and t >= grasp and int(trial.step[i_true]) >= receiving
+            if (in_step and at_point) or late:
+                eff.handed_over()
+                handovers += 1
+        if cmd.done:
+            active = False
+        q = q + sc.u * dt
+    res = TrialResult(
+        subject=subject.name,
+        plan=plan,
+        aggressive=aggressive,
+        prediction=prediction,
+        collision=collision,
+        min_distance=min_d,
+        projected_time=projected,
+        stopped_time=stopped,
+        duration=min(t_end, n_steps) * dt,
+        handovers=handovers,
+        lunge_speed=lunge.speed if lunge is not None else None,
+        lunge_start=lunge.t_start if lunge is not None else None,
+    )
+    tr = None
+    if trace:
+        span = None
+        if lunge is not None and lunge.t_start is not None:
+            span = (lunge.t_start, lunge.t_start + lunge.duration)
+        tr = Trace(tr_t, tr_d, span)
+    return res, tr, log
+
+
+# -- the experiment --------------------------------------------------------------------------------------------
+
+
+def _summary(rows: list[TrialResult]) -> ConditionSummary:
+    d = np.array([r.min_distance for r in rows]) if rows else np.zeros(0)
+    return ConditionSummary(
+        trials=len(rows),
+        collisions=sum(r.collision for r in rows),
+        min_distance_mean=float(d.mean()) if d.size else math.nan,
+        min_distance_std=float(d.std(ddof=1)) if d.size > 1 else 0.0 if d.size else math.nan,
+        projected_time_mean=float(np.mean([r.projected_time for r in rows])) if rows else math.nan,
+        stopped_time_mean=float(np.mean([r.stopped_time for r in rows])) if rows else math.nan,
+    )
+
+
+def run_safety(config: SafetyConfig | None = None) -> SafetyResult:
+    """H1: normal and aggressive workers, trajectory prediction on and off (paired: the same workers)."""
+    cfg = config or SafetyConfig()
+    task, scene = load_task("desktop_assembly"), load_scene("desktop_cell")
+    model = robot_for(scene)
+    eff = EfficiencyController(model, scene, EFFICIENCY)
+    d_deliver = _delivery_times(eff, task, 1.0 / CONTROL_HZ)
+    if cfg.prediction_radius is None:
+        radius = np.array(_calibrated_radius(cfg.seed, cfg.calibration_subjects))
+    else:
+        radius = np.full(10, float(cfg.prediction_radius))
+    rows: list[TrialResult] = []
+    traces: dict[str, Trace] = {}
+    summary: dict[str, dict[str, ConditionSummary]] = {}
+    for worker, n, stream in (("normal", cfg.trials, 1), ("aggressive", cfg.aggressive_trials, 2)):
+        summary[worker] = {}
+        for cond, on in (("tp_on", True), ("tp_off", False)):
+            cond_rows = []
+            for i in range(n):
+                subject = SUBJECTS[i % len(SUBJECTS)]
+                plan = (i // len(SUBJECTS) + i) % len(task.plans)
+                want_trace = worker == "aggressive" and i == 0
+                r, tr, _ = run_trial(
+                    task,
+                    scene,
+                    model,
+                    eff,
+                    d_deliver,
+                    subject,
+                    plan,
+                    (cfg.seed, stream, i),
+                    prediction=on,
+                    aggressive=worker == "aggressive",
+                    radius=radius,
+                    kinect=cfg.kinect,
+                    trace=want_trace,
+                )
+                cond_rows.append(r)
+                if tr is not None:
+                    traces[cond] = tr
+            rows.extend(cond_rows)
+            summary[worker][cond] = _summary(cond_rows)
+    conf = {k: v for k, v in asdict(cfg).items() if k != "kinect"}
+    conf["kinect"] = asdict(cfg.kinect)
+    return SafetyResult(config=conf, radius=[float(x) for x in radius], summary=summary, trials=rows, traces=traces)
+
+
+def format_table(result: SafetyResult) -> str:
+    """A plain-text table of the summary."""
+    lines = [
+        f"  {'worker':<11} {'prediction':<10} {'trials':>6} {'collisions':>10} {'min dist (m)':>15} "
+        f"{'modified (s)':>12} {'stopped (s)':>11}"
+    ]
+    for worker, conds in result.summary.items():
+        for cond, s in conds.items():
+            lines.append(
+                f"  {worker:<11} {cond:<10} {s.trials:>6} {s.collisions:>10} "
+                f"{s.min_distance_mean:>7.3f} ± {s.min_distance_std:<5.3f} {s.projected_time_mean:>12.2f} "
+                f"{s.stopped_time_mean:>11.2f}"
+            )
+    lines.append("  paper (H1): normal 34.9 ± 3 cm (off), 36.0 ± 2 cm (on), no collision; aggressive 64/100 vs 0/100")
+    return "\n".join(lines)
+
+
+def write_report(result: SafetyResult, out_dir: str | Path) -> Path:
+    """Write ``safety.json`` (config, seed, summary, trials) and ``safety_distance.png``; returns the JSON path."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    data = result.to_json()
+    data["trials"] = [asdict(r) for r in result.trials]
+    path = out / "safety.json"
+    path.write_text(json.dumps(data, indent=2) + "\n")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    for cond, label in (("tp_on", "trajectory prediction on"), ("tp_off", "trajectory prediction off")):
+        tr = result.traces.get(cond)
+        if tr is None:
+            continue
+        ax.plot(tr.t, tr.distance, label=label)
+        if tr.lunge is not None and cond == "tp_on":
+            ax.axvspan(*tr.lunge, color="0.9", label="hand driven at the robot")
+    ax.axhline(0.0, color="k", lw=0.8)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("min. human-robot distance (m)")
+    ax.set_title("aggressive worker, trial 0")
+    ax.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "safety_distance.png", dpi=120)
+    plt.close(fig)
+    return path

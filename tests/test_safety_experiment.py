@@ -1,0 +1,61 @@
+"""Smoke tests of the H1 safety experiment (tiny scale)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from workmate.experiments import safety as S
+from workmate.sim import SUBJECTS, KinectConfig, load_scene
+from workmate.task import load_task
+
+
+@pytest.fixture(scope="module")
+def tiny() -> S.SafetyResult:
+    return S.run_safety(S.SafetyConfig(trials=1, aggressive_trials=1, prediction_radius=0.05))
+
+
+@pytest.fixture(scope="module")
+def setup() -> tuple:
+    task, scene = load_task("desktop_assembly"), load_scene("desktop_cell")
+    model = S.robot_for(scene)
+    eff = S.EfficiencyController(model, scene, S.EFFICIENCY)
+    return task, scene, model, eff, S._delivery_times(eff, task, 1.0 / S.CONTROL_HZ)
+
+
+def _trial(setup: tuple, **kw: bool) -> tuple:
+    task, scene, model, eff, d = setup
+    return S.run_trial(
+        task, scene, model, eff, d, SUBJECTS[1], 1, (3, 1, 0), radius=np.full(10, 0.05), kinect=KinectConfig(), **kw
+    )
+
+
+def test_json_shape_and_finite(tiny: S.SafetyResult, tmp_path) -> None:
+    js = tiny.to_json()
+    for worker in ("normal", "aggressive"):
+        for cond in ("tp_on", "tp_off"):
+            s = js[worker][cond]
+            assert s["trials"] == 1
+            assert 0 <= s["collisions"] <= 1
+            assert math.isfinite(s["min_distance_mean"]) and math.isfinite(s["min_distance_std"])
+    assert (S.write_report(tiny, tmp_path)).exists()
+    assert (tmp_path / "safety_distance.png").stat().st_size > 0
+    assert "tp_on" in S.format_table(tiny)
+
+
+def test_normal_trial_no_collision_and_latency(setup: tuple) -> None:
+    res, _, log = _trial(setup, prediction=False, aggressive=False)
+    assert not res.collision and res.min_distance > 0.0
+    assert log, "no frame was used"
+    # every frame used had arrived: capture + latency <= t
+    assert all(arrival <= t + 1e-9 for arrival, t in log)
+    assert max(t - arrival for arrival, t in log) < S.STALE_AFTER + 1.0
+    assert min(t - a for a, t in log) >= 0.0
+
+
+def test_same_seed_same_numbers(setup: tuple) -> None:
+    a, _, _ = _trial(setup, prediction=True, aggressive=True)
+    b, _, _ = _trial(setup, prediction=True, aggressive=True)
+    assert a == b
