@@ -140,9 +140,13 @@ class SafetyParams:
     require_prediction: bool = False
     #: Optional tool on link 6.
     tool: ToolCapsule | None = None
+    #: Time constant (s) of the exponential filter on the human's frame-to-frame velocity. Kinect joint noise of
+    #: about 1.5 cm at 30 Hz alone gives raw velocities of ~0.6 m/s; 0.15 s cuts that about threefold while a
+    #: reach (0.5-1.5 m/s, lasting ~0.5 s or more) still shows within a few frames. 0: no filter.
+    human_velocity_time: float = 0.15
 
     def __post_init__(self) -> None:
-        for name in ("d_min", "margin", "k_v", "eta", "band", "failsafe_ramp"):
+        for name in ("d_min", "margin", "k_v", "eta", "band", "failsafe_ramp", "human_velocity_time"):
             v = getattr(self, name)
             if not math.isfinite(v) or v < 0 or (name in ("k_v", "failsafe_ramp") and v <= 0):
                 raise ConfigError(f"SafetyParams.{name}: invalid value {v!r}")
@@ -186,12 +190,15 @@ class SafetyController:
     u_prev: FloatArray = field(default_factory=lambda: np.zeros(N_JOINTS))
     _prev_humans: CapsuleArray | None = None
     _prev_t: float | None = None
+    _v_p: FloatArray | None = None
+    _v_q: FloatArray | None = None
     _stale_since: float | None = None
     _last_safe: FloatArray | None = None
 
     def reset(self) -> None:
         self.u_prev = np.zeros(N_JOINTS)
         self._prev_humans, self._prev_t, self._stale_since, self._last_safe = None, None, None, None
+        self._v_p = self._v_q = None
 
     # -- pieces -------------------------------------------------------------------------------------------------
 
@@ -329,14 +336,7 @@ class SafetyController:
         if failure:
             return self._failsafe(q_, H, t, dt, failure)
         self._stale_since = None
-        # Human velocities from the last two frames (same capsules by name), else zero.
-        v_p = np.zeros((len(H), 3))
-        v_q = np.zeros((len(H), 3))
-        Hp = self._prev_humans
-        if Hp is not None and self._prev_t is not None and t > self._prev_t and Hp.names == H.names:
-            v_p = (H.p - Hp.p) / (t - self._prev_t)
-            v_q = (H.q - Hp.q) / (t - self._prev_t)
-        self._prev_humans, self._prev_t = H, t
+        v_p, v_q = self._human_velocity(H, t)
         pred = _predicted_capsules(prediction) if prediction is not None else None
         c = self.constraints(q_, H, v_p, v_q, pred)
         lb, ub = self.box(q_, dt)
@@ -354,6 +354,24 @@ class SafetyController:
         self._last_safe = u
         phi = float(np.max(c.phi0 + c.L @ u)) if c.S.size else -math.inf  # phi(u) = phi0 + L u
         return SafetyCommand(u, n_active, int(c.S.size), c.min_distance, phi, mode, reason)
+
+    def _human_velocity(self, H: CapsuleArray, t: float) -> tuple[FloatArray, FloatArray]:
+        """Endpoint velocities (m/s) of the human capsules: frame-to-frame differences (same capsules by name),
+        exponentially filtered with ``human_velocity_time``; zero when there is no previous frame to compare."""
+        Hp, tp = self._prev_humans, self._prev_t
+        self._prev_humans, self._prev_t = H, t
+        if Hp is None or tp is None or t <= tp or Hp.names != H.names:
+            self._v_p, self._v_q = np.zeros((len(H), 3)), np.zeros((len(H), 3))
+            return self._v_p, self._v_q
+        raw_p, raw_q = (H.p - Hp.p) / (t - tp), (H.q - Hp.q) / (t - tp)
+        if self._v_p is None or self._v_q is None or self._v_p.shape != raw_p.shape:
+            self._v_p, self._v_q = raw_p, raw_q
+        else:
+            # v <- v + a (v_raw - v), a = dt / (tau + dt): a first-order low-pass with time constant tau
+            a = (t - tp) / (self.params.human_velocity_time + (t - tp))
+            self._v_p = self._v_p + a * (raw_p - self._v_p)
+            self._v_q = self._v_q + a * (raw_q - self._v_q)
+        return self._v_p, self._v_q
 
     def _failsafe(self, q: FloatArray, H: CapsuleArray, t: float, dt: float, why: str) -> SafetyCommand:
         if self._stale_since is None:
