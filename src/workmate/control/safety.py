@@ -30,7 +30,9 @@ Predicted humans. With a :class:`~workmate.prediction.predictors.Prediction`, th
 sample ``h`` (radii inflated by ``prediction.radius[h]``) add constraints of the same form with ``v_h = 0`` (each
 predicted capsule is treated as fixed over the step).
 
-Only pairs with ``d < D + band`` get a constraint (farther pairs cannot bind this step). Projection: a single
+Only pairs with ``d < D + band`` get a constraint (farther pairs cannot bind this step). A pair whose distance
+the command cannot change (``L ~ 0``: the human at the fixed base or on a joint axis) stops the robot if it is
+already inside ``D``, and is otherwise left out (only the human's approach can violate it). Projection: a single
 violated constraint uses the closed form ``u = u_ref - max(0, L u_ref - S) L^T / (L L^T)`` (kept only when it also
 respects the box below), otherwise the QP ``min ||u - u_ref||^2 s.t. L u <= S, lb <= u <= ub`` with daqp through
 qpsolvers. An infeasible or failed QP stops the robot (``u -> 0`` as fast as the acceleration bound allows; logged).
@@ -175,10 +177,11 @@ class Constraints:
     S: FloatArray  # (m,)
     phi0: FloatArray  # (m,) D^2 - d^2 - k_v * (-n^T v_h): phi at u = 0, m^2
     min_distance: float
+    inside: npt.NDArray[np.bool_] | None = None  # (m,): the pair is already closer than D = d_min + margin
 
 
 def _zero_constraints(min_distance: float) -> Constraints:
-    return Constraints(np.zeros((0, N_JOINTS)), np.zeros(0), np.zeros(0), min_distance)
+    return Constraints(np.zeros((0, N_JOINTS)), np.zeros(0), np.zeros(0), min_distance, np.zeros(0, dtype=bool))
 
 
 @dataclass
@@ -263,7 +266,7 @@ class SafetyController:
         L = -P.k_v * nJ
         S = d**2 - D**2 - P.eta - P.k_v * nv
         phi0 = D**2 - d**2 + P.k_v * nv
-        return Constraints(L=L, S=S, phi0=phi0, min_distance=min_d)
+        return Constraints(L=L, S=S, phi0=phi0, min_distance=min_d, inside=d < D)
 
     def project(
         self, u_ref: FloatArray, c: Constraints, lb: FloatArray, ub: FloatArray
@@ -282,12 +285,18 @@ class SafetyController:
                 u1 = u_ref - max(0.0, float(Lr @ u_ref - c.S[0])) * Lr / nn
                 if np.all(u1 >= lb - 1e-12) and np.all(u1 <= ub + 1e-12):
                     return np.clip(u1, lb, ub), n_active
-        # Rows with no authority (L ~ 0) are feasible iff S >= 0.
+        # Rows with no authority (L ~ 0: e.g. a human at the fixed base) cannot be changed by any command. Where
+        # the pair is already inside D the robot stops (a protective stop: nothing else is left); otherwise the
+        # row is left out, since a violation there comes only from the human's own approach, which no command
+        # (stopping included) can counter.
         norm = np.linalg.norm(c.L, axis=1)
         weak = norm < 1e-9
-        if np.any(weak & (c.S < 0.0)):
+        inside = c.inside if c.inside is not None else np.ones(c.S.size, dtype=bool)
+        if np.any(weak & inside & (c.S < 0.0)):
             return None, n_active
         L, S = c.L[~weak], c.S[~weak]
+        if S.size == 0 or not np.any(L @ u0 - S > 1e-12):
+            return u0, n_active
         # Scale rows to unit norm for conditioning.
         sc = np.linalg.norm(L, axis=1)
         try:

@@ -1,7 +1,7 @@
 """H1 in simulation: is the framework safe? (Cheng et al., RA-L 2020, Section VI.B, "H1").
 
 **Work in progress, not yet a result:** in this loop the safety controller often finds its constraints
-infeasible and stops the robot, which then misses some of its deliveries (15 of 24 done in a 2-trial run); the
+infeasible and stops the robot, which then misses some of its deliveries (17 of 24 done in a 2-trial run); the
 distances and collision counts it reports are not comparable with the paper's yet, and no command exposes it.
 
 A closed loop at 30 Hz in simulated time. The robot (kinematic, ``q <- q + u dt``) delivers the tools the
