@@ -247,7 +247,7 @@ def train_motion(
 
     try:
         if recording:
-            model = _train_from_recordings(recording, features, epochs, seed)
+            model = rc.train_motion_from_recordings(recording, features=features, epochs=epochs, seed=seed)
         else:
             cfg = rc.TrainingConfig(seed=seed, subjects=subjects, trials_per_subject=trials, epochs=epochs)
             model = rc.train_default_motion_model(cfg)
@@ -311,29 +311,6 @@ def experiment_prediction(
     if out is not None:
         paths = pr.write_report(result, cfg, figure, out)
         err.print(f"wrote {paths['json']} and {paths['figure']}", highlight=False)
-
-
-def _train_from_recordings(paths: list[Path], features: str, epochs: int, seed: int) -> Any:
-    """Train on user recordings: every frame labelled with its motion; the last recording validates."""
-    import numpy as np
-
-    from workmate.errors import ConfigError
-    from workmate.perception.features import extract_features, feature_spec
-    from workmate.perception.files import load_recording
-    from workmate.recognition.motion import train_motion_model
-
-    spec = feature_spec(features)
-    recs = [load_recording(p) for p in paths]
-    if any(r.motion is None for r in recs):
-        raise ConfigError("every training recording needs per-frame motion labels (the `motion` column or key)")
-    motions = tuple(sorted({m for r in recs for m in (r.motion or ()) if m}))
-    index = {m: i for i, m in enumerate(motions)}
-    seqs = [
-        (extract_features(r.frames(), spec), np.array([index.get(m, -1) for m in (r.motion or ())], dtype=np.int64))
-        for r in recs
-    ]
-    valid = seqs[-1:] if len(seqs) > 1 else None
-    return train_motion_model(seqs[:-1] if valid else seqs, motions, spec.names, epochs=epochs, seed=seed, valid=valid)
 
 
 @app.command()

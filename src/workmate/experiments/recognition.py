@@ -342,3 +342,25 @@ def write_report(result: RecognitionResult, out: Path) -> Path:
     doc = {"experiment": "recognition", "seed": result.config.seed, "config": cfg, "results": result.to_json()}
     path.write_text(json.dumps(doc, indent=2, default=str) + "\n", encoding="utf-8")
     return path
+
+
+def train_motion_from_recordings(
+    paths: Sequence[Path], *, features: str = "full", epochs: int = 30, seed: int = 0
+) -> MotionModel:
+    """Train the LSTM on a user's recordings, every frame labelled with its motion; with several files the last
+    one is the validation set (``workmate train motion --recording ...``)."""
+    from workmate.perception.features import extract_features, feature_spec
+    from workmate.perception.files import load_recording
+
+    spec = feature_spec(features)
+    recs = [load_recording(p) for p in paths]
+    if any(r.motion is None for r in recs):
+        raise ConfigError("every training recording needs per-frame motion labels (the `motion` column or key)")
+    motions = tuple(sorted({m for r in recs for m in (r.motion or ()) if m}))
+    index = {m: i for i, m in enumerate(motions)}
+    seqs = [
+        (extract_features(r.frames(), spec), np.array([index.get(m, -1) for m in (r.motion or ())], dtype=np.int64))
+        for r in recs
+    ]
+    valid = seqs[-1:] if len(seqs) > 1 else None
+    return train_motion_model(seqs[:-1] if valid else seqs, motions, spec.names, epochs=epochs, seed=seed, valid=valid)

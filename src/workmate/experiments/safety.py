@@ -1,8 +1,9 @@
 """H1 in simulation: is the framework safe? (Cheng et al., RA-L 2020, Section VI.B, "H1").
 
 **Work in progress, not yet a result:** in this loop the safety controller often finds its constraints
-infeasible and stops the robot, which then misses some of its deliveries (17 of 24 done in a 2-trial run); the
-distances and collision counts it reports are not comparable with the paper's yet, and no command exposes it.
+infeasible and stops the robot, which then misses some of its deliveries (17 of 24 done by
+``run_safety(SafetyConfig(trials=2, aggressive_trials=2, calibration_subjects=1))``); the distances and collision
+counts it reports are not comparable with the paper's yet, and no command exposes it.
 
 A closed loop at 30 Hz in simulated time. The robot (kinematic, ``q <- q + u dt``) delivers the tools the
 person's plan needs (R1, R2, R3 in plan order); each delivery starts when the person starts the step before the
