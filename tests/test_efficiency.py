@@ -200,6 +200,41 @@ def test_tcp_at_grasp_and_handover_points() -> None:
     assert np.linalg.norm(seen["wait_handover"] - SCENE.handover) < 0.01
 
 
+@pytest.mark.parametrize("tool", TOOLS)
+def test_place_handover_sets_the_tool_down_and_withdraws(tool: str) -> None:
+    """``handover="place"``: no wait for the person; the tool is released at the handover point, then the robot
+    lifts away and returns to rest."""
+    ctrl = EfficiencyController(MODEL, SCENE, EfficiencyConfig(handover="place"))
+    ctrl.start(RobotAction("R", "delivering", tool))
+    q, t, dt = ctrl.q_rest.copy(), 0.0, 1 / 30
+    phases: list[str] = []
+    at_release = None
+    released_seen = False
+    while t < 40.0:
+        cmd = ctrl.step(q, t, dt)
+        if not phases or phases[-1] != cmd.phase:
+            phases.append(cmd.phase)
+        if cmd.phase == "release" and at_release is None:
+            at_release = ctrl.tcp(q)
+        assert ctrl.tool_released == (cmd.phase in ("withdraw", "return", "done"))
+        released_seen = released_seen or ctrl.tool_released
+        if cmd.done:
+            break
+        q = q + cmd.u_ref * dt
+        t += dt
+    assert cmd.done and released_seen
+    assert [p for p in phases if p != "done"] == [
+        "approach", "descend", "grasp", "lift", "transport", "set_down", "release", "withdraw", "return"
+    ]
+    assert at_release is not None and np.linalg.norm(at_release - SCENE.handover) < 0.01
+    np.testing.assert_allclose(q, ctrl.q_rest, atol=2e-3)
+
+
+def test_unknown_handover_mode_is_refused() -> None:
+    with pytest.raises(ConfigError, match="handover.*allowed: 'hand', 'place'"):
+        EfficiencyConfig(handover="throw")  # type: ignore[arg-type]
+
+
 def test_wait_handover_holds_until_the_callback() -> None:
     taken = {"now": False}
     ctrl = EfficiencyController(MODEL, SCENE, handover_done=lambda: taken["now"])

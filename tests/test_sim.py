@@ -351,6 +351,28 @@ def test_receiving_waits_until_the_robot_is_ready() -> None:
     assert np.abs(tool[tr.t > tr.timings[k_use].end] - tool[held][-1]).max() == 0.0
 
 
+def test_wait_before_reach_keeps_the_hand_away_until_the_tool_is_there() -> None:
+    """With ``wait_before_reach`` the person waits where the last step left them, then reaches; the hand is at
+    the handover point only after the tool is ready."""
+
+    def ready(tool: str, t_arrival: float) -> float:
+        return t_arrival + 2.5 if tool == "screwdriver_b" else t_arrival
+
+    base = simulate_worker(TASK, P1, SCENE, S1, 7)
+    tr = simulate_worker(TASK, P1, SCENE, S1, 7, robot_ready=ready, wait_before_reach=True)
+    k = tr.actions_followed.index("H5")
+    tm = tr.timings[k]
+    assert tm.arrival == pytest.approx(tm.ready) and tm.grasp > tm.ready
+    assert tr.duration - base.duration == pytest.approx(2.5, abs=1e-9)
+    w = tr.waiting
+    assert w.any() and (tr.step[w] == k).all()
+    assert tr.t[w][0] == pytest.approx(tm.start, abs=1 / 120)
+    hand = tr.joint("hand_right")
+    d = np.linalg.norm(hand - SCENE.handover, axis=1)
+    assert d[w].min() > 0.15  # waiting away from the handover point
+    assert d[(tr.t >= tm.ready) & (tr.t <= tm.grasp)].min() < 0.06  # and there once the tool is
+
+
 def test_robot_ready_must_be_finite() -> None:
     with pytest.raises(ConfigError, match="finite"):
         simulate_worker(TASK, P1, SCENE, S1, 0, robot_ready=lambda tool, t: float("nan"))

@@ -10,8 +10,9 @@ Three parts:
 * :class:`JointMotion`: a straight line in joint space, time-parameterized with a synchronized trapezoidal speed
   profile within per-joint speed and acceleration bounds; it may start with a non-zero path speed (re-timing).
 * :class:`EfficiencyController`: actions as small state machines of phases (``deliver``: approach, descend, grasp,
-  lift, transport, wait for the handover, release, return; ``put back``: approach, descend, release, lift, return;
-  ``wait``: hold). It follows the planned motion with a small feedback term and re-plans from the current ``q``
+  lift, transport, then either wait for the person to take the tool and release (``handover="hand"``) or set it
+  down at the handover point, release and lift (``handover="place"``), return; ``put back``: approach, descend,
+  release, lift, return; ``wait``: hold). It follows the planned motion with a small feedback term and re-plans from the current ``q``
   (keeping the current path speed) whenever the tracking error grows, e.g. because a safety controller slowed the
   robot down, so the reference never jumps ahead of the robot.
 
@@ -24,6 +25,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -331,6 +333,9 @@ class EfficiencyConfig:
             along the tool axis: a typical parallel gripper's length (ASSUMED; the paper gives no gripper).
         approach_height: how far above a tool (or its place) the grasp is approached from, m.
         handover_offset: the TCP goal at the handover point, relative to it (world, m).
+        handover: ``"hand"``: the robot holds the tool at the handover point until :meth:`handed_over` (a
+            hand-to-hand transfer); ``"place"``: it sets the tool down there (from ``approach_height`` above),
+            releases it and withdraws, and the person takes it afterwards, so no hand ever meets the gripper.
         rest_point: the TCP at rest, relative to the robot base (world axes), m: over the robot's side of the
             table, 0.45 m above it, out of the worker's working area.
         q_rest: rest configuration (rad); None solves ``rest_point`` by IK.
@@ -347,7 +352,8 @@ class EfficiencyConfig:
     tool_point: tuple[float, float, float] = (0.12, 0.0, 0.0)
     approach_height: float = 0.10
     handover_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    rest_point: tuple[float, float, float] = (0.0, -0.30, 0.45)
+    handover: Literal["hand", "place"] = "hand"
+    rest_point: tuple[float, float, float] = (0.0, -0.05, 0.45)
     q_rest: tuple[float, ...] | None = None
     speed_fraction: float = 0.9
     accel_fraction: float = 0.9
@@ -369,6 +375,8 @@ class EfficiencyConfig:
         for name in ("grasp_time", "release_time", "wait_time"):
             if not getattr(self, name) >= 0.0:
                 raise ConfigError(f"EfficiencyConfig.{name} must be >= 0, got {getattr(self, name)}")
+        if self.handover not in ("hand", "place"):
+            raise ConfigError(f"EfficiencyConfig.handover: {self.handover!r} given; allowed: 'hand', 'place'")
         if self.q_rest is not None and len(self.q_rest) != N_JOINTS:
             raise ConfigError(f"EfficiencyConfig.q_rest needs {N_JOINTS} angles, got {self.q_rest!r}")
 
@@ -483,16 +491,31 @@ class EfficiencyController:
             q_above = self.ik(p_tool + up, self.q_rest, f"above {action.object}").q
             q_grasp = self.ik(p_tool, q_above, f"grasp of {action.object}").q
             p_hand = self.scene.handover + np.array(c.handover_offset)
-            q_hand = self.ik(p_hand, q_above, "handover point").q
-            return [
+            fetch = [
                 _Phase("approach", q_above, target=p_tool + up),
                 _Phase("descend", q_grasp, target=p_tool.copy()),
                 _Phase("grasp", hold=c.grasp_time, gripper_closed=True),
                 _Phase("lift", q_above, gripper_closed=True, target=p_tool + up),
+            ]
+            back = _Phase("return", self.q_rest.copy(), target=self.tcp(self.q_rest))
+            if c.handover == "place":
+                q_over = self.ik(p_hand + up, q_above, "above the handover point").q
+                q_set = self.ik(p_hand, q_over, "handover point").q
+                return [
+                    *fetch,
+                    _Phase("transport", q_over, gripper_closed=True, target=p_hand + up),
+                    _Phase("set_down", q_set, gripper_closed=True, target=p_hand.copy()),
+                    _Phase("release", hold=c.release_time),
+                    _Phase("withdraw", q_over, target=p_hand + up),
+                    back,
+                ]
+            q_hand = self.ik(p_hand, q_above, "handover point").q
+            return [
+                *fetch,
                 _Phase("transport", q_hand, gripper_closed=True, target=p_hand),
                 _Phase("wait_handover", hold=None, gripper_closed=True),
                 _Phase("release", hold=c.release_time),
-                _Phase("return", self.q_rest.copy(), target=self.tcp(self.q_rest)),
+                back,
             ]
         if action.motion in PUT_BACK_MOTIONS:
             q_above = self.ik(p_tool + up, q, f"above the place of {action.object}").q
@@ -536,6 +559,15 @@ class EfficiencyController:
         if run is None:
             return "idle"
         return run.phases[run.index].name if run.index < len(run.phases) else "done"
+
+    @property
+    def tool_released(self) -> bool:
+        """Whether the current delivery has let go of its tool at the handover point (the release is over)."""
+        run = self._run
+        if run is None or run.action is None or run.action.motion not in DELIVER_MOTIONS:
+            return False
+        names = [ph.name for ph in run.phases]
+        return "release" in names and run.index > names.index("release")
 
     @property
     def phase_log(self) -> tuple[str, ...]:

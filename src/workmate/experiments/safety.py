@@ -52,6 +52,8 @@ from workmate.control import (
     EfficiencyConfig,
     EfficiencyController,
     SafetyController,
+    SafetyParams,
+    ToolCapsule,
     human_capsules,
     lr_mate_200id7l,
     robot_capsules,
@@ -79,11 +81,19 @@ LUNGE_SPEED = (0.5, 1.5)
 LUNGE_DURATION = (1.0, 2.0)
 #: Joints that move with the right wrist in a lunge.
 HAND_JOINTS = ("wrist_right", "hand_right", "hand_tip_right", "thumb_right")
-#: The robot's settings here: rest 0.25 m farther from the person than the controller's default, and the tool
-#: presented 0.2 m short of the handover point (toward the robot) and 5 cm up, so that the palm reaching the
-#: handover point stays clear of the robot's wrist (ASSUMED; the efficiency defaults put the resting TCP about
-#: 0.2 m from the person, where the safety controller keeps stopping the robot).
-EFFICIENCY = EfficiencyConfig(rest_point=(0.0, -0.05, 0.45), handover_offset=(0.0, 0.2, 0.05))
+#: The robot's settings: the efficiency defaults, with the tools set down at the handover point (a tool stand
+#: there, ASSUMED) rather than held out until the person takes them. The paper reports the minimum distance over
+#: whole trials as 34.9-36.0 cm with no contact, which a hand-to-hand transfer (hand at the gripper) would not
+#: give; with placing, the person's hand meets the tool after the robot has withdrawn.
+EFFICIENCY = EfficiencyConfig(handover="place")
+#: The person reaches for a tool set down at the handover point once the robot's TCP is this far (m) from it
+#: (ASSUMED: people keep clear of a moving industrial arm; the paper: "human subjects were conservative around the
+#: robot"). 0.3 m: the gripper capsule then clears a palm at the tool by about twice d_min.
+RECEIVE_CLEARANCE = 0.3
+#: The gripper (and the tool it holds) as a capsule on the flange, counted in the safety constraints and in the
+#: distances and collisions reported.
+GRIPPER = ToolCapsule()
+SAFETY = SafetyParams(tool=GRIPPER)
 #: A frame older than this (s, by arrival) makes the perception stale for the safety controller.
 STALE_AFTER = 0.2
 
@@ -203,13 +213,16 @@ def _calibrated_radius(seed: int, n_subjects: int) -> tuple[float, ...]:
 
 
 def _delivery_times(eff: EfficiencyController, task: Task, dt: float) -> dict[str, float]:
-    """Unobstructed time (s) from the start of each delivery to the handover wait."""
+    """Unobstructed time (s) from the start of each delivery until the robot has set its tool down and its TCP is
+    :data:`RECEIVE_CLEARANCE` away from the handover point (when the person reaches for the tool)."""
     out = {}
     for name, action in task.robot_actions.items():
         q = eff.q_rest.copy()
         eff.start(action, q)
         t = 0.0
-        while eff.phase != "wait_handover" and t < 60.0:
+        while t < 60.0 and not (
+            eff.tool_released and float(np.linalg.norm(eff.tcp(q) - eff.scene.handover)) > RECEIVE_CLEARANCE
+        ):
             cmd = eff.step(q, t, dt)
             q = q + cmd.u_ref * dt
             t += dt
@@ -250,6 +263,7 @@ def _worker(
             subject,
             np.random.default_rng(list(seed)),
             robot_ready=robot_ready,
+            wait_before_reach=True,
         )
     return trial
 
@@ -341,11 +355,11 @@ def run_trial(
     if aggressive and deliveries:
         lunge = _Lunge(
             delivery=int(rng.integers(len(deliveries))),
-            trigger_progress=float(rng.uniform(0.1, 0.6)),  # wait_handover starts at 5/8 = 0.625
+            trigger_progress=float(rng.uniform(0.1, 0.6)),  # the release starts at 6/9 of a delivery
             speed=float(rng.uniform(*LUNGE_SPEED)),
             duration=float(rng.uniform(*LUNGE_DURATION)),
         )
-    safety = SafetyController(model)
+    safety = SafetyController(model, SAFETY)
     predictor = NetworkPredictor(default_trajectory_model(), DEFAULT_ADAPTATION, radius=radius) if prediction else None
     pj = [sensed.joints.index(n) for n in predictor.joints] if predictor is not None else []
     joints = trial.joints
@@ -353,7 +367,7 @@ def run_trial(
     deltas = np.zeros((n_steps + 1, len(joints), 3))  # true pose - offline pose at each control step (= capture)
     q = eff.q_rest.copy()
     eff._run = None
-    next_delivery, active, receiving = 0, False, -1
+    next_delivery, active, released = 0, False, False
     handovers = 0
     min_d = math.inf
     collision = False
@@ -364,7 +378,6 @@ def run_trial(
     tr_t: list[float] = []
     tr_d: list[float] = []
     t_end = n_steps
-    hand_i = joints.index("hand_right")
     for k in range(n_steps + 1):
         if k > t_end:
             break
@@ -374,8 +387,7 @@ def run_trial(
         # the robot: start deliveries
         if not active and next_delivery < len(deliveries) and t >= deliveries[next_delivery][1] - 1e-9:
             eff.start(deliveries[next_delivery][0], q)
-            receiving = deliveries[next_delivery][2]
-            active = True
+            active, released = True, False
             next_delivery += 1
         cmd = eff.step(q, t, dt)
         # the aggressive hand
@@ -384,7 +396,7 @@ def run_trial(
                 lunge.t_start is None
                 and active
                 and next_delivery - 1 == lunge.delivery
-                and cmd.phase != "wait_handover"
+                and not eff.tool_released
                 and cmd.progress >= lunge.trigger_progress
             ):
                 lunge.t_start = t
@@ -430,22 +442,16 @@ def run_trial(
         elif sc.mode in ("slowing", "stopped"):
             stopped += dt
         # the true distance, at the state this step starts from
-        robot, _ = robot_capsules(model, q)
+        robot, _ = robot_capsules(model, q, GRIPPER)
         d = float(capsule_distance_matrix(robot, _capsules(joints, xyz)).d.min())
         min_d = min(min_d, d)
         collision = collision or d <= 0.0
         if trace:
             tr_t.append(t)
             tr_d.append(d)
-        # the handover
-        if active and cmd.phase == "wait_handover":
-            at_point = float(np.linalg.norm(xyz[hand_i] - scene.handover)) < HANDOVER_REACH
-            in_step = int(trial.step[i_true]) == receiving
-            grasp = trial.timings[receiving].grasp
-            late = grasp is not None and t >= grasp and int(trial.step[i_true]) >= receiving
-            if (in_step and at_point) or late:
-                eff.handed_over()
-                handovers += 1
+        if active and eff.tool_released and not released:
+            released = True
+            handovers += 1
         if cmd.done:
             active = False
         q = q + sc.u * dt

@@ -420,8 +420,17 @@ class _Built:
 class _Worker:
     """Builds the steps one after another, each starting from the hand state where the previous one ended."""
 
-    def __init__(self, task: Task, scene: Scene, subject: Subject, rng: np.random.Generator, ready: RobotReady):
+    def __init__(
+        self,
+        task: Task,
+        scene: Scene,
+        subject: Subject,
+        rng: np.random.Generator,
+        ready: RobotReady,
+        wait_before_reach: bool = False,
+    ):
         self.task, self.scene, self.subject, self.rng, self.ready = task, scene, subject, rng, ready
+        self.wait_before_reach = wait_before_reach
         self.f = scene.human_facing
         self.r = scene.human_right
         self.z = np.array([0.0, 0.0, 1.0])
@@ -523,18 +532,24 @@ class _Worker:
         if not math.isfinite(t_ready):
             raise ConfigError(f"robot_ready({tool!r}, {arrival:.3f}) returned {t_ready}; it must return a finite time")
         wait = max(0.0, t_ready - arrival)
-        pieces = [_move(q0, q_h, t_reach, self.bump(q0[:3], h), self.kappa())]
-        if wait > 0:
-            pieces.append(_hold(q_h, wait))
+        reach = _move(q0, q_h, t_reach, self.bump(q0[:3], h), self.kappa())
+        if self.wait_before_reach:
+            # the person waits where they are and reaches once the tool is there: it arrives at t_ready
+            pieces = ([_hold(q0, wait)] if wait > 0 else []) + [reach]
+            waiting = (t0, t0 + wait) if wait > 0 else None
+            arrival += wait
+        else:
+            pieces = [reach] + ([_hold(q_h, wait)] if wait > 0 else [])
+            waiting = (arrival, arrival + wait) if wait > 0 else None
         pieces += [_move(q_h, q_held, t_grasp), _move(q_held, q_w, t_return, self.bump(h, w), self.kappa())]
-        grasp = arrival + wait + t_grasp
+        grasp = max(arrival, t_ready) + t_grasp
         self.where[tool] = w - self.body(_OFF_WORK)
         timing = StepTiming(t0, t0 + T + wait, arrival=arrival, ready=t_ready, grasp=grasp)
         return _Built(
             t0,
             pieces,
             timing,
-            waiting=(arrival, arrival + wait) if wait > 0 else None,
+            waiting=waiting,
             attach=tool,
             hold_through_next=True,
             appear=(tool, t_ready, self.scene.handover.copy()),
@@ -656,11 +671,14 @@ def simulate_worker(
     rate_hz: float = 120.0,
     robot_ready: RobotReady | None = None,
     change_plan: tuple[float, Plan] | None = None,
+    wait_before_reach: bool = False,
 ) -> WorkerTrial:
     """Simulate ``subject`` performing ``plan`` of ``task`` in ``scene``; samples at ``rate_hz`` from t = 0.
 
     ``robot_ready(tool, t_arrival) -> t_ready`` (s) says when the robot has the tool at the handover point; the
-    person waits there until then (default: ready at once). ``change_plan = (t_switch, new_plan)``: the step in
+    person waits there until then (default: ready at once); with ``wait_before_reach`` the person waits where they
+    are instead and reaches for the tool when it is ready (a tool the robot sets down, rather than hands over:
+    no hand waits under the robot). ``change_plan = (t_switch, new_plan)``: the step in
     progress at ``t_switch`` is finished; from the first step start at or after ``t_switch`` the person follows
     the steps of ``new_plan`` not done yet, in ``new_plan``'s order (each done action removes its first
     occurrence in ``new_plan``). With ``t_switch <= 0`` the person follows ``new_plan`` from the start; a
@@ -682,7 +700,7 @@ def simulate_worker(
     scene.check_task(task)
     gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
     ready: RobotReady = robot_ready if robot_ready is not None else (lambda tool, t: t)
-    w = _Worker(task, scene, subject, gen, ready)
+    w = _Worker(task, scene, subject, gen, ready, wait_before_reach)
 
     # 1. the steps, one after another
     followed: list[Step] = []
