@@ -85,7 +85,8 @@ def test_closed_form_equals_qp_single_constraint() -> None:
         u_ref = rng.normal(size=6)
         S = np.array([float(L[0] @ u_ref) - abs(rng.normal())])  # violated by u_ref
         c = Constraints(L=L, S=S, phi0=np.zeros(1), min_distance=0.0)
-        u_cf, n = ctrl.project(u_ref, c, -big, big)
+        u_cf, n, relaxed = ctrl.project(u_ref, c, -big, big)
+        assert not relaxed
         assert n == 1 and u_cf is not None
         u_qp = qpsolvers.solve_qp(np.eye(6), -u_ref, L, S, lb=-big, ub=big, solver="daqp")
         np.testing.assert_allclose(u_cf, u_qp, atol=1e-8)
@@ -217,3 +218,18 @@ def test_infeasible_stops_within_acceleration() -> None:
     assert cmd.mode == "stopped" and "infeasible" in cmd.reason
     assert np.all(np.abs(cmd.u - 0.5 * MODEL.qd_cap) <= MODEL.limits.qdd_max * DT + 1e-12)
     assert np.all(np.abs(cmd.u) < 0.5 * MODEL.qd_cap)
+
+
+def test_infeasible_with_authority_backs_off_least_violating() -> None:
+    """Constraints no command within the box satisfies (a hand closing in fast next to the flange): the command
+    is the least-violating one, inside the box, and it moves the flange away instead of freezing."""
+    ctrl = SafetyController(MODEL)
+    flange = MODEL.flange(Q0)[:3, 3]
+    ctrl.step(Q0, np.zeros(6), hand(flange + np.array([0.2, 0.03, 0.0])), None, 0.0, DT)
+    H2 = hand(flange + np.array([0.2 - 2.0 * DT, 0.03, 0.0]))  # 2 m/s toward the flange
+    lb, ub = ctrl.box(Q0, DT)
+    cmd = ctrl.step(Q0, np.zeros(6), H2, None, DT, DT)
+    assert cmd.mode == "evading" and "least-violating" in cmd.reason
+    assert np.all(cmd.u >= lb - 1e-9) and np.all(cmd.u <= ub + 1e-9)
+    away = MODEL.flange(Q0 + cmd.u * DT)[:3, 3] - flange
+    assert float(away @ np.array([-1.0, 0.0, 0.0])) > 0.0  # the flange moves away from the hand (-x)

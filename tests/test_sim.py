@@ -352,25 +352,30 @@ def test_receiving_waits_until_the_robot_is_ready() -> None:
 
 
 def test_wait_before_reach_keeps_the_hand_away_until_the_tool_is_there() -> None:
-    """With ``wait_before_reach`` the person waits where the last step left them, then reaches; the hand is at
-    the handover point only after the tool is ready."""
+    """With ``wait_before_reach`` the person waits where the last step left them and starts the reach when the
+    tool is ready; the hand is at the handover point only after that."""
+    t_ready: dict[str, float] = {}
 
     def ready(tool: str, t_arrival: float) -> float:
-        return t_arrival + 2.5 if tool == "screwdriver_b" else t_arrival
+        t_ready[tool] = t_arrival + 2.5 if tool == "screwdriver_b" else t_arrival - 5.0
+        return t_ready[tool]
 
     base = simulate_worker(TASK, P1, SCENE, S1, 7)
     tr = simulate_worker(TASK, P1, SCENE, S1, 7, robot_ready=ready, wait_before_reach=True)
     k = tr.actions_followed.index("H5")
-    tm = tr.timings[k]
-    assert tm.arrival == pytest.approx(tm.ready) and tm.grasp > tm.ready
-    assert tr.duration - base.duration == pytest.approx(2.5, abs=1e-9)
+    tm, tb = tr.timings[k], base.timings[k]
+    wait = t_ready["screwdriver_b"] - tm.start
+    assert wait > 2.5 and tm.ready == pytest.approx(t_ready["screwdriver_b"])
+    assert tm.arrival - tm.ready == pytest.approx(tb.arrival - tb.start)  # the reach starts at the ready time
+    ka = tr.actions_followed.index("H2")  # a tool ready early: no wait
+    assert tr.timings[ka].end - tr.timings[ka].start == pytest.approx(base.timings[ka].end - base.timings[ka].start)
+    assert tr.duration - base.duration == pytest.approx(wait, abs=1e-9)
     w = tr.waiting
     assert w.any() and (tr.step[w] == k).all()
-    assert tr.t[w][0] == pytest.approx(tm.start, abs=1 / 120)
-    hand = tr.joint("hand_right")
-    d = np.linalg.norm(hand - SCENE.handover, axis=1)
+    assert tr.t[w][0] == pytest.approx(tm.start, abs=1 / 120) and tr.t[w][-1] == pytest.approx(tm.ready, abs=1 / 120)
+    d = np.linalg.norm(tr.joint("hand_right") - SCENE.handover, axis=1)
     assert d[w].min() > 0.15  # waiting away from the handover point
-    assert d[(tr.t >= tm.ready) & (tr.t <= tm.grasp)].min() < 0.06  # and there once the tool is
+    assert d[(tr.t >= tm.arrival) & (tr.t <= tm.grasp)].min() < 0.06  # and there once the tool is
 
 
 def test_robot_ready_must_be_finite() -> None:

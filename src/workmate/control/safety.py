@@ -35,7 +35,10 @@ the command cannot change (``L ~ 0``: the human at the fixed base or on a joint 
 already inside ``D``, and is otherwise left out (only the human's approach can violate it). Projection: a single
 violated constraint uses the closed form ``u = u_ref - max(0, L u_ref - S) L^T / (L L^T)`` (kept only when it also
 respects the box below), otherwise the QP ``min ||u - u_ref||^2 s.t. L u <= S, lb <= u <= ub`` with daqp through
-qpsolvers. An infeasible or failed QP stops the robot (``u -> 0`` as fast as the acceleration bound allows; logged).
+qpsolvers. Where the constraints cannot all hold within the box (the person closes in faster than the robot can
+back off), the least-violating command is used instead (a QP with slack variables; mode "evading"), so the robot
+keeps backing off rather than freezing. Only a pair no command can influence, already inside D, or a solver
+failure stops the robot (``u -> 0`` as fast as the acceleration bound allows; logged).
 
 The box ``lb <= u <= ub`` is the joint limits: the speed cap ``RobotModel.qd_cap`` (collaborative), the
 acceleration bound ``|u - u_prev| <= qdd_max dt`` relative to the previous command, and the position limits (no
@@ -65,7 +68,10 @@ from workmate.errors import ConfigError
 from workmate.prediction.predictors import Prediction
 
 FloatArray = npt.NDArray[np.float64]
-Mode = Literal["free", "projected", "slowing", "stopped"]
+Mode = Literal["free", "projected", "evading", "slowing", "stopped"]
+
+#: Weight of the constraint violations against the change of command in the least-violation fallback.
+RELAX_WEIGHT = 1e4
 
 logger = logging.getLogger(__name__)
 
@@ -270,21 +276,23 @@ class SafetyController:
 
     def project(
         self, u_ref: FloatArray, c: Constraints, lb: FloatArray, ub: FloatArray
-    ) -> tuple[FloatArray | None, int]:
-        """The command closest to ``u_ref`` within the constraints and the box; None if infeasible. Also returns
-        the number of constraints ``u_ref`` violates."""
+    ) -> tuple[FloatArray | None, int, bool]:
+        """The command closest to ``u_ref`` within the constraints and the box; where none satisfies them all,
+        the least-violating one (third value True); None when only a stop is left (a pair no command can
+        influence, already inside D) or the solver failed. Also returns the number of constraints ``u_ref``
+        violates."""
         u0 = np.clip(u_ref, lb, ub)
         viol = c.L @ u0 - c.S > 1e-12
         n_active = int(np.count_nonzero(c.L @ u_ref - c.S > 1e-12))
         if not viol.any():
-            return u0, n_active
+            return u0, n_active, False
         if c.S.size == 1:
             Lr = c.L[0]
             nn = float(Lr @ Lr)
             if nn > 1e-18:
                 u1 = u_ref - max(0.0, float(Lr @ u_ref - c.S[0])) * Lr / nn
                 if np.all(u1 >= lb - 1e-12) and np.all(u1 <= ub + 1e-12):
-                    return np.clip(u1, lb, ub), n_active
+                    return np.clip(u1, lb, ub), n_active, False
         # Rows with no authority (L ~ 0: e.g. a human at the fixed base) cannot be changed by any command. Where
         # the pair is already inside D the robot stops (a protective stop: nothing else is left); otherwise the
         # row is left out, since a violation there comes only from the human's own approach, which no command
@@ -293,23 +301,28 @@ class SafetyController:
         weak = norm < 1e-9
         inside = c.inside if c.inside is not None else np.ones(c.S.size, dtype=bool)
         if np.any(weak & inside & (c.S < 0.0)):
-            return None, n_active
+            return None, n_active, False
         L, S = c.L[~weak], c.S[~weak]
         if S.size == 0 or not np.any(L @ u0 - S > 1e-12):
-            return u0, n_active
+            return u0, n_active, False
         # Scale rows to unit norm for conditioning.
         sc = np.linalg.norm(L, axis=1)
-        try:
-            u = qpsolvers.solve_qp(np.eye(N_JOINTS), -u_ref, L / sc[:, None], S / sc, lb=lb, ub=ub, solver="daqp")
-        except Exception:  # noqa: BLE001 - any solver failure means: stop
-            logger.exception("safety QP failed")
-            return None, n_active
-        if u is None or not np.all(np.isfinite(u)):
-            return None, n_active
-        u = np.clip(np.asarray(u, dtype=np.float64), lb, ub)
-        if np.any(L @ u - S > 1e-6 * np.maximum(1.0, np.abs(S))):
-            return None, n_active
-        return u, n_active
+        Ls, Ss = L / sc[:, None], S / sc
+        u = _solve(np.eye(N_JOINTS), -u_ref, Ls, Ss, lb, ub)
+        if u is not None and not np.any(L @ u - S > 1e-6 * np.maximum(1.0, np.abs(S))):
+            return u, n_active, False
+        # Infeasible within the box (e.g. the person closes in faster than the robot can back off): the command
+        # nearest u_ref among those that violate the constraints least, min |u - u_ref|^2 + W |s|^2 subject to
+        # L u - s <= S, s >= 0: it backs off as fast as the box allows instead of freezing in place.
+        m = Ss.size
+        P = np.diag(np.concatenate([np.ones(N_JOINTS), np.full(m, RELAX_WEIGHT)]))
+        G = np.hstack([Ls, -np.eye(m)])
+        lo = np.concatenate([lb, np.zeros(m)])
+        hi = np.concatenate([ub, np.full(m, 1e6)])
+        x = _solve(P, np.concatenate([-u_ref, np.zeros(m)]), G, Ss, lo, hi)
+        if x is None:
+            return None, n_active, False
+        return x[:N_JOINTS], n_active, True
 
     def _stop(self, q: FloatArray, dt: float) -> FloatArray:
         lb, ub = self.box(q, dt)
@@ -349,12 +362,14 @@ class SafetyController:
         pred = _predicted_capsules(prediction) if prediction is not None else None
         c = self.constraints(q_, H, v_p, v_q, pred)
         lb, ub = self.box(q_, dt)
-        u, n_active = self.project(ur, c, lb, ub)
+        u, n_active, relaxed = self.project(ur, c, lb, ub)
         if u is None:
             logger.warning("safety: no feasible command at t=%.3f s; stopping", t)
             u = self._stop(q_, dt)
             mode: Mode = "stopped"
-            reason = "safety constraints infeasible: stopping"
+            reason = "safety constraints infeasible, no command can help: stopping"
+        elif relaxed:
+            mode, reason = "evading", "safety constraints infeasible: least-violating command (backing off)"
         elif n_active:
             mode, reason = "projected", f"{n_active} safety constraint(s) active"
         else:
@@ -401,6 +416,20 @@ class SafetyController:
             robot, _ = robot_capsules(self.model, q, self.params.tool)
             min_d = float(capsule_distance_matrix(robot, H).d.min())
         return SafetyCommand(u, 0, 0, min_d, math.nan, mode, reason)
+
+
+def _solve(
+    P: FloatArray, q: FloatArray, G: FloatArray, h: FloatArray, lb: FloatArray, ub: FloatArray
+) -> FloatArray | None:
+    """``min 1/2 x^T P x + q^T x  s.t.  G x <= h, lb <= x <= ub`` with daqp; None if infeasible or failed."""
+    try:
+        x = qpsolvers.solve_qp(P, q, G, h, lb=lb, ub=ub, solver="daqp")
+    except Exception:  # noqa: BLE001 - any solver failure: the caller falls back
+        logger.exception("safety QP failed")
+        return None
+    if x is None or not np.all(np.isfinite(x)):
+        return None
+    return np.clip(np.asarray(x, dtype=np.float64), lb, ub)
 
 
 def _as_caps(humans: CapsuleArray | Sequence[Capsule] | None) -> CapsuleArray:

@@ -63,7 +63,7 @@ from workmate.control.geometry import CapsuleArray, capsule_distance_matrix
 from workmate.control.robot import RobotModel
 from workmate.errors import ConfigError
 from workmate.prediction import DEFAULT_ADAPTATION, NetworkPredictor, Prediction, calibrate_radius
-from workmate.sim import SUBJECTS, KinectConfig, Scene, SensedTrial, WorkerTrial, load_scene, sense, simulate_worker
+from workmate.sim import SUBJECTS, KinectConfig, OnlineWorker, Scene, load_scene
 from workmate.task import load_task
 from workmate.task.model import RobotAction, Task
 
@@ -94,6 +94,9 @@ RECEIVE_CLEARANCE = 0.3
 #: distances and collisions reported.
 GRIPPER = ToolCapsule()
 SAFETY = SafetyParams(tool=GRIPPER)
+#: A trial ends when the person is done and the robot idle, or at this time (s).
+TIME_LIMIT = 150.0
+DEBUG = False
 #: A frame older than this (s, by arrival) makes the perception stale for the safety controller.
 STALE_AFTER = 0.2
 
@@ -212,60 +215,15 @@ def _calibrated_radius(seed: int, n_subjects: int) -> tuple[float, ...]:
     return tuple(float(x) for x in r)
 
 
-def _delivery_times(eff: EfficiencyController, task: Task, dt: float) -> dict[str, float]:
-    """Unobstructed time (s) from the start of each delivery until the robot has set its tool down and its TCP is
-    :data:`RECEIVE_CLEARANCE` away from the handover point (when the person reaches for the tool)."""
-    out = {}
-    for name, action in task.robot_actions.items():
-        q = eff.q_rest.copy()
-        eff.start(action, q)
-        t = 0.0
-        while t < 60.0 and not (
-            eff.tool_released and float(np.linalg.norm(eff.tcp(q) - eff.scene.handover)) > RECEIVE_CLEARANCE
-        ):
-            cmd = eff.step(q, t, dt)
-            q = q + cmd.u_ref * dt
-            t += dt
-        out[name] = t
-    eff._run = None
-    return out
+def _clear_of_handover(eff: EfficiencyController, q: FloatArray) -> bool:
+    """The delivery's tool is down and the TCP is :data:`RECEIVE_CLEARANCE` away from the handover point."""
+    return eff.tool_released and float(np.linalg.norm(eff.tcp(q) - eff.scene.handover)) > RECEIVE_CLEARANCE
 
 
-def _deliveries(task: Task, trial: WorkerTrial) -> list[tuple[RobotAction, float, int]]:
-    """(robot action, start time, receiving step index) in plan order."""
-    out = []
-    for i, st in enumerate(trial.steps):
-        if st.needs is not None:
-            start = trial.timings[i - 1].start if i > 0 else 0.0
-            out.append((task.robot_actions[st.needs], start, i))
-    return out
-
-
-def _worker(
-    task: Task, scene: Scene, subject: Any, plan: int, seed: tuple[int, ...], d_deliver: dict[str, float]
-) -> WorkerTrial:
-    """The worker with ``robot_ready`` tied to the unobstructed robot (fixed point over the deliveries)."""
-    ready: dict[str, float] = {}
-    trial = simulate_worker(task, task.plans[plan], scene, subject, np.random.default_rng(list(seed)))
-    for _ in range(len(task.robot_actions)):
-        new = {a.object: start + d_deliver[a.name] for a, start, _ in _deliveries(task, trial)}
-        if new == ready:
-            break
-        ready = new
-
-        def robot_ready(tool: str, t: float, r: dict[str, float] = ready) -> float:
-            return r.get(tool, t)
-
-        trial = simulate_worker(
-            task,
-            task.plans[plan],
-            scene,
-            subject,
-            np.random.default_rng(list(seed)),
-            robot_ready=robot_ready,
-            wait_before_reach=True,
-        )
-    return trial
+def _deliveries(task: Task, plan: int) -> list[tuple[RobotAction, int]]:
+    """(robot action, index of the step that receives its tool) in plan order."""
+    steps = task.plans[plan].steps
+    return [(task.robot_actions[st.needs], i) for i, st in enumerate(steps) if st.needs is not None]
 
 
 def _unit(v: FloatArray) -> FloatArray:
@@ -332,7 +290,6 @@ def run_trial(
     scene: Scene,
     model: RobotModel,
     eff: EfficiencyController,
-    d_deliver: dict[str, float],
     subject: Any,
     plan: int,
     seed: tuple[int, ...],
@@ -347,10 +304,10 @@ def run_trial(
     from workmate.experiments.prediction import default_trajectory_model
 
     rng = np.random.default_rng([*seed, 1])
-    trial = _worker(task, scene, subject, plan, seed, d_deliver)
-    sensed: SensedTrial = sense(trial, kinect, np.random.default_rng([*seed, 2]))
+    worker = OnlineWorker(task, task.plans[plan], scene, subject, list(seed), kinect=kinect, time_limit=TIME_LIMIT)
+    joints = worker.trial.joints
     dt = 1.0 / CONTROL_HZ
-    deliveries = _deliveries(task, trial)
+    deliveries = _deliveries(task, plan)
     lunge: _Lunge | None = None
     if aggressive and deliveries:
         lunge = _Lunge(
@@ -361,13 +318,12 @@ def run_trial(
         )
     safety = SafetyController(model, SAFETY)
     predictor = NetworkPredictor(default_trajectory_model(), DEFAULT_ADAPTATION, radius=radius) if prediction else None
-    pj = [sensed.joints.index(n) for n in predictor.joints] if predictor is not None else []
-    joints = trial.joints
-    n_steps = int(math.floor(trial.duration * CONTROL_HZ))
-    deltas = np.zeros((n_steps + 1, len(joints), 3))  # true pose - offline pose at each control step (= capture)
+    pj = [joints.index(n) for n in predictor.joints] if predictor is not None else []
+    n_steps = int(math.floor(TIME_LIMIT * CONTROL_HZ))
+    seen_xyz = np.zeros((n_steps + 1, len(joints), 3))  # the true pose used at each control step (= capture)
     q = eff.q_rest.copy()
     eff._run = None
-    next_delivery, active, released = 0, False, False
+    next_delivery, active, reported = 0, False, False
     handovers = 0
     min_d = math.inf
     collision = False
@@ -378,16 +334,19 @@ def run_trial(
     tr_t: list[float] = []
     tr_d: list[float] = []
     t_end = n_steps
+    k = 0
     for k in range(n_steps + 1):
-        if k > t_end:
-            break
         t = k * dt
-        i_true = min(int(round(t * trial.rate_hz)), len(trial) - 1)
+        if k > t_end or (worker.finished(t) and not active and next_delivery == len(deliveries)):
+            break
+        trial = worker.trial
+        i_true = worker.sample(t)
         xyz = trial.xyz[i_true]
-        # the robot: start deliveries
-        if not active and next_delivery < len(deliveries) and t >= deliveries[next_delivery][1] - 1e-9:
+        # the robot: a delivery starts when the person starts the step before the one that receives its tool
+        started = int(trial.step[i_true]) >= deliveries[next_delivery][1] - 1 if next_delivery < len(deliveries) else False
+        if not active and started:
             eff.start(deliveries[next_delivery][0], q)
-            active, released = True, False
+            active, reported = True, False
             next_delivery += 1
         cmd = eff.step(q, t, dt)
         # the aggressive hand
@@ -414,14 +373,16 @@ def run_trial(
                     lunge.done = True
                 if lunge.offset.any():
                     xyz = _move_arm(xyz, joints, w0 + lunge.offset)
-        deltas[k] = xyz - trial.xyz[i_true]
-        # perception: the latest frame that has arrived
+        seen_xyz[k] = xyz
+        # perception: the latest frame that has arrived (its noise on the true pose used at its capture)
+        sensed = worker.sensed
+        noise = sensed.xyz - sensed.true_xyz
         k_new = k_frame
         while k_new + 1 < len(sensed) and sensed.arrival_t[k_new + 1] <= t + 1e-9:
             k_new += 1
         for kf in range(k_frame + 1, k_new + 1):
             if predictor is not None and not sensed.dropped[kf]:
-                P = sensed.xyz[kf][pj] + deltas[min(kf, n_steps)][pj]
+                P = seen_xyz[min(kf, k)][pj] + noise[kf][pj]
                 predictor.observe(float(sensed.t[kf]), P, str(sensed.motion[kf]), str(sensed.object[kf]))
         k_frame = k_new
         humans = None
@@ -432,12 +393,11 @@ def run_trial(
         if k_valid >= 0:
             log.append((float(sensed.arrival_t[k_valid]), t))
             stale = t - float(sensed.arrival_t[k_valid]) > STALE_AFTER
-            seen = sensed.xyz[k_valid] + deltas[min(k_valid, n_steps)]
-            humans = _capsules(joints, seen)
+            humans = _capsules(joints, seen_xyz[min(k_valid, k)] + noise[k_valid])
         if predictor is not None:
             pred = predictor.predict()
         sc = safety.step(q, cmd.u_ref, humans, pred, t, dt, perception_stale=stale)
-        if sc.mode == "projected":
+        if sc.mode in ("projected", "evading"):
             projected += dt
         elif sc.mode in ("slowing", "stopped"):
             stopped += dt
@@ -449,8 +409,13 @@ def run_trial(
         if trace:
             tr_t.append(t)
             tr_d.append(d)
-        if active and eff.tool_released and not released:
-            released = True
+        if DEBUG and k % 15 == 0:
+            print(f"{t:6.1f} {cmd.phase:10s} {sc.mode:9s} {sc.n_active:2d}/{sc.n_constraints:3d} d={d:.3f} "
+                  f"dsens={sc.min_distance:.3f} |u_ref|={np.abs(cmd.u_ref).max():.2f} |u|={np.abs(sc.u).max():.2f} {sc.reason}")
+        # the tool is down and the robot clear: the person may take it
+        if active and not reported and _clear_of_handover(eff, q):
+            worker.tool_ready(deliveries[next_delivery - 1][0].object, t)
+            reported = True
             handovers += 1
         if cmd.done:
             active = False
@@ -464,7 +429,7 @@ def run_trial(
         min_distance=min_d,
         projected_time=projected,
         stopped_time=stopped,
-        duration=min(t_end, n_steps) * dt,
+        duration=k * dt,
         handovers=handovers,
         lunge_speed=lunge.speed if lunge is not None else None,
         lunge_start=lunge.t_start if lunge is not None else None,
@@ -499,7 +464,6 @@ def run_safety(config: SafetyConfig | None = None) -> SafetyResult:
     task, scene = load_task("desktop_assembly"), load_scene("desktop_cell")
     model = robot_for(scene)
     eff = EfficiencyController(model, scene, EFFICIENCY)
-    d_deliver = _delivery_times(eff, task, 1.0 / CONTROL_HZ)
     if cfg.prediction_radius is None:
         radius = np.array(_calibrated_radius(cfg.seed, cfg.calibration_subjects))
     else:
@@ -520,7 +484,6 @@ def run_safety(config: SafetyConfig | None = None) -> SafetyResult:
                     scene,
                     model,
                     eff,
-                    d_deliver,
                     subject,
                     plan,
                     (cfg.seed, stream, i),

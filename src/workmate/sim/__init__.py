@@ -2,6 +2,7 @@
 
 from workmate.errors import SceneFileError
 from workmate.sim.scene import BUILTIN_SCENES, Scene, SceneObject, Table, load_scene, scene_from_dict
+from workmate.sim.online import OnlineWorker
 from workmate.sim.sensor import KinectConfig, SensedTrial, sense
 from workmate.sim.worker import (
     MOTIONS,
@@ -17,6 +18,7 @@ from workmate.sim.worker import (
 __all__ = [
     "BUILTIN_SCENES",
     "MOTIONS",
+    "OnlineWorker",
     "SUBJECTS",
     "KinectConfig",
     "RobotReady",

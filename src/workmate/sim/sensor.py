@@ -129,10 +129,18 @@ class SensedTrial:
                 yield self.pose_frame(k)
 
 
-def sense(trial: WorkerTrial, config: KinectConfig | None, rng: np.random.Generator | int) -> SensedTrial:
+def sense(
+    trial: WorkerTrial,
+    config: KinectConfig | None,
+    rng: np.random.Generator | int,
+    duration: float | None = None,
+) -> SensedTrial:
     """What a Kinect V2 would report of ``trial`` (``config`` None: :class:`KinectConfig` defaults).
 
     ``rng`` is a generator or a seed; the same one gives the same frames, bit for bit. See the module docstring.
+    ``duration`` (s): capture frames over ``[0, duration]`` instead of the trial's own length (the person holds
+    the last pose after the trial's end). With a fixed ``duration`` the random draws do not depend on the trial's
+    length, so two trials that agree up to some time give the same frames up to it (used by the online worker).
     """
     cfg = config if config is not None else KinectConfig()
     if not isinstance(cfg, KinectConfig):
@@ -141,7 +149,9 @@ def sense(trial: WorkerTrial, config: KinectConfig | None, rng: np.random.Genera
     n_src = len(trial)
     if n_src == 0:
         raise ConfigError("the trial has no samples to sense")
-    end = float(trial.t[-1])
+    end = float(trial.t[-1]) if duration is None else float(duration)
+    if not (math.isfinite(end) and end >= 0.0):
+        raise ConfigError(f"duration must be a finite time >= 0 s, got {duration!r}")
     n = int(math.floor(end * cfg.rate_hz + 1e-9)) + 1
     t = np.arange(n, dtype=np.float64) / cfg.rate_hz
 

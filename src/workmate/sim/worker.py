@@ -531,14 +531,15 @@ class _Worker:
         t_ready = float(self.ready(tool, arrival))
         if not math.isfinite(t_ready):
             raise ConfigError(f"robot_ready({tool!r}, {arrival:.3f}) returned {t_ready}; it must return a finite time")
-        wait = max(0.0, t_ready - arrival)
         reach = _move(q0, q_h, t_reach, self.bump(q0[:3], h), self.kappa())
         if self.wait_before_reach:
-            # the person waits where they are and reaches once the tool is there: it arrives at t_ready
+            # the person waits where they are and starts the reach once the tool is there
+            wait = max(0.0, t_ready - t0)
             pieces = ([_hold(q0, wait)] if wait > 0 else []) + [reach]
             waiting = (t0, t0 + wait) if wait > 0 else None
             arrival += wait
         else:
+            wait = max(0.0, t_ready - arrival)
             pieces = [reach] + ([_hold(q_h, wait)] if wait > 0 else [])
             waiting = (arrival, arrival + wait) if wait > 0 else None
         pieces += [_move(q_h, q_held, t_grasp), _move(q_held, q_w, t_return, self.bump(h, w), self.kappa())]
@@ -672,13 +673,15 @@ def simulate_worker(
     robot_ready: RobotReady | None = None,
     change_plan: tuple[float, Plan] | None = None,
     wait_before_reach: bool = False,
+    noise_duration: float | None = None,
 ) -> WorkerTrial:
     """Simulate ``subject`` performing ``plan`` of ``task`` in ``scene``; samples at ``rate_hz`` from t = 0.
 
     ``robot_ready(tool, t_arrival) -> t_ready`` (s) says when the robot has the tool at the handover point; the
     person waits there until then (default: ready at once); with ``wait_before_reach`` the person waits where they
-    are instead and reaches for the tool when it is ready (a tool the robot sets down, rather than hands over:
-    no hand waits under the robot). ``change_plan = (t_switch, new_plan)``: the step in
+    are instead and starts reaching for the tool when it is ready (a tool the robot sets down, rather than hands over:
+    no hand waits under the robot). ``noise_duration`` (s): draw the motor noise and sway over at least this
+    long, so that trials differing only in their waits share it (see :mod:`workmate.sim.online`). ``change_plan = (t_switch, new_plan)``: the step in
     progress at ``t_switch`` is finished; from the first step start at or after ``t_switch`` the person follows
     the steps of ``new_plan`` not done yet, in ``new_plan``'s order (each done action removes its first
     occurrence in ``new_plan``). With ``t_switch <= 0`` the person follows ``new_plan`` from the start; a
@@ -746,14 +749,16 @@ def simulate_worker(
         if b.waiting is not None:
             waiting[lo:hi] |= (times[lo:hi] >= b.waiting[0]) & (times[lo:hi] < b.waiting[1])
 
-    # 3. noise, then the skeleton
+    # 3. noise (drawn over at least noise_duration, so that its values do not depend on the trial's length), then
+    #    the skeleton
     dt = 1.0 / rate_hz
-    state[:, :3] += subject.noise * _smooth_noise(gen, n, 3, _TREMOR_TIME / dt)
-    state[:, 3] += 0.04 * _smooth_noise(gen, n, 1, 0.1 / dt)[:, 0]
-    state[:, 4] += 0.02 * _smooth_noise(gen, n, 1, 0.1 / dt)[:, 0]
-    state[:, 5] += 0.06 * _smooth_noise(gen, n, 1, 0.5 / dt)[:, 0]
-    sway = _SWAY_STD * _smooth_noise(gen, n, 2, _SWAY_TIME / dt)
-    left = _LEFT_NOISE * _smooth_noise(gen, n, 3, 0.8 / dt)
+    n_noise = max(n, int(math.floor(noise_duration * rate_hz + 1e-9)) + 1) if noise_duration is not None else n
+    state[:, :3] += subject.noise * _smooth_noise(gen, n_noise, 3, _TREMOR_TIME / dt)[:n]
+    state[:, 3] += 0.04 * _smooth_noise(gen, n_noise, 1, 0.1 / dt)[:n, 0]
+    state[:, 4] += 0.02 * _smooth_noise(gen, n_noise, 1, 0.1 / dt)[:n, 0]
+    state[:, 5] += 0.06 * _smooth_noise(gen, n_noise, 1, 0.5 / dt)[:n, 0]
+    sway = _SWAY_STD * _smooth_noise(gen, n_noise, 2, _SWAY_TIME / dt)[:n]
+    left = _LEFT_NOISE * _smooth_noise(gen, n_noise, 3, 0.8 / dt)[:n]
     joints = _skeleton(state, sway, left, subject, scene, dt)
     xyz = np.stack([joints[name] for name in JOINTS], axis=1)
 

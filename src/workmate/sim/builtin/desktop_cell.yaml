@@ -31,10 +31,13 @@ human:
 # Centre of the working area on the table top (the desktop chassis lies there): straight in front of the worker,
 # 0.18 m in from the edge, about 0.3 m forward of the shoulders, where the hands work with bent elbows (assumed).
 working_area: [0.00, 0.18, 0.90]
-# Where the robot presents a tool: between the two, 0.20 m above the table top, slightly right of the middle (the
-# worker takes tools with the right hand); 0.40 m horizontally from the robot base, well inside its reach, and
-# about 0.4 m forward of the worker's shoulders, a comfortable reach with the arm nearly outstretched (assumed).
-handover: [0.05, 0.30, 1.10]
+# Where the robot sets the tools down for the worker (a tool stand): 0.10 m above the table top, to the worker's
+# right front, 0.32 m horizontally from the robot base, well inside its reach, and about 0.6 m from the worker's
+# right shoulder, a comfortable reach with the arm nearly outstretched (assumed). It is kept away from the
+# working area so that the robot, setting a tool down there, stays about 0.25 m from a person working at the
+# chassis: more than the safety controller's d_min + margin of 0.15 m (an earlier point 0.12 m beyond the working
+# area left the robot deadlocked at that boundary, unable to reach it).
+handover: [0.20, 0.42, 1.00]
 objects:
   # Part area, to the worker's right within arm's reach (assumed). Heights: centre above the table top by half
   # the object's height. A boxed CPU cooler is about 0.07 m tall; an 80 mm case fan lying flat is 25 mm thick.

@@ -1,0 +1,401 @@
+"""Episode logs as MCAP files of ROS 2 messages (CDR), for Foxglove and the rosbag2 tools.
+
+Topics: ``/robot/joint_states`` (``sensor_msgs/msg/JointState``), ``/human/skeleton`` and ``/{ns}/capsules``
+(``visualization_msgs/msg/MarkerArray``), ``/tf`` (``tf2_msgs/msg/TFMessage``), ``/plan/posterior``
+(``std_msgs/msg/Float64MultiArray``) with ``/plan/names`` (``std_msgs/msg/String``), events (``std_msgs/msg/String``)
+and scalars (``std_msgs/msg/Float64``). Times are simulated seconds, stored as nanoseconds; lengths are metres.
+Each schema is the ROS 2 ``.msg`` text with its dependencies appended as rosbag2 writes them (a line of 80 ``=``,
+then ``MSG: pkg/Type``, then that type's text).
+
+Interruption safety. ``close()`` (also run by ``__exit__`` on any exception, ``KeyboardInterrupt`` included) writes
+the summary and footer. If the process dies without it, the messages already packed into complete chunks survive:
+the mcap writer writes a chunk once it holds more than ``chunk_size`` bytes, and the file object here pushes every
+write to the operating system at once (no fsync: a killed process loses nothing written, a power cut may).
+``read_mcap`` reads such a footerless file record by record and keeps everything up to the torn tail. The trade-off:
+a kill loses the open chunk, about the last ``chunk_size`` bytes (uncompressed) of messages; smaller chunks lose
+less but compress worse and add more index records.
+
+Capsules are drawn as ``CYLINDER`` markers (axis p -> q, diameter 2 r; the hemispherical caps are not drawn), a
+zero-length capsule as a ``SPHERE``; marker ``id`` is the capsule's index, and a capsule with NaN is sent as a
+``DELETE`` of that id so that a stale one does not linger in the viewer.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import re
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+from types import TracebackType
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import numpy.typing as npt
+
+from workmate.errors import ConfigError, WorkmateError
+
+if TYPE_CHECKING:
+    from _typeshed import ReadableBuffer
+
+FloatArray = npt.NDArray[np.float64]
+ArrayLike = npt.ArrayLike
+
+#: Bones of the Kinect V2 skeleton (snake-case joint names), as (parent, child) pairs.
+KINECT_BONES: tuple[tuple[str, str], ...] = (
+    ("spine_base", "spine_mid"), ("spine_mid", "spine_shoulder"), ("spine_shoulder", "neck"), ("neck", "head"),
+    ("spine_shoulder", "shoulder_left"), ("shoulder_left", "elbow_left"), ("elbow_left", "wrist_left"),
+    ("wrist_left", "hand_left"), ("hand_left", "hand_tip_left"), ("wrist_left", "thumb_left"),
+    ("spine_shoulder", "shoulder_right"), ("shoulder_right", "elbow_right"), ("elbow_right", "wrist_right"),
+    ("wrist_right", "hand_right"), ("hand_right", "hand_tip_right"), ("wrist_right", "thumb_right"),
+    ("spine_base", "hip_left"), ("hip_left", "knee_left"), ("knee_left", "ankle_left"), ("ankle_left", "foot_left"),
+    ("spine_base", "hip_right"), ("hip_right", "knee_right"), ("knee_right", "ankle_right"),
+    ("ankle_right", "foot_right"),
+)  # fmt: skip
+
+_EXTRA_HINT = 'MCAP logs need the optional extra "ros": pip install "workmate[ros]"'
+_MAGIC = b"\x89MCAP0\r\n"
+_SPHERE_LIST, _LINE_LIST, _CYLINDER, _SPHERE, _ADD, _DELETE = 7, 5, 3, 2, 0, 2
+_JOINT_DIAMETER, _BONE_WIDTH = 0.05, 0.02  # m
+_HUMAN_RGBA, _CAPSULE_RGBA = (1.0, 0.55, 0.1, 1.0), (0.2, 0.6, 1.0, 0.5)
+_TOPIC = re.compile(r"^(/[A-Za-z_][A-Za-z0-9_]*)+$")
+
+
+class EpisodeLogError(WorkmateError, ValueError):
+    """A value given to the episode log is malformed (bad time, shape, topic, transform)."""
+
+
+class EpisodeLogClosedError(WorkmateError, RuntimeError):
+    """A message was written to an episode log after it was closed."""
+
+
+_PRIMITIVES = frozenset(
+    "bool byte char float32 float64 int8 uint8 int16 uint16 int32 uint32 int64 uint64 string wstring".split()
+)
+_XYZ = "float64 x\nfloat64 y\nfloat64 z"
+_DEFS: dict[str, str] = {
+    "builtin_interfaces/Time": "int32 sec\nuint32 nanosec",
+    "builtin_interfaces/Duration": "int32 sec\nuint32 nanosec",
+    "std_msgs/Header": "builtin_interfaces/Time stamp\nstring frame_id",
+    "std_msgs/String": "string data",
+    "std_msgs/Float64": "float64 data",
+    "std_msgs/ColorRGBA": "float32 r\nfloat32 g\nfloat32 b\nfloat32 a",
+    "std_msgs/MultiArrayDimension": "string label\nuint32 size\nuint32 stride",
+    "std_msgs/MultiArrayLayout": "MultiArrayDimension[] dim\nuint32 data_offset",
+    "std_msgs/Float64MultiArray": "MultiArrayLayout layout\nfloat64[] data",
+    "geometry_msgs/Point": _XYZ,
+    "geometry_msgs/Vector3": _XYZ,
+    "geometry_msgs/Quaternion": "float64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1",
+    "geometry_msgs/Pose": "Point position\nQuaternion orientation",
+    "geometry_msgs/Transform": "Vector3 translation\nQuaternion rotation",
+    "geometry_msgs/TransformStamped": "std_msgs/Header header\nstring child_frame_id\nTransform transform",
+    "tf2_msgs/TFMessage": "geometry_msgs/TransformStamped[] transforms",
+    "sensor_msgs/JointState": "std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\n"
+    "float64[] effort",
+    "sensor_msgs/CompressedImage": "std_msgs/Header header\nstring format\nuint8[] data",
+    "visualization_msgs/UVCoordinate": "float32 u\nfloat32 v",
+    "visualization_msgs/MeshFile": "string filename\nuint8[] data",
+    "visualization_msgs/Marker": "\n".join(
+        [f"int32 {k}={v}" for v, k in enumerate("ARROW CUBE SPHERE CYLINDER LINE_STRIP LINE_LIST CUBE_LIST".split())]
+        + [f"int32 {k}={v}" for v, k in enumerate("SPHERE_LIST POINTS TEXT_VIEW_FACING MESH_RESOURCE".split(), 7)]
+        + ["int32 TRIANGLE_LIST=11", "int32 ADD=0", "int32 MODIFY=0", "int32 DELETE=2", "int32 DELETEALL=3"]
+        + ["std_msgs/Header header", "string ns", "int32 id", "int32 type", "int32 action", "geometry_msgs/Pose pose"]
+        + ["geometry_msgs/Vector3 scale", "std_msgs/ColorRGBA color", "builtin_interfaces/Duration lifetime"]
+        + ["bool frame_locked", "geometry_msgs/Point[] points", "std_msgs/ColorRGBA[] colors"]
+        + ["string texture_resource", "sensor_msgs/CompressedImage texture", "UVCoordinate[] uv_coordinates"]
+        + ["string text", "string mesh_resource", "MeshFile mesh_file", "bool mesh_use_embedded_materials"]
+    ),
+    "visualization_msgs/MarkerArray": "Marker[] markers",
+}
+
+
+def _dependencies(name: str, found: list[str]) -> list[str]:
+    """The message types ``name`` uses, depth first, each once (``pkg/Type``)."""
+    pkg = name.split("/")[0]
+    for line in _DEFS[name].splitlines():
+        words = line.split("#")[0].split()
+        base = re.sub(r"(\[[^\]]*\]|<=\d+)$", "", words[0]) if words else "bool"
+        full = base if "/" in base else f"{pkg}/{base}"
+        if base not in _PRIMITIVES and full not in found:
+            found.append(full)
+            _dependencies(full, found)
+    return found
+
+
+def _msgdef(datatype: str) -> str:
+    """The concatenated definition of ``pkg/msg/Type`` in the rosbag2 format."""
+    pkg, _, typ = datatype.split("/")
+    name = f"{pkg}/{typ}"
+    blocks = [_DEFS[name]] + [f"{'=' * 80}\nMSG: {d}\n{_DEFS[d]}" for d in _dependencies(name, [])]
+    return "\n".join(blocks) + "\n"
+
+
+def _quat_from_rotation(R: FloatArray) -> tuple[float, float, float, float]:
+    """Unit quaternion ``(x, y, z, w)`` with ``w >= 0`` of a rotation matrix, by Shepperd's method."""
+    tr = float(R[0, 0] + R[1, 1] + R[2, 2])
+    k = int(np.argmax([tr, R[0, 0], R[1, 1], R[2, 2]]))
+    if k == 0:  # |w| largest: w = sqrt(1 + tr) / 2
+        s = 2.0 * math.sqrt(max(1.0 + tr, 0.0))
+        x, y, z, w = (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s, s / 4.0
+    elif k == 1:  # |x| largest: x = sqrt(1 + R00 - R11 - R22) / 2
+        s = 2.0 * math.sqrt(max(1.0 + R[0, 0] - R[1, 1] - R[2, 2], 0.0))
+        x, y, z, w = s / 4.0, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s, (R[2, 1] - R[1, 2]) / s
+    elif k == 2:
+        s = 2.0 * math.sqrt(max(1.0 - R[0, 0] + R[1, 1] - R[2, 2], 0.0))
+        x, y, z, w = (R[0, 1] + R[1, 0]) / s, s / 4.0, (R[1, 2] + R[2, 1]) / s, (R[0, 2] - R[2, 0]) / s
+    else:
+        s = 2.0 * math.sqrt(max(1.0 - R[0, 0] - R[1, 1] + R[2, 2], 0.0))
+        x, y, z, w = (R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, s / 4.0, (R[1, 0] - R[0, 1]) / s
+    n = math.copysign(math.sqrt(x * x + y * y + z * z + w * w), w)
+    return (float(x / n), float(y / n), float(z / n), float(w / n))
+
+
+def _quat_z_to(d: FloatArray) -> dict[str, float]:
+    """The shortest rotation taking +z to the unit vector ``d``: q ~ (z x d, 1 + z . d)."""
+    q = np.array([-d[1], d[0], 0.0, 1.0 + d[2]]) if d[2] > -1.0 + 1e-12 else np.array([1.0, 0.0, 0.0, 0.0])
+    q = q / np.linalg.norm(q) + 0.0  # + 0.0 turns -0.0 into 0.0
+    return {"x": float(q[0]), "y": float(q[1]), "z": float(q[2]), "w": float(q[3])}
+
+
+def _xyz(v: Any) -> dict[str, float]:
+    return {"x": float(v[0]), "y": float(v[1]), "z": float(v[2])}
+
+
+def _rows(name: str, a: ArrayLike, n: int, width: int | None, dtype: type = np.float64) -> npt.NDArray[Any]:
+    """``a`` as ``dtype`` of shape ``(n, width)`` (or ``(n,)``), else an error naming ``name``."""
+    out: npt.NDArray[Any] = np.asarray(a, dtype=dtype)
+    want = (n,) if width is None else (n, width)
+    if out.shape != want:
+        raise EpisodeLogError(f"{name} has shape {out.shape}; expected {want}")
+    return out
+
+
+class _FlushingFile(io.BufferedWriter):
+    """A file that hands every write to the operating system at once (the mcap writer writes once per chunk)."""
+
+    def write(self, buffer: ReadableBuffer, /) -> int:
+        n = super().write(buffer)
+        self.flush()
+        return n
+
+
+class EpisodeMcapWriter:
+    """Context manager. Writes an MCAP file of ROS 2 (cdr) messages; times are simulated seconds -> nanoseconds
+    (log_time = publish_time = int(round(t * 1e9))). ``robot_frame`` is the ``frame_id`` of every marker."""
+
+    def __init__(self, path: str | Path, *, robot_frame: str = "world", chunk_size: int = 64 * 1024) -> None:
+        if not isinstance(robot_frame, str) or not robot_frame:
+            raise ConfigError(f"robot_frame={robot_frame!r}: must be a non-empty frame name")
+        if not isinstance(chunk_size, int) or chunk_size < 1:
+            raise ConfigError(f"chunk_size={chunk_size!r}: must be a positive number of bytes")
+        try:
+            from mcap_ros2.writer import Writer
+        except ImportError as e:
+            raise ConfigError(f"{_EXTRA_HINT} ({e})") from e
+        self.path = Path(path)
+        self.robot_frame = robot_frame
+        self._file = _FlushingFile(io.FileIO(self.path, "wb"))
+        try:
+            self._writer: Any = Writer(self._file, chunk_size=chunk_size)
+        except BaseException:
+            self._file.close()
+            raise
+        self._schemas: dict[str, Any] = {}
+        self._topics: dict[str, str] = {}
+        self._plans: tuple[str, ...] | None = None
+        self._closed = False
+
+    def _begin(self, t: float) -> int:
+        if self._closed:
+            raise EpisodeLogClosedError(f"{self.path}: the episode log is closed; nothing more can be written")
+        t = float(t)
+        if not (math.isfinite(t) and 0.0 <= t < 2.0**31):
+            raise EpisodeLogError(f"time t={t!r} s: must be finite, >= 0 and < 2**31 s")
+        return int(round(t * 1e9))
+
+    def _write(self, topic: str, datatype: str, ns: int, msg: dict[str, Any]) -> None:
+        if not _TOPIC.match(topic):
+            raise EpisodeLogError(f"topic {topic!r}: must be a ROS 2 name like '/safety/min_distance'")
+        if self._topics.setdefault(topic, datatype) != datatype:
+            raise EpisodeLogError(f"topic {topic!r} carries {self._topics[topic]}; cannot write {datatype} to it")
+        if datatype not in self._schemas:
+            self._schemas[datatype] = self._writer.register_msgdef(datatype, _msgdef(datatype))
+        self._writer.write_message(topic, self._schemas[datatype], msg, log_time=ns, publish_time=ns)
+
+    @staticmethod
+    def _stamp(ns: int) -> dict[str, int]:
+        return {"sec": ns // 10**9, "nanosec": ns % 10**9}
+
+    def _marker(self, ns: int, group: str, id: int, kind: int, **fields: Any) -> dict[str, Any]:
+        rgba = fields.pop("rgba", _HUMAN_RGBA)
+        marker = {
+            "header": {"stamp": self._stamp(ns), "frame_id": self.robot_frame}, "ns": group, "id": id,
+            "type": kind, "action": _ADD, "pose": {"position": _xyz((0, 0, 0)), "orientation": {"w": 1.0}},
+            "scale": _xyz((1, 1, 1)), "color": dict(zip("rgba", rgba, strict=True)), "points": [], "colors": [],
+        }  # fmt: skip
+        marker.update(fields)
+        return marker
+
+    def joint_state(
+        self, t: float, names: Sequence[str], position: ArrayLike, velocity: ArrayLike | None = None
+    ) -> None:
+        """``/robot/joint_states``: joint positions (rad or m) and velocities, NaN written as given."""
+        ns, names = self._begin(t), [str(n) for n in names]
+        q = _rows("joint_state position", position, len(names), None)
+        qd = [] if velocity is None else _rows("joint_state velocity", velocity, len(names), None).tolist()
+        msg = {"header": {"stamp": self._stamp(ns), "frame_id": ""}, "name": names, "position": q.tolist()}
+        self._write("/robot/joint_states", "sensor_msgs/msg/JointState", ns, {**msg, "velocity": qd, "effort": []})
+
+    def skeleton(
+        self, t: float, joints: Sequence[str], xyz: ArrayLike, valid: ArrayLike | None = None, ns: str = "human"
+    ) -> None:
+        """``/human/skeleton``: a SPHERE_LIST of the valid joints (id 0), a LINE_LIST of the bones between them (id 1).
+
+        ``xyz`` (J, 3) in metres, in ``robot_frame``; joints that are invalid or have NaN are left out."""
+        stamp, joints = self._begin(t), [str(j) for j in joints]
+        p = _rows("skeleton xyz", xyz, len(joints), 3)
+        ok: npt.NDArray[np.bool_] = np.isfinite(p).all(axis=1)
+        if valid is not None:
+            ok &= _rows("skeleton valid", valid, len(joints), None, bool)
+        if len(set(joints)) != len(joints):
+            raise EpisodeLogError(f"skeleton joints {joints}: a joint name appears twice")
+        seen = {j: _xyz(p[i]) for i, j in enumerate(joints) if ok[i]}
+        bones = [seen[j] for a, b in KINECT_BONES if a in seen and b in seen for j in (a, b)]
+        markers = [
+            self._marker(stamp, ns, 0, _SPHERE_LIST, scale=_xyz([_JOINT_DIAMETER] * 3), points=list(seen.values())),
+            self._marker(stamp, ns, 1, _LINE_LIST, scale=_xyz((_BONE_WIDTH, 0, 0)), points=bones),
+        ]
+        self._write("/human/skeleton", "visualization_msgs/msg/MarkerArray", stamp, {"markers": markers})
+
+    def capsules(self, t: float, p: ArrayLike, q: ArrayLike, radius: ArrayLike, ns: str) -> None:
+        """``/{ns}/capsules``: one CYLINDER marker (id i) per capsule p[i] -> q[i] of radius[i] (metres)."""
+        stamp, r = self._begin(t), np.asarray(radius, dtype=np.float64).reshape(-1)
+        p_, q_ = _rows("capsules p", p, r.size, 3), _rows("capsules q", q, r.size, 3)
+        if np.any(r < 0):
+            raise EpisodeLogError(f"capsules radius {r.tolist()}: every radius must be >= 0 m")
+        ok = np.isfinite(p_).all(axis=1) & np.isfinite(q_).all(axis=1) & np.isfinite(r)
+        markers = []
+        for i in range(r.size):
+            if not ok[i]:
+                markers.append(self._marker(stamp, ns, i, _CYLINDER, action=_DELETE, rgba=_CAPSULE_RGBA))
+                continue
+            d = q_[i] - p_[i]
+            length = float(np.linalg.norm(d))
+            kind, rot = (_SPHERE, {"w": 1.0}) if length < 1e-9 else (_CYLINDER, _quat_z_to(d / length))
+            pose = {"position": _xyz((p_[i] + q_[i]) / 2.0), "orientation": rot}
+            scale = _xyz((2 * r[i], 2 * r[i], 2 * r[i] if kind == _SPHERE else length))
+            markers.append(self._marker(stamp, ns, i, kind, pose=pose, scale=scale, rgba=_CAPSULE_RGBA))
+        self._write(f"/{ns}/capsules", "visualization_msgs/msg/MarkerArray", stamp, {"markers": markers})
+
+    def transforms(self, t: float, frames: Sequence[tuple[str, str, ArrayLike]]) -> None:
+        """``/tf``: each (parent, child, T) with T the 4x4 pose of child in parent (metres)."""
+        ns, out = self._begin(t), []
+        for parent, child, T in frames:
+            M = np.asarray(T, dtype=np.float64)
+            if M.shape != (4, 4) or not np.isfinite(M).all() or not np.allclose(M[3], (0, 0, 0, 1), atol=1e-9):
+                raise EpisodeLogError(f"transform {parent!r} -> {child!r}: T must be a finite 4x4 homogeneous matrix")
+            R = M[:3, :3]
+            if not np.allclose(R.T @ R, np.eye(3), atol=1e-6) or np.linalg.det(R) <= 0:
+                raise EpisodeLogError(f"transform {parent!r} -> {child!r}: T[:3, :3] is not a rotation matrix")
+            x, y, z, w = _quat_from_rotation(R)
+            tf = {"translation": _xyz(M[:3, 3]), "rotation": {"x": x, "y": y, "z": z, "w": w}}
+            header = {"stamp": self._stamp(ns), "frame_id": str(parent)}
+            out.append({"header": header, "child_frame_id": str(child), "transform": tf})
+        self._write("/tf", "tf2_msgs/msg/TFMessage", ns, {"transforms": out})
+
+    def plan_posterior(self, t: float, plans: Sequence[str], posterior: ArrayLike) -> None:
+        """``/plan/posterior``: P(plan | observations), one dimension labelled "plans". The names go to
+        ``/plan/names`` (comma-separated) on the first call, and again should the list of plans change."""
+        ns, names = self._begin(t), tuple(str(p) for p in plans)
+        post = _rows("plan_posterior posterior", posterior, len(names), None)
+        if not np.isfinite(post).all():
+            raise EpisodeLogError(f"plan_posterior: posterior {post.tolist()} must be finite")
+        if any("," in n for n in names):
+            raise EpisodeLogError(f"plan_posterior: plan names {names} must not contain ','")
+        if names != self._plans:
+            self._write("/plan/names", "std_msgs/msg/String", ns, {"data": ",".join(names)})
+            self._plans = names
+        layout = {"dim": [{"label": "plans", "size": len(names), "stride": len(names)}], "data_offset": 0}
+        self._write("/plan/posterior", "std_msgs/msg/Float64MultiArray", ns, {"layout": layout, "data": post.tolist()})
+
+    def event(self, t: float, text: str, topic: str = "/episode/decisions") -> None:
+        """A text event (a decision, a phase change) on ``topic``."""
+        ns = self._begin(t)
+        self._write(topic, "std_msgs/msg/String", ns, {"data": str(text)})
+
+    def scalar(self, t: float, topic: str, value: float) -> None:
+        """A number on ``topic`` (e.g. ``/safety/min_distance`` in m); +-inf is allowed, NaN is not."""
+        ns, v = self._begin(t), float(value)
+        if math.isnan(v):
+            raise EpisodeLogError(f"scalar {topic}: value {value!r} is NaN")
+        self._write(topic, "std_msgs/msg/Float64", ns, {"data": v})
+
+    def close(self) -> None:
+        """Finishes the file (summary section and footer) and closes it; a second call does nothing."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._writer.finish()
+        finally:
+            self._file.close()
+
+    def __enter__(self) -> EpisodeMcapWriter:
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        try:
+            self.close()
+        except Exception as e:
+            if exc is None:
+                raise
+            warnings.warn(f"{self.path}: closing after {exc!r} failed too: {e!r}", stacklevel=2)  # keep exc on top
+
+
+def read_mcap(path: str | Path) -> list[tuple[str, float, Any]]:
+    """Every message of an MCAP file as (topic, t in seconds, decoded ROS 2 message), in log-time order.
+
+    A file whose writer never finished (no footer) is read record by record up to its torn tail, with a warning."""
+    try:
+        from mcap.reader import make_reader
+        from mcap.records import Channel, Chunk, Message, Schema
+        from mcap.stream_reader import StreamReader, breakup_chunk
+        from mcap_ros2.decoder import DecoderFactory
+    except ImportError as e:
+        raise ConfigError(f"{_EXTRA_HINT} ({e})") from e
+    path, factory = Path(path), DecoderFactory()
+    with path.open("rb") as f:
+        if f.read(len(_MAGIC)) != _MAGIC:
+            raise EpisodeLogError(f"{path}: not an MCAP file (it does not start with the MCAP magic)")
+        f.seek(-len(_MAGIC), io.SEEK_END)
+        if f.read() == _MAGIC:
+            f.seek(0)
+            decoded = make_reader(f, decoder_factories=[factory]).iter_decoded_messages(log_time_order=True)
+            return [(c.topic, m.log_time / 1e9, msg) for _, c, m, msg in decoded]
+        f.seek(0)
+        schemas: dict[int, Schema] = {}
+        channels: dict[int, Channel] = {}
+        out: list[tuple[str, float, Any]] = []
+        records = StreamReader(f, emit_chunks=True).records
+        while True:
+            try:
+                record = next(records)
+                parts = breakup_chunk(record, validate_crc=True) if isinstance(record, Chunk) else [record]
+            except Exception:  # StopIteration, or the torn tail of a killed writer's file: what came before is kept
+                break
+            for r in parts:
+                if isinstance(r, Schema):
+                    schemas[r.id] = r
+                elif isinstance(r, Channel):
+                    channels[r.id] = r
+                elif isinstance(r, Message):
+                    c = channels[r.channel_id]
+                    decode = factory.decoder_for(c.message_encoding, schemas.get(c.schema_id))
+                    if decode is None:
+                        raise EpisodeLogError(f"{path}: channel {c.topic} is not ROS 2 cdr with a ros2msg schema")
+                    out.append((c.topic, r.log_time / 1e9, decode(r.data)))
+    warnings.warn(f"{path}: no MCAP footer (unfinished file); recovered {len(out)} messages", stacklevel=2)
+    return sorted(out, key=lambda m: m[1])

@@ -1,0 +1,58 @@
+"""The online worker: waits for tools in the loop; re-simulation never changes what was already seen."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from workmate.errors import ConfigError
+from workmate.sim import SUBJECTS, OnlineWorker, load_scene
+from workmate.sim.online import POSTURE_LOOKAHEAD
+from workmate.task import load_task
+
+TASK = load_task("desktop_assembly")
+SCENE = load_scene("desktop_cell")
+
+
+def make(seed: int = 3) -> OnlineWorker:
+    return OnlineWorker(TASK, TASK.plans[0], SCENE, SUBJECTS[1], [seed, 1], time_limit=200.0)
+
+
+def test_the_person_waits_until_the_robot_reports_the_tool() -> None:
+    w = make()
+    first = TASK.plans[0].steps[1]  # H2 receives screwdriver A
+    assert first.needs is not None
+    k = w.trial.actions_followed.index(first.action)
+    t_reach = w.trial.timings[k].start
+    assert w.waiting_for(t_reach + 0.5) == "screwdriver_a"
+    t_report = t_reach + 4.0
+    before = w.trial.xyz[: w.sample(t_report)].copy()
+    sensed_before = w.sensed.xyz[w.sensed.t < t_report].copy()
+    assert w.tool_ready("screwdriver_a", t_report)
+    # what happened before the report is unchanged: bit for bit up to the posture filter's look-ahead, within
+    # a few cm inside it (trial and sensor)
+    exact = w.sample(t_report - POSTURE_LOOKAHEAD)
+    np.testing.assert_array_equal(w.trial.xyz[:exact], before[:exact])
+    assert np.abs(w.trial.xyz[: before.shape[0]] - before).max() < 0.03
+    k_exact = int(np.searchsorted(w.sensed.t, t_report - POSTURE_LOOKAHEAD))
+    np.testing.assert_array_equal(w.sensed.xyz[:k_exact], sensed_before[:k_exact])
+    tm = w.trial.timings[k]
+    assert tm.ready == pytest.approx(t_report) and tm.arrival > t_report
+    assert w.waiting_for(t_report - 0.5) == "screwdriver_a" and w.waiting_for(t_report + 0.1) is None
+    assert not w.tool_ready("screwdriver_a", t_report + 10.0)  # a second report changes nothing
+
+
+def test_a_tool_ready_early_costs_no_wait_and_the_task_finishes() -> None:
+    w = make()
+    for tool in ("screwdriver_a", "screwdriver_b", "scissors"):
+        w.tool_ready(tool, 0.0)
+    assert not w.trial.waiting.any()
+    assert not w.finished(w.trial.duration - 0.1) and w.finished(w.trial.duration)
+    assert w.trial.duration < 120.0
+
+
+def test_bad_arguments() -> None:
+    with pytest.raises(ConfigError, match="time_limit"):
+        OnlineWorker(TASK, TASK.plans[0], SCENE, SUBJECTS[0], 0, time_limit=float("nan"))
+    with pytest.raises(ConfigError, match="unknown object 'hammer'.*screwdriver_a"):
+        make().tool_ready("hammer", 1.0)

@@ -1,0 +1,315 @@
+"""The planner of Algorithm 1: threshold, best two plans, recover, and the reactive and oracle modes."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from workmate.errors import ConfigError, UnknownActionError
+from workmate.planning import Belief, Decision, Planner, PlannerConfig
+from workmate.recognition.plan_inference import PlanInference
+from workmate.task import load_task
+
+DESKTOP = load_task("desktop_assembly")
+PLANS = DESKTOP.plans
+N = len(PLANS)
+ROBOT = ("R1", "R2", "R3")
+
+
+def belief(probs: dict[int, float], positions: dict[int, int] | None = None) -> Belief:
+    """A belief with the given plan probabilities (the rest spread evenly) and positions (default 0)."""
+    p = np.zeros(N)
+    for g, v in probs.items():
+        p[g] = v
+    others = [g for g in range(N) if g not in probs]
+    p[others] = (1.0 - p.sum()) / len(others)
+    order = np.argsort(-p, kind="stable")
+    pos = np.zeros(N, dtype=np.int64)
+    for g, j in (positions or {}).items():
+        pos[g] = j
+    return Belief(p, pos, int(order[0]), int(order[1]))
+
+
+def is_subsequence(sub: tuple[str, ...], seq: tuple[str, ...]) -> bool:
+    it = iter(seq)
+    return all(a in it for a in sub)
+
+
+def check(d: Decision, done: list[str], current: str | None) -> None:
+    """Invariants of every decision."""
+    assert d.execute == (d.buffer[0] if d.buffer else None)
+    assert not set(d.buffer) & set(done)
+    assert d.recover == (current is not None and d.execute != current)
+    assert d.reason
+
+
+# -- proposed: above the threshold --------------------------------------------------------------------------
+@pytest.mark.parametrize("g", range(N))
+@pytest.mark.parametrize("j", [0, 1, 4, 7, 8])
+def test_above_threshold_buffer_is_the_best_plans_remaining_actions_in_order(g: int, j: int) -> None:
+    d = Planner(DESKTOP).step(0.0, belief({g: 0.9}, {g: j}), done=[], current=None)
+    needed_from = [k for k, s in enumerate(PLANS[g].steps) if s.needs is not None and k >= j]
+    assert d.buffer == tuple(PLANS[g].steps[k].needs for k in needed_from)
+    assert d.execute == (d.buffer[0] if d.buffer else None)
+    assert not d.recover
+    assert f"P({PLANS[g].name})=0.90 >= 0.70" in d.reason
+
+
+def test_threshold_is_inclusive_and_configurable() -> None:
+    b = belief({2: 0.70})
+    assert Planner(DESKTOP).step(0.0, b, done=[], current=None).buffer == PLANS[2].robot_actions
+    strict = Planner(DESKTOP, PlannerConfig(threshold=0.71)).step(0.0, b, done=[], current=None)
+    assert len(strict.buffer) <= 1
+    assert "below threshold" in strict.reason
+
+
+def test_above_threshold_keeps_current_first_if_still_needed() -> None:
+    # P1 at its start needs R1, R2, R3; the robot is already bringing R2 (started for another plan)
+    d = Planner(DESKTOP).step(0.0, belief({0: 0.8}), done=[], current="R2")
+    assert d.buffer == ("R2", "R1", "R3")
+    assert d.execute == "R2" and not d.recover
+
+
+# -- proposed: below the threshold --------------------------------------------------------------------------
+def test_below_threshold_agreeing_plans_give_their_one_common_action() -> None:
+    # P1 and P2 both begin with the CPU fan: both next need R1
+    d = Planner(DESKTOP).step(0.0, belief({0: 0.45, 1: 0.40}), done=[], current=None)
+    assert d.buffer == ("R1",) and d.execute == "R1"
+    assert "P1 and P2 agree on R1" in d.reason and "P(P1)=0.45" in d.reason and "P(P2)=0.40" in d.reason
+
+
+def test_below_threshold_disagreeing_plans_wait() -> None:
+    # after the CPU fan, P1 goes on with the system fan (R2) and P2 with the cables (R3)
+    d = Planner(DESKTOP).step(0.0, belief({0: 0.45, 1: 0.40}, {0: 3, 1: 3}), done=["R1"], current=None)
+    assert d.buffer == () and d.execute is None and not d.recover
+    assert "P1 wants R2, P2 wants R3: wait" in d.reason
+
+
+def test_below_threshold_without_a_second_plan_waits() -> None:
+    p = np.full(N, 0.1)
+    p[0] = 0.5
+    b = Belief(p, np.zeros(N, dtype=np.int64), 0, None)
+    d = Planner(DESKTOP).step(0.0, b, done=[], current=None)
+    assert d.execute is None and "no second plan" in d.reason
+    high = Planner(DESKTOP, PlannerConfig(threshold=0.5)).step(0.0, b, done=[], current=None)
+    assert high.buffer == PLANS[0].robot_actions
+
+
+def test_done_actions_never_return() -> None:
+    pl = Planner(DESKTOP)
+    for done in (["R1"], ["R1", "R3"], ["R2", "R1", "R3"]):
+        for b in (belief({0: 0.9}), belief({0: 0.45, 1: 0.40}), belief({0: 0.45, 2: 0.40})):
+            d = pl.step(0.0, b, done=done, current=None)
+            assert not set(d.buffer) & set(done)
+            assert d.execute not in done
+    # P1 at its start with R1 delivered: P1 still needs R2, R3 only
+    assert pl.step(0.0, belief({0: 0.9}), done=["R1"], current=None).buffer == ("R2", "R3")
+
+
+# -- recover ------------------------------------------------------------------------------------------------
+def test_recover_fires_exactly_when_the_head_changes_while_busy() -> None:
+    pl = Planner(DESKTOP)
+    p3 = belief({2: 0.9})  # P3 at its start: R2, R1, R3
+    assert not pl.step(0.0, p3, done=[], current=None).recover  # idle: nothing to recover
+    assert not pl.step(0.0, p3, done=[], current="R2").recover  # busy with the head
+    # busy with a tool the best plan still needs later: it stays the head, no recover
+    later = pl.step(0.0, p3, done=[], current="R3")
+    assert later.buffer == ("R3", "R2", "R1") and not later.recover
+    # P1 at H4: R1 (for H2, behind) is no longer needed; the head is R2, so the robot puts R1 back
+    d = pl.step(0.0, belief({0: 0.9}, {0: 3}), done=[], current="R1")
+    assert d.buffer == ("R2", "R3") and d.execute == "R2" and d.recover
+    # nothing left to do while busy: abandon
+    d = pl.step(0.0, belief({0: 0.9}, {0: 8}), done=["R1", "R2"], current="R3")
+    assert d.buffer == () and d.execute is None and d.recover
+    # below the threshold the best two agree on another action than the current one
+    d = pl.step(0.0, belief({0: 0.45, 1: 0.40}, {0: 3, 1: 3}), done=["R1"], current="R3")
+    assert d.execute == "R3" and not d.recover  # (disagreement: R3 kept, see the next test)
+    d = pl.step(0.0, belief({0: 0.45, 1: 0.40}, {0: 1, 1: 1}), done=[], current="R2")
+    assert d.execute == "R1" and d.recover
+
+
+def test_disagreement_while_busy_keeps_current_if_the_best_plan_needs_it() -> None:
+    pl = Planner(DESKTOP)
+    b = belief({0: 0.45, 1: 0.40}, {0: 3, 1: 3})  # P1 wants R2, P2 wants R3
+    keep = pl.step(0.0, b, done=["R1"], current="R3")  # R3 is still in P1's remaining actions
+    assert keep.execute == "R3" and keep.buffer == ("R3",) and not keep.recover
+    assert "keep R3" in keep.reason
+    b = belief({0: 0.45, 1: 0.40}, {0: 6, 1: 3})  # P1 at H7 only needs R3 (R2 already delivered)
+    drop = pl.step(0.0, b, done=["R1", "R3"], current="R2")
+    assert drop.execute is None and drop.recover
+
+
+# -- oracle -------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("g", range(N))
+def test_oracle_brings_each_tool_in_order_before_the_step_that_needs_it(g: int) -> None:
+    pl = Planner(DESKTOP, PlannerConfig(mode="oracle"))
+    plan = PLANS[g]
+    done: list[str] = []
+    delivered_at: dict[str, int] = {}
+    current: str | None = None
+    for j in range(len(plan.steps)):
+        d = pl.step(float(j), Belief.certain(N, g, j), done=done, current=current)
+        check(d, done, current)
+        assert not d.recover
+        assert d.reason.startswith("oracle: P(")
+        current = d.execute
+        if current is not None:  # a delivery takes one human step
+            done.append(current)
+            delivered_at[current] = j
+            current = None
+    assert tuple(done) == plan.robot_actions
+    for k, s in enumerate(plan.steps):
+        if s.needs is not None:
+            assert delivered_at[s.needs] < k
+
+
+# -- reactive -----------------------------------------------------------------------------------------------
+def test_reactive_delivers_r1_only_after_h1_is_finished() -> None:
+    pl = Planner(DESKTOP, PlannerConfig(mode="reactive"))
+    before = pl.step(0.0, None, done=[], current=None, finished_human=[])
+    assert before.execute is None and before.buffer == ()
+    after = pl.step(1.0, None, done=[], current=None, finished_human=["H1"])
+    assert after.buffer == ("R1",) and after.execute == "R1"
+    assert after.reason == "reactive: H1 finished, the next step H2 (install_cpu_fan) needs R1"
+
+
+def test_reactive_ignores_the_belief() -> None:
+    pl = Planner(DESKTOP, PlannerConfig(mode="reactive"))
+    sure_p3 = Belief.certain(N, 2, 0)  # would make the proposed robot bring R2 at once
+    assert pl.step(0.0, sure_p3, done=[], current=None, finished_human=[]).execute is None
+    assert pl.step(0.0, sure_p3, done=[], current=None, finished_human=["H1"]).execute == "R1"
+
+
+@pytest.mark.parametrize("g", range(N))
+def test_reactive_never_brings_a_tool_for_an_unstarted_subtask(g: int) -> None:
+    pl = Planner(DESKTOP, PlannerConfig(mode="reactive"))
+    plan = PLANS[g]
+    bounds = np.cumsum([0] + [len(DESKTOP.subtask_by_name[s].steps) for s in plan.subtasks])
+    done: list[str] = []
+    for n in range(len(plan.steps) + 1):
+        d = pl.step(float(n), None, done=done, current=None, finished_human=plan.human_actions[:n])
+        check(d, done, None)
+        if d.execute is not None:
+            # the tool is the one the very next step needs, and that step's subtask has a finished step
+            assert d.execute == plan.steps[n].needs
+            assert n not in bounds
+            done.append(d.execute)
+        elif n < len(plan.steps):
+            assert plan.steps[n].needs is None
+    assert tuple(done) == plan.robot_actions
+
+
+def test_reactive_waits_when_the_finished_actions_match_no_plan() -> None:
+    d = Planner(DESKTOP, PlannerConfig(mode="reactive")).step(0.0, None, done=[], current=None, finished_human=["H2"])
+    assert d.execute is None and "match no plan" in d.reason
+
+
+# -- properties ---------------------------------------------------------------------------------------------
+@settings(max_examples=300, deadline=None)
+@given(
+    weights=st.lists(st.floats(0.0, 1.0), min_size=N, max_size=N).filter(lambda w: sum(w) > 1e-3),
+    positions=st.lists(st.integers(0, 8), min_size=N, max_size=N),
+    done=st.lists(st.sampled_from(ROBOT), unique=True, max_size=3),
+    current=st.one_of(st.none(), st.sampled_from(ROBOT)),
+    threshold=st.floats(0.05, 1.0),
+)
+def test_any_decision_is_consistent(
+    weights: list[float], positions: list[int], done: list[str], current: str | None, threshold: float
+) -> None:
+    if current in done:
+        current = None
+    p = np.array(weights) / sum(weights)
+    order = np.argsort(-p, kind="stable")
+    b = Belief(p, np.array(positions), int(order[0]), int(order[1]))
+    d = Planner(DESKTOP, PlannerConfig(threshold=threshold)).step(0.0, b, done=done, current=current)
+    check(d, done, current)
+    assert d.execute is None or d.execute in d.buffer
+    assert d.execute not in done
+    assert any(is_subsequence(d.buffer, plan.robot_actions) for plan in PLANS)
+    assert (
+        d.buffer == Planner(DESKTOP, PlannerConfig(threshold=threshold)).step(0.0, b, done=done, current=current).buffer
+    )
+
+
+def test_works_on_plan_inference_estimates() -> None:
+    pi, pl = PlanInference(DESKTOP), Planner(DESKTOP)
+    est = pi.run(["H1"] * 10)[-1]  # P1 and P2 tie: both need R1 next
+    d = pl.step(1.0, Belief.from_estimate(est), done=[], current=None)
+    assert d.execute == "R1" and "agree on R1" in d.reason
+    est = pi.run(["H2"] * 10 + ["H3"] * 10 + ["H4"] * 10)[-1]  # the system fan second: P1
+    d = pl.step(2.0, Belief.from_estimate(est), done=["R1"], current=None)
+    assert d.buffer == ("R2", "R3") and "remaining actions of P1" in d.reason
+
+
+# -- bad inputs ---------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("threshold", [0.0, -0.1, 1.01, math.nan])
+def test_threshold_out_of_range_raises(threshold: float) -> None:
+    with pytest.raises(ConfigError, match=r"threshold must lie in \(0, 1\]"):
+        PlannerConfig(threshold=threshold)
+
+
+def test_unknown_mode_raises() -> None:
+    with pytest.raises(ConfigError, match="reactive, oracle, proposed"):
+        PlannerConfig(mode="psychic")  # type: ignore[arg-type]
+
+
+def test_unknown_action_names_raise_listing_the_allowed_ones() -> None:
+    pl, b = Planner(DESKTOP), belief({0: 0.9})
+    with pytest.raises(UnknownActionError, match=r"'R9' in done; allowed robot actions: R1, R2, R3"):
+        pl.step(0.0, b, done=["R9"], current=None)
+    with pytest.raises(UnknownActionError, match=r"'H2' in current; allowed robot actions: R1, R2, R3"):
+        pl.step(0.0, b, done=[], current="H2")
+    with pytest.raises(UnknownActionError, match=r"'R1' in finished_human; allowed: H1, H2"):
+        pl.step(0.0, b, done=[], current=None, finished_human=["R1"])
+    with pytest.raises(ConfigError, match="also in done"):
+        pl.step(0.0, b, done=["R1"], current="R1")
+
+
+def test_bad_beliefs_raise() -> None:
+    pl = Planner(DESKTOP)
+    with pytest.raises(ConfigError, match="belief has 5 plans, task 'desktop_assembly' has 6"):
+        pl.step(0.0, Belief(np.full(5, 0.2), np.zeros(5, dtype=np.int64), 0, 1), done=[], current=None)
+    with pytest.raises(ConfigError, match="finite non-negative"):
+        Belief(np.array([np.nan, 0.5, 0.5]), np.zeros(3, dtype=np.int64), 1, 2)
+    with pytest.raises(ConfigError, match="must sum to 1"):
+        Belief(np.array([0.5, 0.4]), np.zeros(2, dtype=np.int64), 0, 1)
+    with pytest.raises(ConfigError, match="2 integers"):
+        Belief(np.array([0.5, 0.5]), np.array([0.5, 1.0]), 0, 1)
+    with pytest.raises(ConfigError, match="below the maximum"):
+        Belief(np.array([0.3, 0.7]), np.zeros(2, dtype=np.int64), 0, 1)
+    with pytest.raises(ConfigError, match="differ from the best"):
+        Belief(np.array([0.7, 0.3]), np.zeros(2, dtype=np.int64), 0, 0)
+    with pytest.raises(ConfigError, match="position 9 of plan P1 is outside its steps 0..8"):
+        pl.step(0.0, belief({0: 0.9}, {0: 9}), done=[], current=None)
+    with pytest.raises(ConfigError, match="needs a Belief"):
+        pl.step(0.0, None, done=[], current=None)
+    with pytest.raises(ConfigError, match=r"0\.\.5"):
+        Belief.certain(N, 6, 0)
+
+
+def test_reactive_brings_a_first_step_tool_only_when_the_next_subtask_is_forced() -> None:
+    from workmate.task import Action, RobotAction, Step, Subtask, Task
+
+    def task(precedence: tuple[tuple[str, str], ...]) -> Task:
+        return Task(
+            name="two_parts",
+            motions=("fetching", "receiving"),
+            objects=("part", "tool"),
+            actions={"F": Action("F", "fetching", "part"), "G": Action("G", "receiving", "tool")},
+            subtasks=(Subtask("a", (Step("F"),)), Subtask("b", (Step("G", needs="T"),))),
+            robot_actions={"T": RobotAction("T", "delivering", "tool")},
+            precedence=precedence,
+        )
+
+    free = Planner(task(()), PlannerConfig(mode="reactive"))
+    assert free.step(0.0, None, done=[], current=None, finished_human=[]).execute is None  # a or b first: wait
+    assert free.step(1.0, None, done=[], current=None, finished_human=["F"]).execute == "T"  # only b is left
+    chain = Planner(task((("a", "b"),)), PlannerConfig(mode="reactive"))
+    d = chain.step(0.0, None, done=[], current=None, finished_human=[])
+    assert d.execute is None and "needs no robot action" in d.reason
+    d = chain.step(1.0, None, done=[], current=None, finished_human=["F"])
+    assert d.execute == "T" and "the only subtask possible next" in d.reason
