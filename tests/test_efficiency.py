@@ -224,7 +224,15 @@ def test_place_handover_sets_the_tool_down_and_withdraws(tool: str) -> None:
         t += dt
     assert cmd.done and released_seen
     assert [p for p in phases if p != "done"] == [
-        "approach", "descend", "grasp", "lift", "transport", "set_down", "release", "withdraw", "return"
+        "approach",
+        "descend",
+        "grasp",
+        "lift",
+        "transport",
+        "set_down",
+        "release",
+        "withdraw",
+        "return",
     ]
     assert at_release is not None and np.linalg.norm(at_release - SCENE.handover) < 0.01
     np.testing.assert_allclose(q, ctrl.q_rest, atol=2e-3)

@@ -72,6 +72,7 @@ def test_above_threshold_keeps_current_first_if_still_needed() -> None:
     d = Planner(DESKTOP).step(0.0, belief({0: 0.8}), done=[], current="R2")
     assert d.buffer == ("R2", "R1", "R3")
     assert d.execute == "R2" and not d.recover
+    assert d.reason.endswith("remaining actions of P1; R2 kept first")
 
 
 # -- proposed: below the threshold --------------------------------------------------------------------------

@@ -22,13 +22,13 @@ def setup() -> tuple:
     task, scene = load_task("desktop_assembly"), load_scene("desktop_cell")
     model = S.robot_for(scene)
     eff = S.EfficiencyController(model, scene, S.EFFICIENCY)
-    return task, scene, model, eff, S._delivery_times(eff, task, 1.0 / S.CONTROL_HZ)
+    return task, scene, model, eff
 
 
 def _trial(setup: tuple, **kw: bool) -> tuple:
-    task, scene, model, eff, d = setup
+    task, scene, model, eff = setup
     return S.run_trial(
-        task, scene, model, eff, d, SUBJECTS[1], 1, (3, 1, 0), radius=np.full(10, 0.05), kinect=KinectConfig(), **kw
+        task, scene, model, eff, SUBJECTS[1], 1, (3, 1, 0), radius=np.full(10, 0.05), kinect=KinectConfig(), **kw
     )
 
 
@@ -48,6 +48,7 @@ def test_json_shape_and_finite(tiny: S.SafetyResult, tmp_path) -> None:
 def test_normal_trial_no_collision_and_latency(setup: tuple) -> None:
     res, _, log = _trial(setup, prediction=False, aggressive=False)
     assert not res.collision and res.min_distance > 0.0
+    assert res.handovers == 3 and res.duration < S.TIME_LIMIT  # every tool delivered, the task finished
     assert log, "no frame was used"
     # every frame used had arrived: capture + latency <= t
     assert all(arrival <= t + 1e-9 for arrival, t in log)

@@ -313,6 +313,35 @@ def experiment_prediction(
         err.print(f"wrote {paths['json']} and {paths['figure']}", highlight=False)
 
 
+@experiment_app.command("safety")
+def experiment_safety(
+    trials: Annotated[int, typer.Option(help="Normal-worker trials per condition (the paper: 72).")] = 24,
+    aggressive_trials: Annotated[int, typer.Option(help="Aggressive-worker trials per condition (the paper: 100).")] = (
+        100
+    ),
+    seed: Annotated[int, typer.Option(help="Random seed of the workers, sensor and lunges.")] = 0,
+    jobs: Annotated[int, typer.Option(help="Worker processes (the result does not depend on it).")] = 2,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON on stdout.")] = False,
+    out: Annotated[Path | None, typer.Option(help="Write safety.json and safety_distance.png here.")] = None,
+) -> None:
+    """H1: minimum distance and collisions, normal and aggressive workers, trajectory prediction on and off."""
+    from rich.progress import Progress
+
+    from workmate.experiments import safety as sf
+
+    try:
+        cfg = sf.SafetyConfig(trials=trials, aggressive_trials=aggressive_trials, seed=seed)
+        with Progress(console=err, transient=True) as bar:
+            task_id = bar.add_task("safety trials", total=None)
+            result = sf.run_safety(cfg, jobs=jobs, progress=lambda d, n: bar.update(task_id, completed=d, total=n))
+    except WorkmateError as exc:
+        raise _fail(exc) from None
+    typer.echo(json.dumps(result.to_json(), indent=2) if as_json else sf.format_table(result))
+    if out is not None:
+        path = sf.write_report(result, out)
+        err.print(f"wrote {path} and {out / 'safety_distance.png'}", highlight=False)
+
+
 @app.command()
 def recognize(
     recording: Annotated[Path, typer.Argument(help="A recording (.npz or .csv; see workmate.perception.files).")],

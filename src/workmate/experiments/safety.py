@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -96,7 +97,6 @@ GRIPPER = ToolCapsule()
 SAFETY = SafetyParams(tool=GRIPPER)
 #: A trial ends when the person is done and the robot idle, or at this time (s).
 TIME_LIMIT = 150.0
-DEBUG = False
 #: A frame older than this (s, by arrival) makes the perception stale for the safety controller.
 STALE_AFTER = 0.2
 
@@ -343,8 +343,8 @@ def run_trial(
         i_true = worker.sample(t)
         xyz = trial.xyz[i_true]
         # the robot: a delivery starts when the person starts the step before the one that receives its tool
-        started = int(trial.step[i_true]) >= deliveries[next_delivery][1] - 1 if next_delivery < len(deliveries) else False
-        if not active and started:
+        pending = next_delivery < len(deliveries)
+        if not active and pending and int(trial.step[i_true]) >= deliveries[next_delivery][1] - 1:
             eff.start(deliveries[next_delivery][0], q)
             active, reported = True, False
             next_delivery += 1
@@ -409,9 +409,6 @@ def run_trial(
         if trace:
             tr_t.append(t)
             tr_d.append(d)
-        if DEBUG and k % 15 == 0:
-            print(f"{t:6.1f} {cmd.phase:10s} {sc.mode:9s} {sc.n_active:2d}/{sc.n_constraints:3d} d={d:.3f} "
-                  f"dsens={sc.min_distance:.3f} |u_ref|={np.abs(cmd.u_ref).max():.2f} |u|={np.abs(sc.u).max():.2f} {sc.reason}")
         # the tool is down and the robot clear: the person may take it
         if active and not reported and _clear_of_handover(eff, q):
             worker.tool_ready(deliveries[next_delivery - 1][0].object, t)
@@ -458,49 +455,80 @@ def _summary(rows: list[TrialResult]) -> ConditionSummary:
     )
 
 
-def run_safety(config: SafetyConfig | None = None) -> SafetyResult:
-    """H1: normal and aggressive workers, trajectory prediction on and off (paired: the same workers)."""
-    cfg = config or SafetyConfig()
+@lru_cache(maxsize=1)
+def _setup() -> tuple[Task, Scene, RobotModel, EfficiencyController]:
     task, scene = load_task("desktop_assembly"), load_scene("desktop_cell")
     model = robot_for(scene)
-    eff = EfficiencyController(model, scene, EFFICIENCY)
+    return task, scene, model, EfficiencyController(model, scene, EFFICIENCY)
+
+
+def _one(job: tuple[int, int, str, bool, tuple[float, ...], KinectConfig]) -> tuple[TrialResult, Trace | None]:
+    """One trial of :func:`run_safety` (a top-level function, so that worker processes can run it)."""
+    seed, i, worker, on, radius, kinect = job
+    task, scene, model, eff = _setup()
+    subject = SUBJECTS[i % len(SUBJECTS)]
+    plan = (i // len(SUBJECTS) + i) % len(task.plans)
+    r, tr, _ = run_trial(
+        task,
+        scene,
+        model,
+        eff,
+        subject,
+        plan,
+        (seed, 1 if worker == "normal" else 2, i),
+        prediction=on,
+        aggressive=worker == "aggressive",
+        radius=np.array(radius),
+        kinect=kinect,
+        trace=worker == "aggressive" and i == 0,
+    )
+    return r, tr
+
+
+def run_safety(
+    config: SafetyConfig | None = None, jobs: int = 1, progress: Callable[[int, int], None] | None = None
+) -> SafetyResult:
+    """H1: normal and aggressive workers, trajectory prediction on and off (paired: the same workers).
+
+    ``jobs`` worker processes run the trials (the result does not depend on it); ``progress(done, total)`` is
+    called after each trial."""
+    cfg = config or SafetyConfig()
     if cfg.prediction_radius is None:
-        radius = np.array(_calibrated_radius(cfg.seed, cfg.calibration_subjects))
+        radius = tuple(_calibrated_radius(cfg.seed, cfg.calibration_subjects))
     else:
-        radius = np.full(10, float(cfg.prediction_radius))
-    rows: list[TrialResult] = []
-    traces: dict[str, Trace] = {}
+        radius = (float(cfg.prediction_radius),) * 10
+    plan_jobs = [
+        (cfg.seed, i, worker, on, radius, cfg.kinect)
+        for worker, n in (("normal", cfg.trials), ("aggressive", cfg.aggressive_trials))
+        for on in (True, False)
+        for i in range(n)
+    ]
+    results: list[tuple[TrialResult, Trace | None]] = []
+    if jobs > 1 and len(plan_jobs) > 1:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+            for res in pool.map(_one, plan_jobs, chunksize=1):
+                results.append(res)
+                if progress is not None:
+                    progress(len(results), len(plan_jobs))
+    else:
+        for job in plan_jobs:
+            results.append(_one(job))
+            if progress is not None:
+                progress(len(results), len(plan_jobs))
+    rows = [r for r, _ in results]
+    traces = {("tp_on" if r.prediction else "tp_off"): tr for r, tr in results if tr is not None}
     summary: dict[str, dict[str, ConditionSummary]] = {}
-    for worker, n, stream in (("normal", cfg.trials, 1), ("aggressive", cfg.aggressive_trials, 2)):
-        summary[worker] = {}
-        for cond, on in (("tp_on", True), ("tp_off", False)):
-            cond_rows = []
-            for i in range(n):
-                subject = SUBJECTS[i % len(SUBJECTS)]
-                plan = (i // len(SUBJECTS) + i) % len(task.plans)
-                want_trace = worker == "aggressive" and i == 0
-                r, tr, _ = run_trial(
-                    task,
-                    scene,
-                    model,
-                    eff,
-                    subject,
-                    plan,
-                    (cfg.seed, stream, i),
-                    prediction=on,
-                    aggressive=worker == "aggressive",
-                    radius=radius,
-                    kinect=cfg.kinect,
-                    trace=want_trace,
-                )
-                cond_rows.append(r)
-                if tr is not None:
-                    traces[cond] = tr
-            rows.extend(cond_rows)
-            summary[worker][cond] = _summary(cond_rows)
+    for worker, aggressive in (("normal", False), ("aggressive", True)):
+        summary[worker] = {
+            cond: _summary([r for r in rows if r.aggressive == aggressive and r.prediction == on])
+            for cond, on in (("tp_on", True), ("tp_off", False))
+        }
     conf = {k: v for k, v in asdict(cfg).items() if k != "kinect"}
     conf["kinect"] = asdict(cfg.kinect)
-    return SafetyResult(config=conf, radius=[float(x) for x in radius], summary=summary, trials=rows, traces=traces)
+    return SafetyResult(config=conf, radius=list(radius), summary=summary, trials=rows, traces=traces)
 
 
 def format_table(result: SafetyResult) -> str:

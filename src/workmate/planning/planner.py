@@ -117,7 +117,8 @@ class Decision:
 
 
 class Planner:
-    """Algorithm 1's planner for one task; pure and deterministic: the same inputs give the same decision."""
+    """Algorithm 1's planner for one task. Deterministic and stateless in effect: the same inputs give the same
+    decision (it only caches which plans match the finished human actions, for the reactive mode)."""
 
     def __init__(self, task: Task, config: PlannerConfig | None = None) -> None:
         self.task = task
@@ -148,16 +149,16 @@ class Planner:
         else:
             if belief is None:
                 raise ConfigError(f"mode {self.config.mode!r} needs a Belief (from_estimate or certain); got None")
-            buffer, reason, keep = self._proposed(self._checked(belief), done, current)
+            buffer, reason, keep = self._proposed(self._checked(belief), done)
         if not buffer and current is not None and current in keep:
             buffer, reason = (current,), f"{reason}; keep {current} (still needed)"
-        elif current is not None and current in buffer:
-            buffer = (current, *(a for a in buffer if a != current))
+        elif current is not None and current in buffer[1:]:
+            buffer, reason = (current, *(a for a in buffer if a != current)), f"{reason}; {current} kept first"
         execute = buffer[0] if buffer else None
         return Decision(t, buffer, execute, current is not None and execute != current, f"{self.config.mode}: {reason}")
 
     # -- proposed and oracle ---------------------------------------------------------------------------
-    def _proposed(self, b: Belief, done: Sequence[str], current: str | None) -> tuple[tuple[str, ...], str, set[str]]:
+    def _proposed(self, b: Belief, done: Sequence[str]) -> tuple[tuple[str, ...], str, set[str]]:
         g1, g2, th = b.best, b.second, self.config.threshold
         n1, p1 = self.plans[g1].name, float(b.posterior[g1])
         rest1 = self.plans[g1].robot_actions_from(int(b.position[g1]), done)

@@ -1,8 +1,8 @@
 """Simulation: the work cell (scene), simulated human workers, the Kinect V2 model."""
 
 from workmate.errors import SceneFileError
-from workmate.sim.scene import BUILTIN_SCENES, Scene, SceneObject, Table, load_scene, scene_from_dict
 from workmate.sim.online import OnlineWorker
+from workmate.sim.scene import BUILTIN_SCENES, Scene, SceneObject, Table, load_scene, scene_from_dict
 from workmate.sim.sensor import KinectConfig, SensedTrial, sense
 from workmate.sim.worker import (
     MOTIONS,

@@ -30,7 +30,6 @@ from workmate.sim.sensor import KinectConfig, SensedTrial, sense
 from workmate.sim.worker import Subject, WorkerTrial, simulate_worker
 from workmate.task.model import Plan, Task
 
-
 #: How far (s) the simulated posture looks ahead: 4 x the 0.3 s sigma of the worker's posture filter.
 POSTURE_LOOKAHEAD = 1.2 + 0.05
 

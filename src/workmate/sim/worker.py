@@ -678,13 +678,15 @@ def simulate_worker(
     """Simulate ``subject`` performing ``plan`` of ``task`` in ``scene``; samples at ``rate_hz`` from t = 0.
 
     ``robot_ready(tool, t_arrival) -> t_ready`` (s) says when the robot has the tool at the handover point; the
-    person waits there until then (default: ready at once); with ``wait_before_reach`` the person waits where they
-    are instead and starts reaching for the tool when it is ready (a tool the robot sets down, rather than hands over:
-    no hand waits under the robot). ``noise_duration`` (s): draw the motor noise and sway over at least this
-    long, so that trials differing only in their waits share it (see :mod:`workmate.sim.online`). ``change_plan = (t_switch, new_plan)``: the step in
-    progress at ``t_switch`` is finished; from the first step start at or after ``t_switch`` the person follows
-    the steps of ``new_plan`` not done yet, in ``new_plan``'s order (each done action removes its first
-    occurrence in ``new_plan``). With ``t_switch <= 0`` the person follows ``new_plan`` from the start; a
+    person waits there until then (default: ready at once); with ``wait_before_reach`` the person waits where
+    they are instead and starts reaching for the tool when it is ready (a tool the robot sets down, rather than
+    hands over: no hand waits under the robot). ``noise_duration`` (s): draw the motor noise and sway over at
+    least this long, so that trials differing only in their waits share it (see :mod:`workmate.sim.online`).
+
+    ``change_plan = (t_switch, new_plan)``: the step in progress at ``t_switch`` is finished; from the first step
+    start at or after ``t_switch`` the person follows the steps of ``new_plan`` not done yet, in ``new_plan``'s
+    order (each done action removes its first occurrence in ``new_plan``). With ``t_switch <= 0`` the person
+    follows ``new_plan`` from the start; a
     ``t_switch`` after the end changes nothing.
 
     Raises :class:`~workmate.errors.ConfigError` for a bad rate, a plan of another task, an action without a
