@@ -540,6 +540,8 @@ def print_recognizer(r: RecognizerResult) -> None:
 
 # -- 4. trajectory prediction ----------------------------------------------------------------------------------
 TARGET_US_PREDICTION = 300.0  # one prediction plus one adaptation step, the issue's aim
+#: Aim for one safety controller step with prediction on (issue 5), us.
+TARGET_US_SAFETY = 500.0
 
 
 @dataclass
@@ -598,6 +600,76 @@ def print_prediction(r: PredictionBench) -> None:
         table(
             ["frames timed", "median", "p99", "target", "median met"],
             [[f"{r.frames:,}", f"{r.median_us:.1f}", f"{r.p99_us:.1f}", f"< {r.target_us:,.0f}", yes_no(r.median_met)]],
+        )
+    )
+
+
+def bench_safety(repeats: int) -> PredictionBench:
+    """One SSA safety step with trajectory prediction on (current human capsules plus the predicted arm's at all
+    10 horizon samples, inflated), the robot moving beside a worker of the simulated cell; ``updates`` counts the
+    steps that needed a projection (closed form or QP)."""
+    from workmate.control import SafetyController, human_capsules, stack_capsules
+    from workmate.experiments import safety as sf
+    from workmate.experiments.prediction import default_trajectory_model
+    from workmate.experiments.recognition import simulate_sensed
+    from workmate.prediction import DEFAULT_ADAPTATION, LabeledTrajectory, NetworkPredictor
+    from workmate.sim import SUBJECTS, KinectConfig
+
+    task, scene, model, eff = sf._setup()
+    clock = time.perf_counter_ns
+    times: list[int] = []
+    projected = 0
+    for r in range(repeats):
+        sensed = simulate_sensed(task, scene, SUBJECTS[r % len(SUBJECTS)], r % 6, (97, r), KinectConfig())
+        ep = LabeledTrajectory.from_sensed(sensed)
+        pred = NetworkPredictor(default_trajectory_model(), DEFAULT_ADAPTATION, radius=np.full(10, 0.08))
+        P = ep.select(pred.joints)
+        safety = SafetyController(model, sf.SAFETY)
+        q = eff.q_rest.copy()
+        eff.start(task.robot_actions["R1"], q)
+        gc.collect()
+        for k in range(len(ep)):
+            pred.observe(float(ep.t[k]), P[k], ep.motion[k], ep.object[k])
+            p = pred.predict()
+            xyz = sensed.true_xyz[k]
+            humans = stack_capsules(human_capsules({n: xyz[j] for j, n in enumerate(sensed.joints)}))
+            cmd = eff.step(q, float(ep.t[k]), 1.0 / 30.0)
+            if cmd.done:
+                eff.start(task.robot_actions["R1"], q)
+            t0 = clock()
+            sc = safety.step(q, cmd.u_ref, humans, p, float(ep.t[k]), 1.0 / 30.0)
+            dt_ns = clock() - t0
+            if p is not None:
+                times.append(dt_ns)
+                projected += sc.mode in ("projected", "evading")
+            q = q + sc.u / 30.0
+    us = np.array(times) / 1e3
+    median = float(np.median(us))
+    return PredictionBench(
+        frames=len(us),
+        median_us=median,
+        p99_us=float(np.percentile(us, 99)),
+        updates=projected,
+        target_us=TARGET_US_SAFETY,
+        median_met=median < TARGET_US_SAFETY,
+    )
+
+
+def print_safety(r: PredictionBench) -> None:
+    print("\n5. safety controller: one SSA step with prediction on (us), robot delivering beside a simulated worker")
+    print(
+        table(
+            ["steps timed", "projected", "median", "p99", "target", "median met"],
+            [
+                [
+                    f"{r.frames:,}",
+                    f"{r.updates:,}",
+                    f"{r.median_us:.1f}",
+                    f"{r.p99_us:.1f}",
+                    f"< {r.target_us:,.0f}",
+                    yes_no(r.median_met),
+                ]
+            ],
         )
     )
 
@@ -661,6 +733,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         pred = bench_prediction(1 if args.quick else 4)
     print_prediction(pred)
     share_pred.report()
+    with Contention() as share_safety:
+        safety = bench_safety(1 if args.quick else 3)
+    print_safety(safety)
+    share_safety.report()
     elapsed = (dt.datetime.now().astimezone() - started).total_seconds()
     print(f"\ndone in {elapsed:.1f} s")
 
@@ -677,6 +753,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 "dtw_vs_dtw_python": share_dtw.to_dict(),
                 "recognizer": share_rec.to_dict(),
                 "prediction": share_pred.to_dict(),
+                "safety": share_safety.to_dict(),
             },
             "stream": {"noise": NOISE, "hold_frames": [MIN_HOLD, MAX_HOLD]},
             "targets": {
@@ -688,6 +765,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             "dtw_vs_dtw_python": [asdict(r) for r in dtws],
             "recognizer": asdict(recog),
             "prediction": asdict(pred),
+            "safety": asdict(safety),
             "elapsed_s": elapsed,
         }
         args.json.parent.mkdir(parents=True, exist_ok=True)
