@@ -1,26 +1,23 @@
 """H1 in simulation: is the framework safe? (Cheng et al., RA-L 2020, Section VI.B, "H1").
 
-**Work in progress, not yet a result:** in this loop the safety controller often finds its constraints
-infeasible and stops the robot, which then misses some of its deliveries (17 of 24 done by
-``run_safety(SafetyConfig(trials=2, aggressive_trials=2, calibration_subjects=1))``); the distances and collision
-counts it reports are not comparable with the paper's yet, and no command exposes it.
+**Work in progress, not yet a result:** in this loop the robot often hovers at the edge of the safe set near
+the handover point and misses deliveries, always so with trajectory prediction on (0 of 6 deliveries in
+``workmate experiment safety --trials 2 --aggressive-trials 2``); the distances and collision counts it reports
+are not comparable with the paper's yet.
 
 A closed loop at 30 Hz in simulated time. The robot (kinematic, ``q <- q + u dt``) delivers the tools the
-person's plan needs (R1, R2, R3 in plan order); each delivery starts when the person starts the step before the
-receiving step, and ``handed_over()`` is called when the person's palm is within :data:`HANDOVER_REACH` of the
-handover point during the receiving step (or, if the robot was held up and the person already took the tool in
-the offline trajectory, once that step's grasp time has passed). Every efficiency command goes through the SSA
-safety controller, fed with the human capsules of the latest Kinect frame that has *arrived* (capture time +
+person's plan needs (R1, R2, R3 in plan order), setting each down at the handover point
+(:data:`EFFICIENCY`); a delivery starts when the person starts the step before the receiving step. The person is
+an :class:`~workmate.sim.online.OnlineWorker`: they wait where they are for a tool and reach for it once the
+robot has set it down and its TCP is :data:`RECEIVE_CLEARANCE` away. Every efficiency command goes through the
+SSA safety controller, fed with the human capsules of the latest Kinect frame that has *arrived* (capture time +
 latency <= t) and, with trajectory prediction on, the :class:`NetworkPredictor` prediction (shoulder, elbow,
 wrist -> upper arm and forearm capsules over the next second, inflated by the prediction radius).
 
 Workers:
 
-* normal: the simulated worker (:func:`simulate_worker`, offline). ``robot_ready`` is tied to the robot: the time
-  the unobstructed robot needs from the start of a delivery to the handover point (measured by running the
-  efficiency controller alone) after the start of the step before the receiving one, by a fixed-point iteration
-  over the deliveries. If the safety controller slows the robot further, the offline person does not wait longer.
-* aggressive: the same, but once per trial, at a random moment of one random delivery (before the handover wait),
+* normal: the online worker doing the task.
+* aggressive: the same, but once per trial, at a random moment of one random delivery (before its tool is released),
   the right hand is driven toward the robot's end effector *as it is now* (in the loop) at a speed drawn from
   :data:`LUNGE_SPEED` for a duration drawn from :data:`LUNGE_DURATION`, then returns at the same speed. The wrist,
   palm, hand tip and thumb move together; the elbow follows by two-link inverse kinematics (bone lengths and the
@@ -33,7 +30,7 @@ given.
 
 Metrics per trial (true capsules, not the sensed ones): collision (some robot capsule at signed distance <= 0 from
 some true human capsule), the minimum true distance (m), the time (s) the safety controller modified the command
-(``projected``) and the time it slowed or stopped the robot (``slowing``/``stopped``).
+(``projected``/``evading``) and the time it slowed or stopped the robot (``slowing``/``stopped``).
 """
 
 from __future__ import annotations
@@ -72,8 +69,6 @@ FloatArray = npt.NDArray[np.float64]
 
 #: Control rate (Hz), as the Kinect's.
 CONTROL_HZ = 30.0
-#: The palm within this distance (m) of the handover point counts as "at the handover point".
-HANDOVER_REACH = 0.12
 #: Hand speed (m/s) of an aggressive reach toward the robot, uniform. ASSUMED: point-to-point reaching peaks at
 #: about 0.5-1.5 m/s (minimum-jerk reaches of 0.3-0.5 m in 0.5-1 s; Flash & Hogan 1985), under the ISO 13855
 #: design value of 2.0 m/s for hand approach speed.
