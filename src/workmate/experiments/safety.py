@@ -370,14 +370,13 @@ def run_trial(
                     xyz = _move_arm(xyz, joints, w0 + lunge.offset)
         seen_xyz[k] = xyz
         # perception: the latest frame that has arrived (its noise on the true pose used at its capture)
-        sensed = worker.sensed
-        noise = sensed.xyz - sensed.true_xyz
+        sensed = worker.sensed  # a frame's sensor error (xyz - true_xyz) is added to the pose used at its capture
         k_new = k_frame
         while k_new + 1 < len(sensed) and sensed.arrival_t[k_new + 1] <= t + 1e-9:
             k_new += 1
         for kf in range(k_frame + 1, k_new + 1):
             if predictor is not None and not sensed.dropped[kf]:
-                P = seen_xyz[min(kf, k)][pj] + noise[kf][pj]
+                P = seen_xyz[min(kf, k)][pj] + (sensed.xyz[kf] - sensed.true_xyz[kf])[pj]
                 predictor.observe(float(sensed.t[kf]), P, str(sensed.motion[kf]), str(sensed.object[kf]))
         k_frame = k_new
         humans = None
@@ -388,7 +387,7 @@ def run_trial(
         if k_valid >= 0:
             log.append((float(sensed.arrival_t[k_valid]), t))
             stale = t - float(sensed.arrival_t[k_valid]) > STALE_AFTER
-            humans = _capsules(joints, seen_xyz[min(k_valid, k)] + noise[k_valid])
+            humans = _capsules(joints, seen_xyz[min(k_valid, k)] + sensed.xyz[k_valid] - sensed.true_xyz[k_valid])
         if predictor is not None:
             pred = predictor.predict()
         sc = safety.step(q, cmd.u_ref, humans, pred, t, dt, perception_stale=stale)
