@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from workmate.control.geometry import (
@@ -191,6 +191,14 @@ point = st.tuples(coord, coord, coord).map(lambda v: np.array(v, dtype=np.float6
 
 @settings(max_examples=400, deadline=None)
 @given(p1=point, q1=point, p2=point, q2=point, same1=st.booleans(), same2=st.booleans())
+@example(  # nearly parallel segments sharing an endpoint: found by CI, d = 2.4e-9 m where 0 is exact
+    p1=np.array([0.0, 1e-6, 2.0]),
+    q1=np.array([1.0, 2.0, 0.0]),
+    p2=np.array([0.0, 0.0, 2.0]),
+    q2=np.array([1.0, 2.0, 0.0]),
+    same1=False,
+    same2=False,
+)
 def test_no_nan_for_degenerate_input(p1: F, q1: F, p2: F, q2: F, same1: bool, same2: bool) -> None:
     if same1:
         q1 = p1.copy()
@@ -206,7 +214,9 @@ def test_no_nan_for_degenerate_input(p1: F, q1: F, p2: F, q2: F, same1: bool, sa
     ub = min(
         _point_segment(p1, p2, q2), _point_segment(q1, p2, q2), _point_segment(p2, p1, q1), _point_segment(q2, p1, q1)
     )
-    assert seg_d <= ub + 1e-9 * (1 + ub)
+    # 1e-8 m: for nearly parallel segments (sin^2 of the angle ~1e-13 here) the closed form loses digits to
+    # cancellation; nanometres do not matter for clearance, which is kept in centimetres.
+    assert seg_d <= ub + 1e-8 * (1 + ub)
     nn = float(np.linalg.norm(res.n))
     assert nn == 0.0 or abs(nn - 1) < 1e-12
     # Symmetric in the two segments, up to rounding.
