@@ -158,7 +158,7 @@ def simulate(
     }
 
 
-DELIVER_PHASES = ["approach", "descend", "grasp", "lift", "transport", "wait_handover", "release", "return"]
+DELIVER_PHASES = ["approach", "descend", "grasp", "lift", "tuck", "transport", "wait_handover", "release", "return"]
 
 
 @pytest.mark.parametrize("dt", [0.01, 1 / 30])
@@ -210,7 +210,9 @@ def test_place_handover_sets_the_tool_down_and_withdraws(tool: str) -> None:
     phases: list[str] = []
     at_release = None
     released_seen = False
+    nearest_work = np.inf  # the TCP's closest approach to the person's working area
     while t < 40.0:
+        nearest_work = min(nearest_work, float(np.linalg.norm(ctrl.tcp(q) - SCENE.working_area)))
         cmd = ctrl.step(q, t, dt)
         if not phases or phases[-1] != cmd.phase:
             phases.append(cmd.phase)
@@ -228,6 +230,7 @@ def test_place_handover_sets_the_tool_down_and_withdraws(tool: str) -> None:
         "descend",
         "grasp",
         "lift",
+        "tuck",
         "transport",
         "set_down",
         "release",
@@ -236,6 +239,9 @@ def test_place_handover_sets_the_tool_down_and_withdraws(tool: str) -> None:
     ]
     assert at_release is not None and np.linalg.norm(at_release - SCENE.handover) < 0.01
     np.testing.assert_allclose(q, ctrl.q_rest, atol=2e-3)
+    # tucked through rest, the TCP never swings nearer the worker than its goals (the tool, the handover point)
+    goals = (SCENE.handover, SCENE.objects[tool].position)
+    assert nearest_work >= min(float(np.linalg.norm(g - SCENE.working_area)) for g in goals) - 0.03
 
 
 def test_unknown_handover_mode_is_refused() -> None:
@@ -269,7 +275,7 @@ def test_put_back_and_wait() -> None:
     ctrl.start(RobotAction("B", "putting_back", "screwdriver_b"), q_hand)
     r = simulate(ctrl, q_hand.copy())
     assert r["done"]
-    assert [p for p in r["phases"] if p != "done"] == ["approach", "descend", "release", "lift", "return"]  # type: ignore[union-attr]
+    assert [p for p in r["phases"] if p != "done"] == ["tuck", "approach", "descend", "release", "lift", "return"]  # type: ignore[union-attr]
     assert r["closest"]["descend"] < 0.01  # type: ignore[index]
     ctrl.wait(0.5)
     r = simulate(ctrl, ctrl.q_rest.copy())

@@ -233,3 +233,27 @@ def test_infeasible_with_authority_backs_off_least_violating() -> None:
     assert np.all(cmd.u >= lb - 1e-9) and np.all(cmd.u <= ub + 1e-9)
     away = MODEL.flange(Q0 + cmd.u * DT)[:3, 3] - flange
     assert float(away @ np.array([-1.0, 0.0, 0.0])) > 0.0  # the flange moves away from the hand (-x)
+
+
+def test_predicted_humans_are_kept_at_d_min_current_at_d_min_plus_margin() -> None:
+    """A predicted capsule's radius is its margin: the pair counts as inside only below d_min, a seen one below
+    d_min + margin."""
+    params = SafetyParams()
+    ctrl = SafetyController(MODEL, params)
+    robot, _ = robot_capsules(MODEL, Q0)
+    tip = robot.q[-1]
+    out = (tip - robot.p[0]) / np.linalg.norm(tip - robot.p[0])
+    gap = params.d_min + 0.5 * params.margin
+    lo, hi = 0.0, 2.0  # bisect the offset along `out` to a hand whose nearest robot surface is `gap` away
+    for _ in range(50):
+        H = hand(tip + 0.5 * (lo + hi) * out)
+        lo, hi = (0.5 * (lo + hi), hi) if capsule_distance_matrix(robot, H).d.min() < gap else (lo, 0.5 * (lo + hi))
+    d_now = float(capsule_distance_matrix(robot, H).d.min())
+    assert params.d_min < d_now < params.d_min + params.margin
+    far = far_humans()
+    seen = ctrl.constraints(Q0, H, np.zeros((1, 3)), np.zeros((1, 3)))
+    predicted = ctrl.constraints(Q0, far, np.zeros((1, 3)), np.zeros((1, 3)), predicted=H)
+    assert seen.inside is not None and seen.inside.any()
+    assert predicted.inside is not None and predicted.S.size > 0 and not predicted.inside.any()
+    # at u = 0 the seen pair violates phi <= -eta and the predicted one does not
+    assert np.any(seen.S < 0.0) and np.all(predicted.S >= 0.0)

@@ -10,9 +10,9 @@ Three parts:
 * :class:`JointMotion`: a straight line in joint space, time-parameterized with a synchronized trapezoidal speed
   profile within per-joint speed and acceleration bounds; it may start with a non-zero path speed (re-timing).
 * :class:`EfficiencyController`: actions as small state machines of phases (``deliver``: approach, descend, grasp,
-  lift, transport, then either wait for the person to take the tool and release (``handover="hand"``) or set it
-  down at the handover point, release and lift (``handover="place"``), return; ``put back``: approach, descend,
-  release, lift, return; ``wait``: hold). It follows the planned motion with a small feedback term and re-plans
+  lift, tuck (through the rest configuration, see :meth:`EfficiencyController._tuck`), transport, then either wait for the person to take the tool and release (``handover="hand"``) or set it
+  down at the handover point, release and lift (``handover="place"``), return; ``put back``: tuck, approach,
+  descend, release, lift, return; ``wait``: hold). It follows the planned motion with a small feedback term and re-plans
   from the current ``q`` (keeping the current path speed) whenever the tracking error grows, e.g. because a safety
   controller slowed the robot down, so the reference never jumps ahead of the robot.
 
@@ -476,6 +476,12 @@ class EfficiencyController:
             )
         return res
 
+    def _tuck(self, closed: bool) -> _Phase:
+        """Through the rest configuration: the tools and the handover point lie on either side of the base, and
+        a straight joint-space line between them swings the stretched arm past the front of the base, toward the
+        person; tucked at rest, the arm turns over its own side of the table instead."""
+        return _Phase("tuck", self.q_rest.copy(), gripper_closed=closed, target=self.tcp(self.q_rest))
+
     def _plan_phases(self, action: RobotAction, q: FloatArray) -> list[_Phase]:
         c = self.config
         up = np.array([0.0, 0.0, c.approach_height])
@@ -496,6 +502,7 @@ class EfficiencyController:
                 _Phase("descend", q_grasp, target=p_tool.copy()),
                 _Phase("grasp", hold=c.grasp_time, gripper_closed=True),
                 _Phase("lift", q_above, gripper_closed=True, target=p_tool + up),
+                self._tuck(closed=True),
             ]
             back = _Phase("return", self.q_rest.copy(), target=self.tcp(self.q_rest))
             if c.handover == "place":
@@ -521,6 +528,7 @@ class EfficiencyController:
             q_above = self.ik(p_tool + up, q, f"above the place of {action.object}").q
             q_place = self.ik(p_tool, q_above, f"place of {action.object}").q
             return [
+                self._tuck(closed=True),
                 _Phase("approach", q_above, gripper_closed=True, target=p_tool + up),
                 _Phase("descend", q_place, gripper_closed=True, target=p_tool.copy()),
                 _Phase("release", hold=c.release_time),

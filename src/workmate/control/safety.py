@@ -28,7 +28,9 @@ and capsule/estimate errors are what ``margin`` absorbs; ``d_min`` itself is the
 
 Predicted humans. With a :class:`~workmate.prediction.predictors.Prediction`, the capsules of every predicted
 sample ``h`` (radii inflated by ``prediction.radius[h]``) add constraints of the same form with ``v_h = 0`` (each
-predicted capsule is treated as fixed over the step).
+predicted capsule is treated as fixed over the step) and ``D = d_min``: the calibrated radius already bounds the
+prediction's error (sensor noise and latency included), which is what ``margin`` stands for with the current
+humans; adding both would keep the robot ``margin`` farther from a predicted arm than from a seen one.
 
 Only pairs with ``d < D + band`` get a constraint (farther pairs cannot bind this step). A pair whose distance
 the command cannot change (``L ~ 0``: the human at the fixed base or on a joint axis) stops the robot if it is
@@ -250,9 +252,14 @@ class SafetyController:
         vp[:n_cur], vq[:n_cur] = v_p, v_q
         res = capsule_distance_matrix(robot, all_h)
         min_d = float(res.d[:, :n_cur].min()) if n_cur else math.inf
-        ii, jj = np.nonzero(res.d < D + P.band)
+        # the distance to keep: D from the current humans, d_min from the predicted ones (their radius is their
+        # margin: it bounds the prediction error, sensor noise and latency included)
+        D_col = np.full(len(all_h), D)
+        D_col[n_cur:] = P.d_min
+        ii, jj = np.nonzero(res.d < D_col[None, :] + P.band)
         if ii.size == 0:
             return _zero_constraints(min_d)
+        D = D_col[jj]
         d = res.d[ii, jj]
         n = res.n[ii, jj]
         s = res.s[ii, jj]

@@ -307,7 +307,7 @@ def run_trial(
     if aggressive and deliveries:
         lunge = _Lunge(
             delivery=int(rng.integers(len(deliveries))),
-            trigger_progress=float(rng.uniform(0.1, 0.6)),  # the release starts at 6/9 of a delivery
+            trigger_progress=float(rng.uniform(0.1, 0.6)),  # the release starts at 7/10 of a delivery
             speed=float(rng.uniform(*LUNGE_SPEED)),
             duration=float(rng.uniform(*LUNGE_DURATION)),
         )
