@@ -257,3 +257,25 @@ def test_predicted_humans_are_kept_at_d_min_current_at_d_min_plus_margin() -> No
     assert predicted.inside is not None and predicted.S.size > 0 and not predicted.inside.any()
     # at u = 0 the seen pair violates phi <= -eta and the predicted one does not
     assert np.any(seen.S < 0.0) and np.all(predicted.S >= 0.0)
+
+
+def test_predicted_capsules_in_bulk_match_one_sample_at_a_time() -> None:
+    from workmate.control.geometry import human_capsules
+    from workmate.control.safety import _predicted_capsules
+
+    pred = make_prediction(np.array([0.5, 0.1, 0.3]))
+    bulk = _predicted_capsules(pred)
+    rows = [
+        (f"{c.name}@{h}", c.p, c.q, c.radius + pred.radius[h])
+        for h in range(pred.times.shape[0])
+        for c in human_capsules({n: pred.positions[h, k] for k, n in enumerate(pred.joints)})
+    ]
+    assert bulk.names == tuple(r[0] for r in rows)
+    np.testing.assert_array_equal(bulk.p, np.array([r[1] for r in rows]))
+    np.testing.assert_array_equal(bulk.q, np.array([r[2] for r in rows]))
+    np.testing.assert_allclose(bulk.radius, [r[3] for r in rows], rtol=0, atol=1e-15)
+    # a sample with a lost joint loses the capsules that use it, nothing else
+    pred.positions[3, pred.joints.index("wrist_right")] = np.nan
+    partial = _predicted_capsules(pred)
+    assert len(partial) == len(bulk) - 2 and "forearm_right@3" not in partial.names
+    assert np.isfinite(partial.p).all() and np.isfinite(partial.q).all()

@@ -497,7 +497,10 @@ class EfficiencyController:
             q_above = self.ik(p_tool + up, self.q_rest, f"above {action.object}").q
             q_grasp = self.ik(p_tool, q_above, f"grasp of {action.object}").q
             p_hand = self.scene.handover + np.array(c.handover_offset)
+            # started away from rest (the robot was turned to another tool): tuck first, as between the areas
+            lead = [self._tuck(closed=False)] if float(np.max(np.abs(q - self.q_rest))) > 1e-3 else []
             fetch = [
+                *lead,
                 _Phase("approach", q_above, target=p_tool + up),
                 _Phase("descend", q_grasp, target=p_tool.copy()),
                 _Phase("grasp", hold=c.grasp_time, gripper_closed=True),
@@ -555,6 +558,11 @@ class EfficiencyController:
         hold = self.config.wait_time if duration is None else float(duration)
         self._run = _Running(None, [_Phase("hold", hold=hold)])
 
+    def rest(self) -> None:
+        """Go back to the rest configuration (through :meth:`_tuck`'s motion); e.g. when an action is dropped
+        before its tool was grasped."""
+        self._run = _Running(None, [_Phase("return", self.q_rest.copy(), target=self.tcp(self.q_rest))])
+
     def handed_over(self) -> None:
         """The person has taken the tool: leave ``wait_handover``."""
         if self._run is not None:
@@ -576,6 +584,12 @@ class EfficiencyController:
             return False
         names = [ph.name for ph in run.phases]
         return "release" in names and run.index > names.index("release")
+
+    @property
+    def holding(self) -> bool:
+        """Whether the gripper holds a tool now (the current phase has it closed)."""
+        run = self._run
+        return run is not None and run.index < len(run.phases) and run.phases[run.index].gripper_closed
 
     @property
     def phase_log(self) -> tuple[str, ...]:

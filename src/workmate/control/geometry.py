@@ -308,6 +308,37 @@ class HumanRadii:
                 raise ConfigError(f"HumanRadii.{fld} must be a finite number >= 0 m, got {v!r}")
 
 
+#: The person's capsules: (name, first joint, second joint(s) in order of preference, HumanRadii field).
+_HUMAN_CAPSULES: tuple[tuple[str, str, tuple[str, ...], str], ...] = (
+    ("torso", "spine_base", ("neck",), "torso"),
+    ("head", "head", ("head",), "head"),
+    *(
+        row
+        for side in ("right", "left")
+        for row in (
+            (f"upper_arm_{side}", f"shoulder_{side}", (f"elbow_{side}",), "upper_arm"),
+            (f"forearm_{side}", f"elbow_{side}", (f"wrist_{side}",), "forearm"),
+            (f"hand_{side}", f"wrist_{side}", (f"hand_tip_{side}", f"hand_{side}"), "hand"),
+        )
+    ),
+)
+
+
+def human_capsule_layout(
+    joint_names: Sequence[str], radii: HumanRadii | None = None
+) -> tuple[tuple[str, int, int, float], ...]:
+    """Which capsules :func:`human_capsules` builds from the joints ``joint_names``: (name, index of the first
+    joint, index of the second, radius in m) each, in its order. For building capsules of many frames at once."""
+    rad = HumanRadii() if radii is None else radii
+    idx = {n: i for i, n in enumerate(joint_names)}
+    out = []
+    for name, a, bs, field_name in _HUMAN_CAPSULES:
+        b = next((c for c in bs if c in idx), None)
+        if a in idx and b is not None:
+            out.append((name, idx[a], idx[b], float(getattr(rad, field_name))))
+    return tuple(out)
+
+
 def human_capsules(joints: Mapping[str, npt.ArrayLike], radii: HumanRadii | None = None) -> tuple[Capsule, ...]:
     """The person's capsules from a skeleton (Kinect V2 joint names, positions in m, any one frame).
 
@@ -316,32 +347,16 @@ def human_capsules(joints: Mapping[str, npt.ArrayLike], radii: HumanRadii | None
     (wrist -> hand_tip, or wrist -> hand when the tip is absent). A capsule whose joints are missing or not
     finite (an invalid Kinect joint) is skipped.
     """
-    rad = HumanRadii() if radii is None else radii
-
-    def joint(name: str) -> FloatArray | None:
-        if name not in joints:
-            return None
+    used = {a for _, a, _, _ in _HUMAN_CAPSULES} | {b for _, _, bs, _ in _HUMAN_CAPSULES for b in bs}
+    names: list[str] = []
+    points: list[FloatArray] = []
+    for name in used & set(joints):
         v = np.asarray(joints[name], dtype=np.float64)
         if v.shape != (3,):
             raise ConfigError(f"human_capsules: joint {name!r} must be 3 coordinates (m), got shape {v.shape}")
-        return v if np.isfinite(v).all() else None
-
-    out: list[Capsule] = []
-
-    def add(name: str, a: str, b: str | tuple[str, ...], radius: float) -> None:
-        pa = joint(a)
-        pb = None
-        for cand in (b,) if isinstance(b, str) else b:
-            pb = joint(cand)
-            if pb is not None:
-                break
-        if pa is not None and pb is not None:
-            out.append(Capsule(p=pa, q=pb, radius=radius, name=name))
-
-    add("torso", "spine_base", "neck", rad.torso)
-    add("head", "head", "head", rad.head)
-    for side in ("right", "left"):
-        add(f"upper_arm_{side}", f"shoulder_{side}", f"elbow_{side}", rad.upper_arm)
-        add(f"forearm_{side}", f"elbow_{side}", f"wrist_{side}", rad.forearm)
-        add(f"hand_{side}", f"wrist_{side}", (f"hand_tip_{side}", f"hand_{side}"), rad.hand)
-    return tuple(out)
+        if np.isfinite(v).all():
+            names.append(name)
+            points.append(v)
+    return tuple(
+        Capsule(p=points[a], q=points[b], radius=r, name=name) for name, a, b, r in human_capsule_layout(names, radii)
+    )

@@ -58,13 +58,20 @@ import logging
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
 import qpsolvers
 
-from workmate.control.geometry import Capsule, CapsuleArray, capsule_distance_matrix, human_capsules, stack_capsules
+from workmate.control.geometry import (
+    Capsule,
+    CapsuleArray,
+    capsule_distance_matrix,
+    human_capsule_layout,
+    stack_capsules,
+)
 from workmate.control.robot import N_JOINTS, RobotModel
 from workmate.errors import ConfigError
 from workmate.prediction.predictors import Prediction
@@ -455,11 +462,25 @@ def _concat(a: CapsuleArray, b: CapsuleArray) -> CapsuleArray:
 
 
 def _predicted_capsules(pred: Prediction) -> CapsuleArray:
-    """Capsules of every predicted sample, radii inflated by that sample's ``pred.radius`` (m)."""
-    rows: list[Capsule] = []
-    for h in range(pred.times.shape[0]):
-        joints = {name: pred.positions[h, k] for k, name in enumerate(pred.joints)}
-        r = float(pred.radius[h])
-        for c in human_capsules(joints):
-            rows.append(Capsule(p=c.p, q=c.q, radius=c.radius + r, name=f"{c.name}@{h}"))
-    return _as_caps(rows)
+    """Capsules of every predicted sample, radii inflated by that sample's ``pred.radius`` (m); built for all
+    samples at once (names ``<capsule>@<sample>``)."""
+    H = pred.times.shape[0]
+    names, ia, ib, r = _predicted_layout(tuple(pred.joints), H)
+    P = pred.positions
+    p, q = P[:, ia].reshape(-1, 3), P[:, ib].reshape(-1, 3)
+    radius = (r[None, :] + np.asarray(pred.radius)[:, None]).reshape(-1)
+    ok = np.isfinite(p).all(axis=1) & np.isfinite(q).all(axis=1) & np.isfinite(radius)
+    if not ok.all():  # a sample the predictor could not fill: left out, as human_capsules leaves out a lost joint
+        return CapsuleArray(p=p[ok], q=q[ok], radius=radius[ok], names=tuple(n for n, k in zip(names, ok) if k))
+    return CapsuleArray(p=p, q=q, radius=radius, names=names)
+
+
+@lru_cache(maxsize=16)
+def _predicted_layout(
+    joints: tuple[str, ...], horizon: int
+) -> tuple[tuple[str, ...], npt.NDArray[np.intp], npt.NDArray[np.intp], FloatArray]:
+    layout = human_capsule_layout(joints)
+    names = tuple(f"{name}@{h}" for h in range(horizon) for name, _, _, _ in layout)
+    ia = np.array([a for _, a, _, _ in layout], dtype=np.intp)
+    ib = np.array([b for _, _, b, _ in layout], dtype=np.intp)
+    return names, ia, ib, np.array([rad for _, _, _, rad in layout])

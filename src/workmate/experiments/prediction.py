@@ -89,7 +89,10 @@ class PredictionConfig:
     rls: RLSConfig | None = None  # None: chosen on the validation episodes from RLS_GRID
 
 
-def _episodes(cfg: PredictionConfig, subjects: Sequence[Any], trials: int, stream: int) -> list[LabeledTrajectory]:
+def _episodes(
+    cfg: PredictionConfig, subjects: Sequence[Any], trials: int, stream: int, late_tools: float = 0.0
+) -> list[LabeledTrajectory]:
+    """Simulated trials; ``late_tools`` for the training data (see :data:`~.recognition.LATE_TOOLS`)."""
     from workmate.experiments.recognition import simulate_sensed
     from workmate.sim import KinectConfig, load_scene
     from workmate.task import load_task
@@ -99,7 +102,9 @@ def _episodes(cfg: PredictionConfig, subjects: Sequence[Any], trials: int, strea
     for si, subject in enumerate(subjects):
         for trial in range(trials):
             g = (si + trial) % len(task.plans)
-            sensed = simulate_sensed(task, scene, subject, g, (cfg.seed, 200 + stream, si, trial), KinectConfig())
+            sensed = simulate_sensed(
+                task, scene, subject, g, (cfg.seed, 200 + stream, si, trial), KinectConfig(), late_tools
+            )
             out.append(LabeledTrajectory.from_sensed(sensed))
     return out
 
@@ -113,12 +118,13 @@ def desktop_spec() -> TrajectorySpec:
 
 def train_desktop_trajectory_model(cfg: PredictionConfig | None = None) -> TrajectoryModel:
     """The shipped default: trained on simulated training subjects, chosen on validation subjects."""
-    from workmate.experiments.recognition import training_subjects
+    from workmate.experiments.recognition import LATE_TOOLS, training_subjects
 
     cfg = cfg or PredictionConfig()
     rng = np.random.default_rng([cfg.seed, 10])
-    train = _episodes(cfg, training_subjects(cfg.train_subjects, rng, "T"), cfg.trials_per_subject, 1)
-    valid = _episodes(cfg, training_subjects(cfg.valid_subjects, rng, "V"), cfg.trials_per_subject, 2)
+    late = LATE_TOOLS  # the training data covers the closed loop's waits; the evaluation keeps the paper's trials
+    train = _episodes(cfg, training_subjects(cfg.train_subjects, rng, "T"), cfg.trials_per_subject, 1, late)
+    valid = _episodes(cfg, training_subjects(cfg.valid_subjects, rng, "V"), cfg.trials_per_subject, 2, late)
     spec = desktop_spec()
     return train_trajectory_model(
         make_samples(train, spec),

@@ -82,13 +82,34 @@ def training_subjects(n: int, rng: np.random.Generator, prefix: str = "T") -> li
 TOOL_LEAD_S = 1.0
 
 
+#: Training data for the closed loop: the share of tools that come late, and how late (s, uniform). In the loop
+#: the robot is often slower than the person (a delivery takes ~15 s, a human step a few s), and the person
+#: waits where they are, still, for the tool: the models must have seen such waits.
+LATE_TOOLS = 0.5
+LATE_BY = (1.0, 20.0)
+
+
 def simulate_sensed(
-    task: Task, scene: Scene, subject: Subject, plan_index: int, seed: Sequence[int], kinect: KinectConfig
+    task: Task,
+    scene: Scene,
+    subject: Subject,
+    plan_index: int,
+    seed: Sequence[int],
+    kinect: KinectConfig,
+    late_tools: float = 0.0,
 ) -> SensedTrial:
-    """One simulated trial as the Kinect sees it (deterministic in ``seed``)."""
+    """One simulated trial as the Kinect sees it (deterministic in ``seed``). Each tool is ready
+    :data:`TOOL_LEAD_S` before the person's hand arrives, except, with probability ``late_tools``, a tool that
+    comes :data:`LATE_BY` late, the person waiting for it where they are."""
     rng = np.random.default_rng(list(seed))
+    delays = np.random.default_rng([*seed, 5])
+
+    def ready(tool: str, t: float) -> float:
+        late = late_tools > 0 and delays.random() < late_tools
+        return t + float(delays.uniform(*LATE_BY)) if late else t - TOOL_LEAD_S
+
     trial = simulate_worker(
-        task, task.plans[plan_index], scene, subject, rng, robot_ready=lambda tool, t: t - TOOL_LEAD_S
+        task, task.plans[plan_index], scene, subject, rng, robot_ready=ready, wait_before_reach=late_tools > 0
     )
     return sense(trial, kinect, rng)
 
@@ -141,7 +162,7 @@ def simulated_sequences(
     for si, subject in enumerate(subjects):
         for trial in range(cfg.trials_per_subject):
             g = int(plan_rng.integers(len(task.plans)))
-            sensed = simulate_sensed(task, scene, subject, g, (cfg.seed, stream, si, trial), cfg.kinect)
+            sensed = simulate_sensed(task, scene, subject, g, (cfg.seed, stream, si, trial), cfg.kinect, LATE_TOOLS)
             out.append(labelled_features(sensed, motions, FULL_FEATURES))
     return out
 

@@ -200,15 +200,31 @@ class PlanInference:
             self._cache[code] = cost
         return cost
 
+    def _expected_cost(self, m: int, p: FloatArray) -> FloatArray:
+        n_o = len(self.task.objects)
+        if p.shape != (n_o,) or not np.all(np.isfinite(p)) or np.any(p < 0) or p.sum() <= 0:
+            raise ConfigError(f"object_posterior: {n_o} finite probabilities >= 0 expected, got {p.tolist()}")
+        p = p / p.sum()
+        ref_o = self.reference.object
+        P = np.where(ref_o >= 0, p[np.clip(ref_o, 0, n_o - 1)], 0.0)
+        c = self.config.partial_cost
+        cost: FloatArray = np.where(self.reference.motion == m, (1.0 - P) * c, P * c + (1.0 - P))
+        return cost + self._pad if self._has_pad else cost
+
     def step(self, action: Action | str | tuple[str, str]) -> PlanEstimate:
         """Observe the action of one frame; raises :class:`~workmate.errors.UnknownActionError` if unknown."""
         return self.step_code(self.task.encode(action))
 
-    def step_code(self, code: tuple[int, int]) -> PlanEstimate:
+    def step_code(self, code: tuple[int, int], object_posterior: npt.ArrayLike | None = None) -> PlanEstimate:
         """Observe one frame's action as ``(motion index, object index)`` into the task's lists.
 
         An index of -1 stands for a motion or object this task does not have (it matches nothing): a recognizer
         that holds several tasks feeds each one the same observation this way.
+
+        ``object_posterior`` (one probability per task object): use the local cost *expected* under it instead of
+        the cost of the object index alone: ``(1 - p(o_ref)) c`` where the motion agrees, ``p(o_ref) c + 1 -
+        p(o_ref)`` where it does not (``c`` the partial cost). A frame whose object is uncertain (a person waiting,
+        still, for a tool that is not there yet) then weighs every candidate equally instead of its arg-max.
         """
         m, o = code
         if not (-1 <= m < len(self.task.motions) and -1 <= o < len(self.task.objects)):
@@ -216,7 +232,11 @@ class PlanInference:
                 f"action code {code} is outside task {self.task.name!r}: motion index in "
                 f"-1..{len(self.task.motions) - 1}, object index in -1..{len(self.task.objects) - 1}"
             )
-        match = self._dtw.step_trusted(self._cost_of((int(m), int(o))))
+        if object_posterior is None:
+            cost = self._cost_of((int(m), int(o)))
+        else:
+            cost = self._expected_cost(int(m), np.asarray(object_posterior, dtype=np.float64))
+        match = self._dtw.step_trusted(cost)
         posterior, log_evidence = _posterior_and_evidence(match.normalized_distance, self._beta, self._log_prior)
         # best and second best; ties go to the lower plan index (argmax takes the first maximum)
         best = int(np.argmax(posterior))

@@ -65,6 +65,10 @@ class RecognizerConfig:
     gaps: GapPolicy = field(default_factory=GapPolicy)
     velocity_smoothing: float = 0.6
     task_prior: tuple[float, ...] | None = None
+    #: Plan inference with the local cost expected under the object posterior (True), or the cost of the most
+    #: likely object (False, the paper's). The closed loop uses True: a person waiting, still, for a tool that
+    #: is not there yet gives no evidence of which tool, and the arg-max object would then pick one at random.
+    expected_object_cost: bool = False
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.velocity_smoothing < 1.0:
@@ -251,7 +255,9 @@ class Recognizer:
             q_task = st.task_motion_posterior(q)
             obj = st.filter.step(q_task, wrist, velocity, st.positions)
             m_idx = int(st.motion_map[int(np.argmax(q))])
-            plan = st.inference.step_code((m_idx, obj.best))
+            plan = st.inference.step_code(
+                (m_idx, obj.best), obj.posterior if self.config.expected_object_cost else None
+            )
             log_evidence[i] = plan.log_evidence
             estimates.append(TaskEstimate(st.task, obj.posterior, obj.object, (motion, obj.object), plan))
         logit = log_evidence + self._log_task_prior
