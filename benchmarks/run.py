@@ -615,7 +615,12 @@ def bench_safety(repeats: int) -> PredictionBench:
     from workmate.prediction import DEFAULT_ADAPTATION, LabeledTrajectory, NetworkPredictor
     from workmate.sim import SUBJECTS, KinectConfig
 
-    task, scene, model, eff = sf._setup()
+    from workmate.control import EfficiencyController
+    from workmate.episode import robot_for
+
+    task, scene = sf._setup()
+    model = robot_for(scene)
+    eff = EfficiencyController(model, scene, sf.EPISODE.efficiency)
     clock = time.perf_counter_ns
     times: list[int] = []
     projected = 0
@@ -624,7 +629,7 @@ def bench_safety(repeats: int) -> PredictionBench:
         ep = LabeledTrajectory.from_sensed(sensed)
         pred = NetworkPredictor(default_trajectory_model(), DEFAULT_ADAPTATION, radius=np.full(10, 0.08))
         P = ep.select(pred.joints)
-        safety = SafetyController(model, sf.SAFETY)
+        safety = SafetyController(model, sf.EPISODE.safety)
         q = eff.q_rest.copy()
         eff.start(task.robot_actions["R1"], q)
         gc.collect()

@@ -67,12 +67,13 @@ def test_threshold_is_inclusive_and_configurable() -> None:
     assert "below threshold" in strict.reason
 
 
-def test_above_threshold_keeps_current_first_if_still_needed() -> None:
-    # P1 at its start needs R1, R2, R3; the robot is already bringing R2 (started for another plan)
+def test_above_threshold_a_new_head_recovers_even_a_tool_needed_later() -> None:
+    # P1 at its start needs R1, R2, R3; the robot is already bringing R2 (started for another plan): Algorithm 1
+    # recovers it, since the person needs R1 first
     d = Planner(DESKTOP).step(0.0, belief({0: 0.8}), done=[], current="R2")
-    assert d.buffer == ("R2", "R1", "R3")
-    assert d.execute == "R2" and not d.recover
-    assert d.reason.endswith("remaining actions of P1; R2 kept first")
+    assert d.buffer == ("R1", "R2", "R3")
+    assert d.execute == "R1" and d.recover
+    assert d.reason.endswith("remaining actions of P1")
 
 
 # -- proposed: below the threshold --------------------------------------------------------------------------
@@ -117,9 +118,9 @@ def test_recover_fires_exactly_when_the_head_changes_while_busy() -> None:
     p3 = belief({2: 0.9})  # P3 at its start: R2, R1, R3
     assert not pl.step(0.0, p3, done=[], current=None).recover  # idle: nothing to recover
     assert not pl.step(0.0, p3, done=[], current="R2").recover  # busy with the head
-    # busy with a tool the best plan still needs later: it stays the head, no recover
+    # busy with a tool the best plan needs only later: the head is another, so recover (Algorithm 1)
     later = pl.step(0.0, p3, done=[], current="R3")
-    assert later.buffer == ("R3", "R2", "R1") and not later.recover
+    assert later.buffer == ("R2", "R1", "R3") and later.execute == "R2" and later.recover
     # P1 at H4: R1 (for H2, behind) is no longer needed; the head is R2, so the robot puts R1 back
     d = pl.step(0.0, belief({0: 0.9}, {0: 3}), done=[], current="R1")
     assert d.buffer == ("R2", "R3") and d.execute == "R2" and d.recover

@@ -19,17 +19,12 @@ def tiny() -> S.SafetyResult:
 
 @pytest.fixture(scope="module")
 def setup() -> tuple:
-    task, scene = load_task("desktop_assembly"), load_scene("desktop_cell")
-    model = S.robot_for(scene)
-    eff = S.EfficiencyController(model, scene, S.EFFICIENCY)
-    return task, scene, model, eff
+    return load_task("desktop_assembly"), load_scene("desktop_cell")
 
 
 def _trial(setup: tuple, **kw: bool) -> tuple:
-    task, scene, model, eff = setup
-    return S.run_trial(
-        task, scene, model, eff, SUBJECTS[1], 1, (3, 1, 0), radius=np.full(10, 0.05), kinect=KinectConfig(), **kw
-    )
+    task, scene = setup
+    return S.run_trial(task, scene, SUBJECTS[1], 1, (3, 1, 0), radius=np.full(10, 0.05), kinect=KinectConfig(), **kw)
 
 
 def test_json_shape_and_finite(tiny: S.SafetyResult, tmp_path) -> None:
@@ -45,15 +40,21 @@ def test_json_shape_and_finite(tiny: S.SafetyResult, tmp_path) -> None:
     assert "tp_on" in S.format_table(tiny)
 
 
-def test_normal_trial_no_collision_and_latency(setup: tuple) -> None:
-    res, _, log = _trial(setup, prediction=False, aggressive=False)
+def test_normal_trial_no_collision(setup: tuple) -> None:
+    res, _, ep = _trial(setup, prediction=False, aggressive=False)
     assert not res.collision and res.min_distance > 0.0
     assert res.handovers == 3 and res.duration < S.TIME_LIMIT  # every tool delivered, the task finished
-    assert log, "no frame was used"
-    # every frame used had arrived: capture + latency <= t
-    assert all(arrival <= t + 1e-9 for arrival, t in log)
-    assert max(t - arrival for arrival, t in log) < S.STALE_AFTER + 1.0
-    assert min(t - a for a, t in log) >= 0.0
+    assert ep.worker.finished(ep.t)
+
+
+def test_aggressive_trial_lunges_at_the_robot(setup: tuple) -> None:
+    res, _, ep = _trial(setup, prediction=True, aggressive=True)
+    assert res.lunge_start is not None and res.lunge_speed is not None
+    # the trial ends 3 s after the lunge (at most), and the hand came closer than in the normal trial
+    assert res.duration <= res.lunge_start + S.LUNGE_DURATION[1] + 3.0 + 1e-6
+    normal, _, _ = _trial(setup, prediction=True, aggressive=False)
+    k = int(round(res.lunge_start * 30))
+    assert min(ep.log.distance[k:]) < min(normal.min_distance, 1.0)
 
 
 def test_same_seed_same_numbers(setup: tuple) -> None:

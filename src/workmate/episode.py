@@ -114,8 +114,9 @@ class EpisodeLog:
 
     Per control step: ``t``, ``q`` (6,), ``u`` (6,) the safe command, ``safety_mode``, ``distance`` (true minimum
     robot-human capsule distance at the step's start), ``phase`` (the efficiency controller's), ``human_action``
-    (the true one). Per recognized frame (proposed mode): ``recognition`` rows of (capture time, motion, (motion,
-    object), corrected action name, best plan index, plan posterior). ``decisions``: each planner decision that
+    (the true one). Per recognized frame (proposed mode): ``recognition`` rows of (capture time, time it was used
+    (its arrival, to the control step), motion, (motion, object), corrected action name, best plan index, plan
+    posterior). ``decisions``: each planner decision that
     differs from the previous one. ``events``: (t, text).
     """
 
@@ -127,7 +128,7 @@ class EpisodeLog:
     distance: list[float] = field(default_factory=list)
     phase: list[str] = field(default_factory=list)
     human_action: list[str] = field(default_factory=list)
-    recognition: list[tuple[float, str, tuple[str, str], str, int, FloatArray]] = field(default_factory=list)
+    recognition: list[tuple[float, float, str, tuple[str, str], str, int, FloatArray]] = field(default_factory=list)
     decisions: list[Decision] = field(default_factory=list)
     events: list[tuple[float, str]] = field(default_factory=list)
 
@@ -143,8 +144,16 @@ class EpisodeLog:
             "phase": self.phase,
             "human_action": self.human_action,
             "recognition": [
-                {"t": t, "motion": m, "action": list(a), "corrected": c, "best": b, "posterior": p.tolist()}
-                for t, m, a, c, b, p in self.recognition
+                {
+                    "t": t,
+                    "used": u,
+                    "motion": m,
+                    "action": list(a),
+                    "corrected": c,
+                    "best": b,
+                    "posterior": p.tolist(),
+                }
+                for t, u, m, a, c, b, p in self.recognition
             ],
             "decisions": [
                 {"t": d.t, "buffer": list(d.buffer), "execute": d.execute, "recover": d.recover, "reason": d.reason}
@@ -412,7 +421,7 @@ class Episode:
                     motion, obj = est.action
                     ca = est.corrected_action
                     self.log.recognition.append(
-                        (float(sensed.t[kf]), out.motion, est.action, ca.name, est.plan.best, est.plan.posterior)
+                        (float(sensed.t[kf]), t, out.motion, est.action, ca.name, est.plan.best, est.plan.posterior)
                     )
                     if self._mcap is not None:
                         self._mcap.plan_posterior(t, self.log.plans, est.plan.posterior)
@@ -437,8 +446,7 @@ class Episode:
             i = self.worker.sample(t)
             plan = trial.plans[-1] if trial.switch_step is not None and trial.step[i] >= trial.switch_step else trial.plans[0]
             g = next(p.index for p in self.task.plans if p.name == plan.name)
-            followed = trial.actions_followed[: int(trial.step[i]) + 1]
-            j = min(len(followed) - 1, len(self.task.plans[g].steps) - 1)
+            j = self.task.plans[g].human_actions.index(str(trial.action[i]))  # the person's step in that plan
             return Belief.certain(len(self.task.plans), g, j)
         return None
 
@@ -537,7 +545,7 @@ class Episode:
             idx = np.clip(np.searchsorted(sensed.t, [r[0] for r in log.recognition]), 0, len(sensed) - 1)
             followed = trial.actions_followed
             hits = np.zeros(4)
-            for (_, motion, action, corrected, best, _), kf in zip(log.recognition, idx, strict=True):
+            for (_, _, motion, action, corrected, best, _), kf in zip(log.recognition, idx, strict=True):
                 true_m, true_o, true_a = str(sensed.motion[kf]), str(sensed.object[kf]), str(sensed.action[kf])
                 hits += (
                     motion == true_m,

@@ -1,32 +1,24 @@
 """H1 in simulation: is the framework safe? (Cheng et al., RA-L 2020, Section VI.B, "H1").
 
-**Work in progress, not yet a result:** in this loop the robot often hovers at the edge of the safe set near
-the handover point and misses deliveries, always so with trajectory prediction on (0 of 6 deliveries in
-``workmate experiment safety --trials 2 --aggressive-trials 2``); the distances and collision counts it reports
-are not comparable with the paper's yet.
-
-A closed loop at 30 Hz in simulated time. The robot (kinematic, ``q <- q + u dt``) delivers the tools the
-person's plan needs (R1, R2, R3 in plan order), setting each down at the handover point
-(:data:`EFFICIENCY`); a delivery starts when the person starts the step before the receiving step. The person is
-an :class:`~workmate.sim.online.OnlineWorker`: they wait where they are for a tool and reach for it once the
-robot has set it down and its TCP is :data:`RECEIVE_CLEARANCE` away. Every efficiency command goes through the
-SSA safety controller, fed with the human capsules of the latest Kinect frame that has *arrived* (capture time +
-latency <= t) and, with trajectory prediction on, the :class:`NetworkPredictor` prediction (shoulder, elbow,
-wrist -> upper arm and forearm capsules over the next second, inflated by the prediction radius).
+Each trial is an :class:`~workmate.episode.Episode` with the oracle planner (the true plan and step: H1 is about
+safety, not recognition), so the robot brings each tool the person's plan needs as early as it can, and the
+person, an online worker, waits where they are for it and reaches for it once it is down and the robot's TCP is
+``receive_clearance`` away. Every efficiency command goes through the SSA safety controller, fed with the human
+capsules of the latest Kinect frame that has *arrived* (capture time + latency <= t) and, with trajectory
+prediction on, the :class:`NetworkPredictor` prediction (shoulder, elbow, wrist -> upper arm and forearm capsules
+over the next second, inflated by the calibrated prediction radius, :func:`~workmate.episode.calibrated_radius`).
+The predictor is fed the true action labels (the oracle's).
 
 Workers:
 
 * normal: the online worker doing the task.
-* aggressive: the same, but once per trial, at a random moment of one random delivery (before its tool is released),
-  the right hand is driven toward the robot's end effector *as it is now* (in the loop) at a speed drawn from
-  :data:`LUNGE_SPEED` for a duration drawn from :data:`LUNGE_DURATION`, then returns at the same speed. The wrist,
-  palm, hand tip and thumb move together; the elbow follows by two-link inverse kinematics (bone lengths and the
-  elbow's swivel kept); if the target is out of arm's reach the upper body leans in (all other joints shift by the
-  excess). The Kinect sees the moved arm (its noise and drops on top).
-
-Labels for the predictor are the true actions (an oracle recognizer). The prediction radius is calibrated (95 %
-per horizon step, :func:`calibrate_radius`) on simulated validation workers (none of S1..S8) unless a constant is
-given.
+* aggressive: the same, but once per trial, in one random delivery, at the start of a random phase before the
+  tool is released (:data:`LUNGE_PHASES`), the right hand is driven toward the robot's end effector *as it is
+  now* (in the loop) at a speed drawn from :data:`LUNGE_SPEED` for a duration drawn from :data:`LUNGE_DURATION`,
+  then returns at the same speed; the trial ends 3 s after the lunge. The wrist, palm, hand tip and thumb move
+  together; the elbow follows by two-link inverse kinematics (bone lengths and the elbow's swivel kept); if the
+  target is out of arm's reach the upper body leans in (all other joints shift by the excess). The Kinect sees the
+  moved arm (its noise and drops on top).
 
 Metrics per trial (true capsules, not the sensed ones): collision (some robot capsule at signed distance <= 0 from
 some true human capsule), the minimum true distance (m), the time (s) the safety controller modified the command
@@ -38,7 +30,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
@@ -46,54 +38,31 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from workmate.control import (
-    EfficiencyConfig,
-    EfficiencyController,
-    SafetyController,
-    SafetyParams,
-    ToolCapsule,
-    human_capsules,
-    lr_mate_200id7l,
-    robot_capsules,
-    stack_capsules,
-)
-from workmate.control.geometry import CapsuleArray, capsule_distance_matrix
-from workmate.control.robot import RobotModel
+from workmate.episode import Episode, EpisodeConfig, calibrated_radius
 from workmate.errors import ConfigError
-from workmate.prediction import DEFAULT_ADAPTATION, NetworkPredictor, Prediction, calibrate_radius
-from workmate.sim import SUBJECTS, KinectConfig, OnlineWorker, Scene, load_scene
+from workmate.sim import SUBJECTS, KinectConfig, Scene, load_scene
 from workmate.task import load_task
-from workmate.task.model import RobotAction, Task
+from workmate.task.model import Task
 
 FloatArray = npt.NDArray[np.float64]
 
-#: Control rate (Hz), as the Kinect's.
-CONTROL_HZ = 30.0
 #: Hand speed (m/s) of an aggressive reach toward the robot, uniform. ASSUMED: point-to-point reaching peaks at
 #: about 0.5-1.5 m/s (minimum-jerk reaches of 0.3-0.5 m in 0.5-1 s; Flash & Hogan 1985), under the ISO 13855
 #: design value of 2.0 m/s for hand approach speed.
 LUNGE_SPEED = (0.5, 1.5)
 #: How long (s) the hand is driven toward the end effector before it returns, uniform (the brief: ~1-2 s).
 LUNGE_DURATION = (1.0, 2.0)
+#: The delivery phases a lunge may start in (the tool is still in the gripper).
+LUNGE_PHASES = ("approach", "descend", "lift", "tuck", "transport", "set_down")
 #: Joints that move with the right wrist in a lunge.
 HAND_JOINTS = ("wrist_right", "hand_right", "hand_tip_right", "thumb_right")
-#: The robot's settings: the efficiency defaults, with the tools set down at the handover point (a tool stand
-#: there, ASSUMED) rather than held out until the person takes them. The paper reports the minimum distance over
-#: whole trials as 34.9-36.0 cm with no contact, which a hand-to-hand transfer (hand at the gripper) would not
-#: give; with placing, the person's hand meets the tool after the robot has withdrawn.
-EFFICIENCY = EfficiencyConfig(handover="place")
-#: The person reaches for a tool set down at the handover point once the robot's TCP is this far (m) from it
-#: (ASSUMED: people keep clear of a moving industrial arm; the paper: "human subjects were conservative around the
-#: robot"). 0.3 m: the gripper capsule then clears a palm at the tool by about twice d_min.
-RECEIVE_CLEARANCE = 0.3
-#: The gripper (and the tool it holds) as a capsule on the flange, counted in the safety constraints and in the
-#: distances and collisions reported.
-GRIPPER = ToolCapsule()
-SAFETY = SafetyParams(tool=GRIPPER)
 #: A trial ends when the person is done and the robot idle, or at this time (s).
 TIME_LIMIT = 150.0
-#: A frame older than this (s, by arrival) makes the perception stale for the safety controller.
-STALE_AFTER = 0.2
+#: The episodes' settings: the defaults (tools set down at the handover point, the gripper as a capsule on the
+#: flange, counted in the constraints and in the distances and collisions reported), oracle planner. The paper
+#: reports the minimum distance over whole trials as 34.9-36.0 cm with no contact, which a hand-to-hand transfer
+#: (hand at the gripper) would not give; with placing, the person's hand meets the tool after the robot withdrew.
+EPISODE = EpisodeConfig(mode="oracle", time_limit=TIME_LIMIT)
 
 
 @dataclass(frozen=True)
@@ -181,44 +150,7 @@ class SafetyResult:
         return out
 
 
-# -- helpers ---------------------------------------------------------------------------------------------------
-
-
-def robot_for(scene: Scene) -> RobotModel:
-    """The LR Mate at the scene's robot base."""
-    T = np.eye(4)
-    T[:3, 3] = scene.robot_base
-    return lr_mate_200id7l(base=T)
-
-
-@lru_cache(maxsize=4)
-def _calibrated_radius(seed: int, n_subjects: int) -> tuple[float, ...]:
-    from workmate.experiments.prediction import default_trajectory_model
-    from workmate.experiments.recognition import simulate_sensed, training_subjects
-    from workmate.prediction import LabeledTrajectory
-
-    task, scene = load_task("desktop_assembly"), load_scene("desktop_cell")
-    model = default_trajectory_model()
-    subjects = training_subjects(n_subjects, np.random.default_rng([seed, 77]), "V")
-    episodes = [
-        LabeledTrajectory.from_sensed(
-            simulate_sensed(task, scene, s, i % len(task.plans), (seed, 77, i), KinectConfig())
-        )
-        for i, s in enumerate(subjects)
-    ]
-    r = calibrate_radius(lambda: NetworkPredictor(model, DEFAULT_ADAPTATION), episodes, stride=3)
-    return tuple(float(x) for x in r)
-
-
-def _clear_of_handover(eff: EfficiencyController, q: FloatArray) -> bool:
-    """The delivery's tool is down and the TCP is :data:`RECEIVE_CLEARANCE` away from the handover point."""
-    return eff.tool_released and float(np.linalg.norm(eff.tcp(q) - eff.scene.handover)) > RECEIVE_CLEARANCE
-
-
-def _deliveries(task: Task, plan: int) -> list[tuple[RobotAction, int]]:
-    """(robot action, index of the step that receives its tool) in plan order."""
-    steps = task.plans[plan].steps
-    return [(task.robot_actions[st.needs], i) for i, st in enumerate(steps) if st.needs is not None]
+# -- the aggressive worker -------------------------------------------------------------------------------------
 
 
 def _unit(v: FloatArray) -> FloatArray:
@@ -262,166 +194,80 @@ def _move_arm(xyz: FloatArray, joints: tuple[str, ...], w_goal: FloatArray) -> F
     return out
 
 
-def _capsules(joints: tuple[str, ...], xyz: FloatArray) -> CapsuleArray:
-    return stack_capsules(human_capsules({n: xyz[k] for k, n in enumerate(joints)}))
-
-
-# -- one trial -------------------------------------------------------------------------------------------------
-
-
 @dataclass
-class _Lunge:
-    delivery: int
-    trigger_progress: float
+class Lunge:
+    """An aggressive reach at the robot, as an :data:`~workmate.episode.Perturb` hook of the episode."""
+
+    action: str  # the delivery it happens in
+    phase: str  # the phase it starts in
     speed: float
     duration: float
     t_start: float | None = None
     offset: FloatArray = field(default_factory=lambda: np.zeros(3))
     done: bool = False
 
+    def __call__(self, ep: Episode, t: float, xyz: FloatArray) -> FloatArray:
+        if self.done:
+            return xyz
+        if self.t_start is None:
+            if ep.current != self.action or ep.eff.phase != self.phase:
+                return xyz
+            self.t_start = t
+            ep.t_end = min(ep.n_steps, ep.k + int((self.duration + 3.0) * ep.config.control_hz))
+        joints = ep.worker.trial.joints
+        w0 = xyz[joints.index("wrist_right")]
+        # toward where the end effector is now, then back
+        goal = ep.eff.tcp(ep.q) - w0 if t - self.t_start < self.duration else np.zeros(3)
+        step = goal - self.offset
+        n = float(np.linalg.norm(step))
+        limit = self.speed * ep.dt
+        self.offset = self.offset + (step if n <= limit else step * (limit / n))
+        if t - self.t_start >= self.duration and not self.offset.any():
+            self.done = True
+        return _move_arm(xyz, joints, w0 + self.offset) if self.offset.any() else xyz
+
+
+# -- one trial -------------------------------------------------------------------------------------------------
+
 
 def run_trial(
     task: Task,
     scene: Scene,
-    model: RobotModel,
-    eff: EfficiencyController,
     subject: Any,
     plan: int,
     seed: tuple[int, ...],
     *,
     prediction: bool,
     aggressive: bool,
-    radius: FloatArray,
+    radius: npt.ArrayLike,
     kinect: KinectConfig,
     trace: bool = False,
-) -> tuple[TrialResult, Trace | None, list[tuple[float, float]]]:
-    """One closed-loop trial; also the trace (if asked) and the (arrival time used, control time) log."""
-    from workmate.experiments.prediction import default_trajectory_model
-
+) -> tuple[TrialResult, Trace | None, Episode]:
+    """One closed-loop trial; also its distance trace (if asked) and the episode (its log)."""
     rng = np.random.default_rng([*seed, 1])
-    worker = OnlineWorker(task, task.plans[plan], scene, subject, list(seed), kinect=kinect, time_limit=TIME_LIMIT)
-    joints = worker.trial.joints
-    dt = 1.0 / CONTROL_HZ
-    deliveries = _deliveries(task, plan)
-    lunge: _Lunge | None = None
+    deliveries = task.plans[plan].robot_actions_from(0, ())
+    lunge: Lunge | None = None
     if aggressive and deliveries:
-        lunge = _Lunge(
-            delivery=int(rng.integers(len(deliveries))),
-            trigger_progress=float(rng.uniform(0.1, 0.6)),  # the release starts at 7/10 of a delivery
+        lunge = Lunge(
+            action=deliveries[int(rng.integers(len(deliveries)))],
+            phase=LUNGE_PHASES[int(rng.integers(len(LUNGE_PHASES)))],
             speed=float(rng.uniform(*LUNGE_SPEED)),
             duration=float(rng.uniform(*LUNGE_DURATION)),
         )
-    safety = SafetyController(model, SAFETY)
-    predictor = NetworkPredictor(default_trajectory_model(), DEFAULT_ADAPTATION, radius=radius) if prediction else None
-    pj = [joints.index(n) for n in predictor.joints] if predictor is not None else []
-    n_steps = int(math.floor(TIME_LIMIT * CONTROL_HZ))
-    seen_xyz = np.zeros((n_steps + 1, len(joints), 3))  # the true pose used at each control step (= capture)
-    q = eff.q_rest.copy()
-    eff._run = None
-    next_delivery, active, reported = 0, False, False
-    handovers = 0
-    min_d = math.inf
-    collision = False
-    projected = stopped = 0.0
-    k_frame = -1  # the latest frame fed
-    pred: Prediction | None = None
-    log: list[tuple[float, float]] = []
-    tr_t: list[float] = []
-    tr_d: list[float] = []
-    t_end = n_steps
-    k = 0
-    for k in range(n_steps + 1):
-        t = k * dt
-        if k > t_end or (worker.finished(t) and not active and next_delivery == len(deliveries)):
-            break
-        trial = worker.trial
-        i_true = worker.sample(t)
-        xyz = trial.xyz[i_true]
-        # the robot: a delivery starts when the person starts the step before the one that receives its tool
-        pending = next_delivery < len(deliveries)
-        if not active and pending and int(trial.step[i_true]) >= deliveries[next_delivery][1] - 1:
-            eff.start(deliveries[next_delivery][0], q)
-            active, reported = True, False
-            next_delivery += 1
-        cmd = eff.step(q, t, dt)
-        # the aggressive hand
-        if lunge is not None and not lunge.done:
-            if (
-                lunge.t_start is None
-                and active
-                and next_delivery - 1 == lunge.delivery
-                and not eff.tool_released
-                and cmd.progress >= lunge.trigger_progress
-            ):
-                lunge.t_start = t
-                t_end = min(n_steps, k + int((lunge.duration + 3.0) * CONTROL_HZ))
-            if lunge.t_start is not None:
-                w0 = xyz[joints.index("wrist_right")]
-                if t - lunge.t_start < lunge.duration:
-                    goal = eff.tcp(q) - w0  # toward where the end effector is now
-                else:
-                    goal = np.zeros(3)
-                step = goal - lunge.offset
-                n = float(np.linalg.norm(step))
-                lunge.offset = lunge.offset + (step if n <= lunge.speed * dt else step * (lunge.speed * dt / n))
-                if t - lunge.t_start >= lunge.duration and not lunge.offset.any():
-                    lunge.done = True
-                if lunge.offset.any():
-                    xyz = _move_arm(xyz, joints, w0 + lunge.offset)
-        seen_xyz[k] = xyz
-        # perception: the latest frame that has arrived (its noise on the true pose used at its capture)
-        sensed = worker.sensed  # a frame's sensor error (xyz - true_xyz) is added to the pose used at its capture
-        k_new = k_frame
-        while k_new + 1 < len(sensed) and sensed.arrival_t[k_new + 1] <= t + 1e-9:
-            k_new += 1
-        for kf in range(k_frame + 1, k_new + 1):
-            if predictor is not None and not sensed.dropped[kf]:
-                P = seen_xyz[min(kf, k)][pj] + (sensed.xyz[kf] - sensed.true_xyz[kf])[pj]
-                predictor.observe(float(sensed.t[kf]), P, str(sensed.motion[kf]), str(sensed.object[kf]))
-        k_frame = k_new
-        humans = None
-        stale = True
-        k_valid = k_frame
-        while k_valid >= 0 and sensed.dropped[k_valid]:
-            k_valid -= 1
-        if k_valid >= 0:
-            log.append((float(sensed.arrival_t[k_valid]), t))
-            stale = t - float(sensed.arrival_t[k_valid]) > STALE_AFTER
-            humans = _capsules(joints, seen_xyz[min(k_valid, k)] + sensed.xyz[k_valid] - sensed.true_xyz[k_valid])
-        if predictor is not None:
-            pred = predictor.predict()
-        sc = safety.step(q, cmd.u_ref, humans, pred, t, dt, perception_stale=stale)
-        if sc.mode in ("projected", "evading"):
-            projected += dt
-        elif sc.mode in ("slowing", "stopped"):
-            stopped += dt
-        # the true distance, at the state this step starts from
-        robot, _ = robot_capsules(model, q, GRIPPER)
-        d = float(capsule_distance_matrix(robot, _capsules(joints, xyz)).d.min())
-        min_d = min(min_d, d)
-        collision = collision or d <= 0.0
-        if trace:
-            tr_t.append(t)
-            tr_d.append(d)
-        # the tool is down and the robot clear: the person may take it
-        if active and not reported and _clear_of_handover(eff, q):
-            worker.tool_ready(deliveries[next_delivery - 1][0].object, t)
-            reported = True
-            handovers += 1
-        if cmd.done:
-            active = False
-        q = q + sc.u * dt
+    config = replace(EPISODE, prediction=prediction, kinect=kinect)
+    ep = Episode(task, scene, subject, plan, list(seed), config, radius=radius, perturb=lunge)
+    m = ep.run().metrics
     res = TrialResult(
         subject=subject.name,
         plan=plan,
         aggressive=aggressive,
         prediction=prediction,
-        collision=collision,
-        min_distance=min_d,
-        projected_time=projected,
-        stopped_time=stopped,
-        duration=k * dt,
-        handovers=handovers,
+        collision=m.collisions > 0,
+        min_distance=m.min_distance,
+        projected_time=m.safety_modified_time,
+        stopped_time=m.safety_stopped_time,
+        duration=ep.t,
+        handovers=m.deliveries,
         lunge_speed=lunge.speed if lunge is not None else None,
         lunge_start=lunge.t_start if lunge is not None else None,
     )
@@ -430,8 +276,8 @@ def run_trial(
         span = None
         if lunge is not None and lunge.t_start is not None:
             span = (lunge.t_start, lunge.t_start + lunge.duration)
-        tr = Trace(tr_t, tr_d, span)
-    return res, tr, log
+        tr = Trace(list(ep.log.t), list(ep.log.distance), span)
+    return res, tr, ep
 
 
 # -- the experiment --------------------------------------------------------------------------------------------
@@ -450,23 +296,19 @@ def _summary(rows: list[TrialResult]) -> ConditionSummary:
 
 
 @lru_cache(maxsize=1)
-def _setup() -> tuple[Task, Scene, RobotModel, EfficiencyController]:
-    task, scene = load_task("desktop_assembly"), load_scene("desktop_cell")
-    model = robot_for(scene)
-    return task, scene, model, EfficiencyController(model, scene, EFFICIENCY)
+def _setup() -> tuple[Task, Scene]:
+    return load_task("desktop_assembly"), load_scene("desktop_cell")
 
 
 def _one(job: tuple[int, int, str, bool, tuple[float, ...], KinectConfig]) -> tuple[TrialResult, Trace | None]:
     """One trial of :func:`run_safety` (a top-level function, so that worker processes can run it)."""
     seed, i, worker, on, radius, kinect = job
-    task, scene, model, eff = _setup()
+    task, scene = _setup()
     subject = SUBJECTS[i % len(SUBJECTS)]
     plan = (i // len(SUBJECTS) + i) % len(task.plans)
     r, tr, _ = run_trial(
         task,
         scene,
-        model,
-        eff,
         subject,
         plan,
         (seed, 1 if worker == "normal" else 2, i),
@@ -488,7 +330,7 @@ def run_safety(
     called after each trial."""
     cfg = config or SafetyConfig()
     if cfg.prediction_radius is None:
-        radius = tuple(_calibrated_radius(cfg.seed, cfg.calibration_subjects))
+        radius = tuple(calibrated_radius(cfg.seed, cfg.calibration_subjects))
     else:
         radius = (float(cfg.prediction_radius),) * 10
     plan_jobs = [

@@ -3,9 +3,9 @@
 Modes (the paper's H2 "plan recognition" = 0, 1, 2):
 
 * ``proposed`` (2): the caller passes :meth:`Belief.from_estimate` of plan inference. If the best plan's
-  probability reaches the threshold, the buffer is all its remaining robot actions from its matched position
-  (``current`` moved first if it is among them, so the robot is not turned away from a tool it still needs).
-  Below it, the robot looks at the best two plans' next robot actions: equal, it does that one; different, it
+  probability reaches the threshold, the buffer is all its remaining robot actions from its matched position, in
+  the plan's order: if its head is not ``current``, the robot recovers (Algorithm 1), even when ``current`` is
+  needed later (the person needs the head first). Below it, the robot looks at the best two plans' next robot actions: equal, it does that one; different, it
   waits, but keeps ``current`` if the best plan still needs it (a tool still needed is not put back on a doubt).
   A belief without a second plan, below the threshold, waits the same way.
 * ``oracle`` (1): the same rules; the caller passes :meth:`Belief.certain` of the true plan and step.
@@ -152,8 +152,6 @@ class Planner:
             buffer, reason, keep = self._proposed(self._checked(belief), done)
         if not buffer and current is not None and current in keep:
             buffer, reason = (current,), f"{reason}; keep {current} (still needed)"
-        elif current is not None and current in buffer[1:]:
-            buffer, reason = (current, *(a for a in buffer if a != current)), f"{reason}; {current} kept first"
         execute = buffer[0] if buffer else None
         return Decision(t, buffer, execute, current is not None and execute != current, f"{self.config.mode}: {reason}")
 

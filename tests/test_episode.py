@@ -1,0 +1,115 @@
+"""Tests of the collaborative episode (workmate.episode)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from workmate.episode import Episode, EpisodeConfig, EpisodeResult
+from workmate.errors import ConfigError
+from workmate.sim import SUBJECTS, KinectConfig, load_scene
+from workmate.task import load_task
+
+TASK, SCENE = load_task("desktop_assembly"), load_scene("desktop_cell")
+RADIUS = np.full(10, 0.08)  # a fixed prediction radius: no calibration in the tests
+
+
+def episode(mode: str, seed: int = 0, plan: int = 0, **kw: object) -> Episode:
+    cfg = EpisodeConfig(mode=mode, time_limit=kw.pop("time_limit", 150.0))  # type: ignore[arg-type]
+    return Episode(TASK, SCENE, SUBJECTS[seed % 8], plan, (seed, 9), cfg, radius=RADIUS, **kw)  # type: ignore[arg-type]
+
+
+@pytest.fixture(scope="module")
+def runs() -> dict[str, EpisodeResult]:
+    return {mode: episode(mode).run() for mode in ("reactive", "oracle", "proposed")}
+
+
+def test_every_mode_finishes_the_task_safely(runs: dict[str, EpisodeResult]) -> None:
+    for mode, r in runs.items():
+        m = r.metrics
+        assert m.finished and m.deliveries == 3, mode
+        assert m.collisions == 0 and m.min_distance > 0.0, mode
+        assert [h.action for h in r.human] == list(TASK.plans[0].human_actions), mode
+        assert {s.action for s in r.robot} >= {"R1", "R2", "R3"}, mode
+        assert all(s.start <= s.end for s in r.robot), mode
+
+
+def test_anticipation_pays(runs: dict[str, EpisodeResult]) -> None:
+    """Same worker, seed and plan: the oracle robot is no slower than the proposed one, which beats the reactive."""
+    t = {mode: r.metrics.completion_time for mode, r in runs.items()}
+    assert t["oracle"] <= t["proposed"] + 1.0 < t["reactive"]
+    assert runs["proposed"].metrics.waiting_time < runs["reactive"].metrics.waiting_time
+
+
+def test_recognition_metrics_only_with_a_recognizer(runs: dict[str, EpisodeResult]) -> None:
+    m = runs["proposed"].metrics
+    assert 0.8 < m.mc_accuracy <= 1.0 and 0.8 < m.pr_accuracy <= 1.0 and 0.0 <= m.action_accuracy <= 1.0
+    assert math.isnan(runs["oracle"].metrics.pr_accuracy) and not runs["oracle"].log.recognition
+
+
+def test_frames_are_used_only_after_they_arrive(runs: dict[str, EpisodeResult]) -> None:
+    latency = KinectConfig().latency_s
+    rows = runs["proposed"].log.recognition
+    assert rows
+    assert all(used >= captured + latency - 1e-9 for captured, used, *_ in rows)
+    assert max(used - captured for captured, used, *_ in rows) < latency + 0.2
+
+
+def test_log_has_a_row_per_step_and_decisions_with_reasons(runs: dict[str, EpisodeResult]) -> None:
+    log = runs["proposed"].log
+    n = len(log.t)
+    assert n == len(log.q) == len(log.u) == len(log.distance) == len(log.safety_mode) == len(log.phase)
+    assert np.allclose(np.diff(log.t), 1 / 30)
+    assert log.decisions and all(d.reason.startswith("proposed:") for d in log.decisions)
+    assert any("start R1" in e for _, e in log.events)
+    js = log.to_json()
+    assert len(js["t"]) == n and js["decisions"][0]["reason"]
+
+
+def test_same_seed_same_episode() -> None:
+    a, b = episode("oracle", seed=3, plan=2).run(), episode("oracle", seed=3, plan=2).run()
+    assert a.metrics == b.metrics
+    np.testing.assert_array_equal(np.array(a.log.q), np.array(b.log.q))
+
+
+def test_a_plan_change_makes_the_robot_recover() -> None:
+    """The person starts with the CPU fan (P1) and switches to the system fan first (P3) at once: the oracle robot,
+    already on its way to screwdriver A, turns to screwdriver B."""
+    r = episode("oracle", seed=1, plan=0, change_plan=(0.5, 2)).run()
+    assert r.metrics.recoveries >= 1
+    assert any(e.startswith("recover R1") for _, e in r.log.events)
+    assert r.metrics.finished and r.metrics.deliveries == 3
+
+
+def test_interrupted_episode_keeps_its_logs(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    pytest.importorskip("mcap_ros2")
+    from workmate.logs import read_mcap
+
+    def stop_at_3s(ep: Episode, t: float, xyz: np.ndarray) -> np.ndarray:
+        if t >= 3.0:
+            raise KeyboardInterrupt
+        return xyz
+
+    ep = episode("proposed", perturb=stop_at_3s)
+    path = tmp_path / "ep.mcap"
+    with pytest.raises(KeyboardInterrupt):
+        ep.run(mcap=path)
+    assert len(ep.log.t) == 90  # 0 .. 2.967 s
+    messages = read_mcap(path)
+    topics = {topic for topic, _, _ in messages}
+    assert {"/robot/joint_states", "/human/skeleton", "/tf", "/plan/posterior", "/safety/min_distance"} <= topics
+    stamps = [t for topic, t, _ in messages if topic == "/robot/joint_states"]
+    assert len(stamps) == 90 and max(stamps) == pytest.approx(89 / 30, abs=1e-6)
+
+
+def test_bad_settings_are_named() -> None:
+    with pytest.raises(ConfigError, match="mode"):
+        EpisodeConfig(mode="psychic")  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match="time_limit"):
+        EpisodeConfig(time_limit=-1.0)
+    with pytest.raises(ConfigError, match="threshold"):
+        EpisodeConfig(threshold=1.5)
+    with pytest.raises(ConfigError, match="plan 9"):
+        Episode(TASK, SCENE, SUBJECTS[0], 9, 0)
