@@ -279,3 +279,17 @@ def test_predicted_capsules_in_bulk_match_one_sample_at_a_time() -> None:
     partial = _predicted_capsules(pred)
     assert len(partial) == len(bulk) - 2 and "forearm_right@3" not in partial.names
     assert np.isfinite(partial.p).all() and np.isfinite(partial.q).all()
+
+
+def test_predicted_samples_beyond_the_horizon_do_not_constrain() -> None:
+    """Only samples up to ``prediction_horizon`` ahead count: an arm predicted at the robot 0.6 s from now adds
+    nothing with the default 0.3 s, and constraints with a 1 s horizon."""
+    robot, _ = robot_capsules(MODEL, Q0)
+    center = robot.q[-1]
+    pred = make_prediction(center + np.array([3.0, 3.0, 0.0]))  # far away at every sample...
+    pred.positions[5:] = make_prediction(center).positions[5:]  # ...except from 0.6 s on, at the robot
+    far = far_humans()
+    short = SafetyController(MODEL).step(Q0, np.zeros(6), far, pred, 0.0, DT)
+    long = SafetyController(MODEL, SafetyParams(prediction_horizon=1.0)).step(Q0, np.zeros(6), far, pred, 0.0, DT)
+    assert short.n_constraints == 0 and short.mode == "free"
+    assert long.n_constraints > 0

@@ -12,7 +12,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
 
-from workmate.errors import WorkmateError
+from workmate.errors import ConfigError, WorkmateError
 
 app = typer.Typer(no_args_is_help=True, add_completion=False, help="Human-robot collaboration on assembly tasks.")
 task_app = typer.Typer(no_args_is_help=True, help="Inspect tasks and their plan libraries.")
@@ -340,6 +340,49 @@ def experiment_safety(
     if out is not None:
         path = sf.write_report(result, out)
         err.print(f"wrote {path} and {out / 'safety_distance.png'}", highlight=False)
+
+
+@experiment_app.command("efficiency")
+def experiment_efficiency(
+    subjects: Annotated[int, typer.Option(help="Subjects, the first n of S1..S8.")] = 8,
+    trials: Annotated[int, typer.Option(help="Trials per subject and group (the paper: 3).")] = 3,
+    threshold: Annotated[float, typer.Option(help="Algorithm 1's threshold.")] = 0.70,
+    sweep: Annotated[
+        str, typer.Option(help="Comma-separated thresholds for the sensitivity run (e.g. 0.5,0.6,0.7,0.8,0.9).")
+    ] = "",
+    sweep_trials: Annotated[int, typer.Option(help="Trials per subject at each sweep threshold.")] = 1,
+    seed: Annotated[int, typer.Option(help="Random seed of the workers, their plans and the sensor.")] = 0,
+    jobs: Annotated[int, typer.Option(help="Worker processes (the result does not depend on it).")] = 2,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON on stdout.")] = False,
+    out: Annotated[Path | None, typer.Option(help="Write efficiency.json and efficiency.png here.")] = None,
+) -> None:
+    """H2: completion time of the six groups (plan recognition 0/1/2 x trajectory prediction off/on)."""
+    from rich.progress import Progress
+
+    from workmate.experiments import efficiency as ef
+
+    try:
+        try:
+            ths = tuple(float(x) for x in sweep.split(",") if x.strip())
+        except ValueError:
+            raise ConfigError(f"--sweep: {sweep!r} given, comma-separated numbers in (0, 1] expected") from None
+        cfg = ef.EfficiencyConfig(
+            subjects=subjects,
+            trials_per_subject=trials,
+            seed=seed,
+            threshold=threshold,
+            sweep=ths,
+            sweep_trials_per_subject=sweep_trials,
+        )
+        with Progress(console=err, transient=True) as bar:
+            task_id = bar.add_task("episodes", total=None)
+            result = ef.run_efficiency(cfg, jobs=jobs, progress=lambda d, n: bar.update(task_id, completed=d, total=n))
+    except WorkmateError as exc:
+        raise _fail(exc) from None
+    typer.echo(json.dumps(result.to_json(), indent=2) if as_json else ef.format_table(result))
+    if out is not None:
+        path = ef.write_report(result, out)
+        err.print(f"wrote {path} and {out / 'efficiency.png'}", highlight=False)
 
 
 @app.command()

@@ -27,7 +27,7 @@ robot slows as it closes in. Sampling (the human moves up to ``v dt`` between fr
 and capsule/estimate errors are what ``margin`` absorbs; ``d_min`` itself is the distance never to be crossed.
 
 Predicted humans. With a :class:`~workmate.prediction.predictors.Prediction`, the capsules of every predicted
-sample ``h`` (radii inflated by ``prediction.radius[h]``) add constraints of the same form with ``v_h = 0`` (each
+sample ``h`` up to ``prediction_horizon`` ahead (radii inflated by ``prediction.radius[h]``) add constraints of the same form with ``v_h = 0`` (each
 predicted capsule is treated as fixed over the step) and ``D = d_min``: the calibrated radius already bounds the
 prediction's error (sensor noise and latency included), which is what ``margin`` stands for with the current
 humans; adding both would keep the robot ``margin`` farther from a predicted arm than from a seen one.
@@ -155,6 +155,12 @@ class SafetyParams:
     failsafe_ramp: float = 0.3
     #: Whether a missing prediction counts as a perception failure.
     require_prediction: bool = False
+    #: Predicted samples up to this horizon (s) constrain the robot. 0.3 s: about 1.5 x the time the robot needs
+    #: to react to what it cannot see yet (0.06 s sensor latency + one 0.033 s frame + ~0.1 s to stop at the
+    #: collaborative speed cap). A later sample comes true only after the robot has had the time to respond to it;
+    #: the 1 s prediction's last samples, inflated by their 8-13 cm radius, would otherwise keep the robot a
+    #: quarter metre from a person standing still, short of the handover point (measured: deliveries stalled).
+    prediction_horizon: float = 0.3
     #: Optional tool on link 6.
     tool: ToolCapsule | None = None
     #: Time constant (s) of the exponential filter on the human's frame-to-frame velocity. Kinect joint noise of
@@ -163,7 +169,16 @@ class SafetyParams:
     human_velocity_time: float = 0.15
 
     def __post_init__(self) -> None:
-        for name in ("d_min", "margin", "k_v", "eta", "band", "failsafe_ramp", "human_velocity_time"):
+        for name in (
+            "d_min",
+            "margin",
+            "k_v",
+            "eta",
+            "band",
+            "failsafe_ramp",
+            "human_velocity_time",
+            "prediction_horizon",
+        ):
             v = getattr(self, name)
             if not math.isfinite(v) or v < 0 or (name in ("k_v", "failsafe_ramp") and v <= 0):
                 raise ConfigError(f"SafetyParams.{name}: invalid value {v!r}")
@@ -373,7 +388,7 @@ class SafetyController:
             return self._failsafe(q_, H, t, dt, failure)
         self._stale_since = None
         v_p, v_q = self._human_velocity(H, t)
-        pred = _predicted_capsules(prediction) if prediction is not None else None
+        pred = _predicted_capsules(prediction, self.params.prediction_horizon) if prediction is not None else None
         c = self.constraints(q_, H, v_p, v_q, pred)
         lb, ub = self.box(q_, dt)
         u, n_active, relaxed = self.project(ur, c, lb, ub)
@@ -461,14 +476,14 @@ def _concat(a: CapsuleArray, b: CapsuleArray) -> CapsuleArray:
     )
 
 
-def _predicted_capsules(pred: Prediction) -> CapsuleArray:
-    """Capsules of every predicted sample, radii inflated by that sample's ``pred.radius`` (m); built for all
-    samples at once (names ``<capsule>@<sample>``)."""
-    H = pred.times.shape[0]
+def _predicted_capsules(pred: Prediction, horizon: float = math.inf) -> CapsuleArray:
+    """Capsules of the predicted samples up to ``horizon`` (s) ahead, radii inflated by each sample's
+    ``pred.radius`` (m); built for all samples at once (names ``<capsule>@<sample>``)."""
+    H = int(np.count_nonzero(pred.horizon <= horizon + 1e-9))
     names, ia, ib, r = _predicted_layout(tuple(pred.joints), H)
-    P = pred.positions
+    P = pred.positions[:H]
     p, q = P[:, ia].reshape(-1, 3), P[:, ib].reshape(-1, 3)
-    radius = (r[None, :] + np.asarray(pred.radius)[:, None]).reshape(-1)
+    radius = (r[None, :] + np.asarray(pred.radius)[:H, None]).reshape(-1)
     ok = np.isfinite(p).all(axis=1) & np.isfinite(q).all(axis=1) & np.isfinite(radius)
     if not ok.all():  # a sample the predictor could not fill: left out, as human_capsules leaves out a lost joint
         return CapsuleArray(p=p[ok], q=q[ok], radius=radius[ok], names=tuple(n for n, k in zip(names, ok) if k))

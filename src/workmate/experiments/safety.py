@@ -40,6 +40,7 @@ import numpy.typing as npt
 
 from workmate.episode import Episode, EpisodeConfig, calibrated_radius
 from workmate.errors import ConfigError
+from workmate.experiments.parallel import run_jobs
 from workmate.sim import SUBJECTS, KinectConfig, Scene, load_scene
 from workmate.task import load_task
 from workmate.task.model import Task
@@ -339,21 +340,7 @@ def run_safety(
         for on in (True, False)
         for i in range(n)
     ]
-    results: list[tuple[TrialResult, Trace | None]] = []
-    if jobs > 1 and len(plan_jobs) > 1:
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
-
-        with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
-            for res in pool.map(_one, plan_jobs, chunksize=1):
-                results.append(res)
-                if progress is not None:
-                    progress(len(results), len(plan_jobs))
-    else:
-        for job in plan_jobs:
-            results.append(_one(job))
-            if progress is not None:
-                progress(len(results), len(plan_jobs))
+    results = run_jobs(_one, plan_jobs, jobs, progress)
     rows = [r for r, _ in results]
     traces = {("tp_on" if r.prediction else "tp_off"): tr for r, tr in results if tr is not None}
     summary: dict[str, dict[str, ConditionSummary]] = {}
