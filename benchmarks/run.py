@@ -608,15 +608,13 @@ def bench_safety(repeats: int) -> PredictionBench:
     """One SSA safety step with trajectory prediction on (current human capsules plus the predicted arm's at all
     10 horizon samples, inflated), the robot moving beside a worker of the simulated cell; ``updates`` counts the
     steps that needed a projection (closed form or QP)."""
-    from workmate.control import SafetyController, human_capsules, stack_capsules
+    from workmate.control import EfficiencyController, SafetyController, human_capsules, stack_capsules
+    from workmate.episode import robot_for
     from workmate.experiments import safety as sf
     from workmate.experiments.prediction import default_trajectory_model
     from workmate.experiments.recognition import simulate_sensed
     from workmate.prediction import DEFAULT_ADAPTATION, LabeledTrajectory, NetworkPredictor
     from workmate.sim import SUBJECTS, KinectConfig
-
-    from workmate.control import EfficiencyController
-    from workmate.episode import robot_for
 
     task, scene = sf._setup()
     model = robot_for(scene)

@@ -57,9 +57,9 @@ from workmate.control import (
 from workmate.control.geometry import CapsuleArray, capsule_distance_matrix
 from workmate.control.robot import RobotModel
 from workmate.errors import ConfigError
+from workmate.perception.frame import PoseFrame
 from workmate.planning import Belief, Decision, Planner, PlannerConfig
 from workmate.planning.planner import Mode
-from workmate.perception.frame import PoseFrame
 from workmate.prediction import DEFAULT_ADAPTATION, NetworkPredictor, Prediction
 from workmate.recognition.recognizer import RecognitionStep, Recognizer, RecognizerConfig
 from workmate.sim import KinectConfig, OnlineWorker, Scene
@@ -444,7 +444,11 @@ class Episode:
         if mode == "oracle":
             trial = self.worker.trial
             i = self.worker.sample(t)
-            plan = trial.plans[-1] if trial.switch_step is not None and trial.step[i] >= trial.switch_step else trial.plans[0]
+            plan = (
+                trial.plans[-1]
+                if trial.switch_step is not None and trial.step[i] >= trial.switch_step
+                else trial.plans[0]
+            )
             g = next(p.index for p in self.task.plans if p.name == plan.name)
             j = self.task.plans[g].human_actions.index(str(trial.action[i]))  # the person's step in that plan
             return Belief.certain(len(self.task.plans), g, j)
@@ -460,9 +464,7 @@ class Episode:
         belief = self._belief(t)
         if mode == "proposed" and belief is None:
             return  # nothing recognized yet: wait
-        dec = self.planner.step(
-            t, belief, done=self.done, current=self.current, finished_human=self._finished_human(t)
-        )
+        dec = self.planner.step(t, belief, done=self.done, current=self.current, finished_human=self._finished_human(t))
         last = self._last_decision
         if last is None or (last.buffer, last.execute, last.recover) != (dec.buffer, dec.execute, dec.recover):
             self.log.decisions.append(dec)

@@ -9,12 +9,14 @@ Three parts:
   reported (``IKResult.success`` False, or :class:`~workmate.errors.ConfigError` from ``IKResult.require``).
 * :class:`JointMotion`: a straight line in joint space, time-parameterized with a synchronized trapezoidal speed
   profile within per-joint speed and acceleration bounds; it may start with a non-zero path speed (re-timing).
-* :class:`EfficiencyController`: actions as small state machines of phases (``deliver``: approach, descend, grasp,
-  lift, tuck (through the rest configuration, see :meth:`EfficiencyController._tuck`), transport, then either wait for the person to take the tool and release (``handover="hand"``) or set it
-  down at the handover point, release and lift (``handover="place"``), return; ``put back``: tuck, approach,
-  descend, release, lift, return; ``wait``: hold). It follows the planned motion with a small feedback term and re-plans
-  from the current ``q`` (keeping the current path speed) whenever the tracking error grows, e.g. because a safety
-  controller slowed the robot down, so the reference never jumps ahead of the robot.
+* :class:`EfficiencyController`: actions as small state machines of phases (``deliver``: (tuck, if it starts away
+  from rest), approach, descend, grasp, lift, tuck (through the rest configuration, see
+  :meth:`EfficiencyController._tuck`), transport, then either wait for the person to take the tool and release
+  (``handover="hand"``) or set it down at the handover point, release and lift (``handover="place"``), return;
+  ``put back``: tuck, approach, descend, release, lift, return; ``wait``: hold). It follows the planned motion
+  with a small feedback term and re-plans from the current ``q`` (keeping the current path speed) whenever the
+  tracking error grows, e.g. because a safety controller slowed the robot down, so the reference never jumps
+  ahead of the robot.
 
 Frames and units: world frame of the scene, m, rad, s. The flange's x axis is the tool axis (see
 :mod:`workmate.control.robot`); "pointing down" means flange x = world -z.

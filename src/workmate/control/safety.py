@@ -27,10 +27,11 @@ robot slows as it closes in. Sampling (the human moves up to ``v dt`` between fr
 and capsule/estimate errors are what ``margin`` absorbs; ``d_min`` itself is the distance never to be crossed.
 
 Predicted humans. With a :class:`~workmate.prediction.predictors.Prediction`, the capsules of every predicted
-sample ``h`` up to ``prediction_horizon`` ahead (radii inflated by ``prediction.radius[h]``) add constraints of the same form with ``v_h = 0`` (each
-predicted capsule is treated as fixed over the step) and ``D = d_min``: the calibrated radius already bounds the
-prediction's error (sensor noise and latency included), which is what ``margin`` stands for with the current
-humans; adding both would keep the robot ``margin`` farther from a predicted arm than from a seen one.
+sample ``h`` up to ``prediction_horizon`` ahead (radii inflated by ``prediction.radius[h]``) add constraints of
+the same form with ``v_h = 0`` (each predicted capsule is treated as fixed over the step) and ``D = d_min``: the
+calibrated radius already bounds the prediction's error (sensor noise and latency included), which is what
+``margin`` stands for with the current humans; adding both would keep the robot ``margin`` farther from a
+predicted arm than from a seen one.
 
 Only pairs with ``d < D + band`` get a constraint (farther pairs cannot bind this step). A pair whose distance
 the command cannot change (``L ~ 0``: the human at the fixed base or on a joint axis) stops the robot if it is
@@ -263,7 +264,7 @@ class SafetyController:
         """Constraints ``L u <= S`` from current humans (endpoint velocities ``v_p``, ``v_q``, m/s) and predicted
         (fixed) humans, for the pairs within the band."""
         P = self.params
-        D = P.d_min + P.margin
+        D_cur = P.d_min + P.margin
         robot, spec = robot_capsules(self.model, q, P.tool)
         n_cur = len(humans)
         all_h = humans if predicted is None or len(predicted) == 0 else _concat(humans, predicted)
@@ -276,7 +277,7 @@ class SafetyController:
         min_d = float(res.d[:, :n_cur].min()) if n_cur else math.inf
         # the distance to keep: D from the current humans, d_min from the predicted ones (their radius is their
         # margin: it bounds the prediction error, sensor noise and latency included)
-        D_col = np.full(len(all_h), D)
+        D_col = np.full(len(all_h), D_cur)
         D_col[n_cur:] = P.d_min
         ii, jj = np.nonzero(res.d < D_col[None, :] + P.band)
         if ii.size == 0:
@@ -486,7 +487,9 @@ def _predicted_capsules(pred: Prediction, horizon: float = math.inf) -> CapsuleA
     radius = (r[None, :] + np.asarray(pred.radius)[:H, None]).reshape(-1)
     ok = np.isfinite(p).all(axis=1) & np.isfinite(q).all(axis=1) & np.isfinite(radius)
     if not ok.all():  # a sample the predictor could not fill: left out, as human_capsules leaves out a lost joint
-        return CapsuleArray(p=p[ok], q=q[ok], radius=radius[ok], names=tuple(n for n, k in zip(names, ok) if k))
+        return CapsuleArray(
+            p=p[ok], q=q[ok], radius=radius[ok], names=tuple(n for n, k in zip(names, ok, strict=True) if k)
+        )
     return CapsuleArray(p=p, q=q, radius=radius, names=names)
 
 

@@ -212,7 +212,12 @@ def run_efficiency(
             rows = [r for r in by_group[(2, 1)] if r.trial < cfg.sweep_trials_per_subject]
         t = np.array([r.metrics.completion_time for r in rows])
         sweep_rows.append(
-            {"threshold": th, "trials": len(rows), "completion_time_mean": float(t.mean()), "completion_time_std": float(t.std(ddof=1)) if t.size > 1 else 0.0}
+            {
+                "threshold": th,
+                "trials": len(rows),
+                "completion_time_mean": float(t.mean()),
+                "completion_time_std": float(t.std(ddof=1)) if t.size > 1 else 0.0,
+            }
         )
     conf = asdict(cfg)
     conf["prediction_radius"] = list(radius)
@@ -263,9 +268,10 @@ def format_table(result: EfficiencyResult) -> str:
         )
     if result.sweep:
         lines.append("")
-        lines.append("  threshold sweep (proposed, prediction on): " + ", ".join(
-            f"{r['threshold']:.2f}: {r['completion_time_mean']:.1f} s" for r in result.sweep
-        ))
+        lines.append(
+            "  threshold sweep (proposed, prediction on): "
+            + ", ".join(f"{r['threshold']:.2f}: {r['completion_time_mean']:.1f} s" for r in result.sweep)
+        )
     return "\n".join(lines)
 
 
@@ -300,7 +306,12 @@ def write_report(result: EfficiencyResult, out_dir: str | Path) -> Path:
     if result.sweep:
         ax2 = axes[0, 1]
         th = [r["threshold"] for r in result.sweep]
-        ax2.errorbar(th, [r["completion_time_mean"] for r in result.sweep], [r["completion_time_std"] for r in result.sweep], marker="o")
+        ax2.errorbar(
+            th,
+            [r["completion_time_mean"] for r in result.sweep],
+            [r["completion_time_std"] for r in result.sweep],
+            marker="o",
+        )
         ax2.set_xlabel("threshold")
         ax2.set_ylabel("completion time (s)")
         ax2.set_title("proposed, prediction on")
@@ -308,4 +319,3 @@ def write_report(result: EfficiencyResult, out_dir: str | Path) -> Path:
     fig.savefig(out / "efficiency.png", dpi=120)
     plt.close(fig)
     return path
-

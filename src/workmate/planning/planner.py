@@ -5,8 +5,9 @@ Modes (the paper's H2 "plan recognition" = 0, 1, 2):
 * ``proposed`` (2): the caller passes :meth:`Belief.from_estimate` of plan inference. If the best plan's
   probability reaches the threshold, the buffer is all its remaining robot actions from its matched position, in
   the plan's order: if its head is not ``current``, the robot recovers (Algorithm 1), even when ``current`` is
-  needed later (the person needs the head first). Below it, the robot looks at the best two plans' next robot actions: equal, it does that one; different, it
-  waits, but keeps ``current`` if the best plan still needs it (a tool still needed is not put back on a doubt).
+  needed later (the person needs the head first). Below it, the robot looks at the best two plans' next robot
+  actions: equal, it does that one; different, it waits, but keeps ``current`` if the best plan still needs it
+  (a tool still needed is not put back on a doubt).
   A belief without a second plan, below the threshold, waits the same way.
 * ``oracle`` (1): the same rules; the caller passes :meth:`Belief.certain` of the true plan and step.
 * ``reactive`` (0): no belief; the robot learns of a human action once it is finished and helps within a
