@@ -134,13 +134,18 @@ def test_recover_fires_exactly_when_the_head_changes_while_busy() -> None:
     assert d.execute == "R1" and d.recover
 
 
-def test_disagreement_while_busy_keeps_current_if_the_best_plan_needs_it() -> None:
+def test_disagreement_while_busy_keeps_current_if_either_plan_needs_it() -> None:
     pl = Planner(DESKTOP)
     b = belief({0: 0.45, 1: 0.40}, {0: 3, 1: 3})  # P1 wants R2, P2 wants R3
     keep = pl.step(0.0, b, done=["R1"], current="R3")  # R3 is still in P1's remaining actions
     assert keep.execute == "R3" and keep.buffer == ("R3",) and not keep.recover
     assert "keep R3" in keep.reason
-    b = belief({0: 0.45, 1: 0.40}, {0: 6, 1: 3})  # P1 at H7 only needs R3 (R2 already delivered)
+    # P1 at H7 needs nothing more (R3 delivered); P2 at H7 still needs R2 later: kept on the doubt
+    b = belief({0: 0.45, 1: 0.40}, {0: 6, 1: 3})
+    second = pl.step(0.0, b, done=["R1", "R3"], current="R2")
+    assert second.execute == "R2" and not second.recover
+    # neither needs it (P2 at its last step): dropped
+    b = belief({0: 0.45, 1: 0.40}, {0: 6, 1: 8})
     drop = pl.step(0.0, b, done=["R1", "R3"], current="R2")
     assert drop.execute is None and drop.recover
 

@@ -130,9 +130,9 @@ def test_objects_move_when_the_person_carries_them(trial_p4) -> None:  # type: i
     run(rec, trial_p4, with_positions=False)
     moved = rec._tasks[0].positions["system_fan"]  # P4 fetches the system fan first
     assert np.linalg.norm(moved - SCENE.object_positions["system_fan"]) > 0.1
-    # put down where the wrist is when the *recognized* action ends: the recognition's lag (0.6 s here) moves
-    # that point some way along the next reach (toward the handover point, 0.28 m from the working area here)
-    assert np.linalg.norm(moved - SCENE.working_area) < 0.32
+    # put down where the hand stopped, not where it is when the recognized action ends (0.6 s late here, the
+    # wrist 0.28 m from the working area on its way to the handover point)
+    assert np.linalg.norm(moved - SCENE.working_area) < 0.2
     assert np.allclose(rec._tasks[0].scene_positions["scissors"], SCENE.handover)
     rec.reset()
     assert np.allclose(rec._tasks[0].positions["system_fan"], SCENE.object_positions["system_fan"])

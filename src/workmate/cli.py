@@ -450,22 +450,33 @@ def recognize(
 @app.command()
 def demo(
     out: Annotated[Path, typer.Option(help="Report folder.")] = Path("reports/demo"),
-    trials: Annotated[int, typer.Option(help="Trials per plan and delta.")] = 3,
 ) -> None:
-    """The main job on the built-in desktop assembly (for now: the robustness experiment at a small size)."""
-    from workmate.experiments import robustness as rb
+    """The main job: one desktop-assembly episode with the proposed system, against the reactive robot on the
+    same worker; writes a timeline, the plan posterior, the distance over time, the MCAP log and a summary."""
+    from workmate.demo import run_demo
 
     try:
-        doc = _robustness(rb.RobustnessConfig(trials_per_plan=trials, partial_cost=0.5), False, out)
+        s = run_demo(out)
     except WorkmateError as exc:
         raise _fail(exc) from None
-    ind = doc["independent"]
-    i = ind["delta"].index(-30.0)
+    p, r = s["proposed"], s["reactive"]
+    w = s["worker"]
+    typer.echo(f"Desktop assembly, subject {w['subject']} doing {w['plan']} (seed {w['seed']}):")
+    for name, m in (("proposed", p), ("reactive", r)):
+        typer.echo(
+            f"  {name:<9} done in {m['completion_time']:5.1f} s, waited {m['waiting_time']:4.1f} s for tools, "
+            f"min distance {100 * m['min_distance']:.1f} cm, {m['collisions']} collisions"
+        )
     typer.echo(
-        f"\nAt delta = -30: plan recognition {100 * ind['pr_accuracy'][i]:.1f} % with motion classification "
-        f"{100 * ind['mc_accuracy'][i]:.1f} % (independent errors; paper: above 85 %)."
+        f"  the proposed system is {100 * s['reduction_vs_reactive']:.1f} % faster (paper, over 144 trials: 29.1 %); "
+        f"plan recognition {100 * p['pr_accuracy']:.1f} %, motion classification {100 * p['mc_accuracy']:.1f} %"
     )
-    typer.echo(f"Report: {out / 'robustness.json'} and {out / 'robustness.png'}")
+    for key, name in s["files"].items():
+        if name is None:
+            err.print(f"  {key}: skipped (install the ros extra: pip install 'workmate[ros]')", highlight=False)
+        else:
+            typer.echo(f"  {key}: {out / name}")
+    typer.echo(f"  summary: {out / 'summary.json'}")
 
 
 def main() -> None:

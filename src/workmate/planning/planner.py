@@ -6,8 +6,8 @@ Modes (the paper's H2 "plan recognition" = 0, 1, 2):
   probability reaches the threshold, the buffer is all its remaining robot actions from its matched position, in
   the plan's order: if its head is not ``current``, the robot recovers (Algorithm 1), even when ``current`` is
   needed later (the person needs the head first). Below it, the robot looks at the best two plans' next robot
-  actions: equal, it does that one; different, it waits, but keeps ``current`` if the best plan still needs it
-  (a tool still needed is not put back on a doubt).
+  actions: equal, it does that one; different, it waits, but keeps ``current`` if either of the two still needs
+  it (a tool a likely plan still needs is not put back on a doubt).
   A belief without a second plan, below the threshold, waits the same way.
 * ``oracle`` (1): the same rules; the caller passes :meth:`Belief.certain` of the true plan and step.
 * ``reactive`` (0): no belief; the robot learns of a human action once it is finished and helps within a
@@ -172,7 +172,8 @@ class Planner:
         if a1 == a2:  # lines 16-20: the best two agree on the next action
             what = f"{n1} and {n2} agree on {a1}" if a1 else f"neither {n1} nor {n2} needs another robot action"
             return ((a1,) if a1 else ()), head + what, set()
-        return (), head + f"{n1} wants {a1 or 'nothing'}, {n2} wants {a2 or 'nothing'}: wait", set(rest1)
+        rest2 = self.plans[g2].robot_actions_from(int(b.position[g2]), done)
+        return (), head + f"{n1} wants {a1 or 'nothing'}, {n2} wants {a2 or 'nothing'}: wait", set(rest1) | set(rest2)
 
     # -- reactive --------------------------------------------------------------------------------------
     def _reactive(self, finished: tuple[str, ...], done: Sequence[str]) -> tuple[tuple[str, ...], str, set[str]]:

@@ -23,6 +23,8 @@ passes them to :meth:`step` as ``object_positions``; they replace the tracked po
 
 from __future__ import annotations
 
+from collections import deque
+
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
@@ -45,6 +47,11 @@ WRIST = "wrist_right"
 #: a fraction of a second where the paper's one-element-per-action reference needs the next subtask (see the
 #: robustness experiment in README.md).
 DEFAULT_REFERENCE_RATE_HZ = 10.0
+
+
+#: How far back (s) the recognizer looks for where a carried object was put down (the hand's slowest moment):
+#: longer than the recognition's lag at an action's end (about 0.5 s), shorter than the next action.
+PUT_DOWN_WINDOW = 1.0
 
 
 @dataclass(frozen=True)
@@ -226,6 +233,7 @@ class Recognizer:
         self._classifier.reset()
         self._wrist: FloatArray | None = None
         self._wrist_t = 0.0
+        self._recent: deque[tuple[float, FloatArray, float]] = deque()  # (t, wrist, smoothed speed)
         self._velocity = np.zeros(3)
         for st in self._tasks:
             st.filter.reset()
@@ -282,12 +290,19 @@ class Recognizer:
             a = self.config.velocity_smoothing
             self._velocity = a * self._velocity + (1.0 - a) * raw
         self._wrist, self._wrist_t = wrist, t
+        self._recent.append((t, wrist.copy(), float(np.linalg.norm(self._velocity))))
+        while self._recent and self._recent[0][0] < t - PUT_DOWN_WINDOW:
+            self._recent.popleft()
         return self._velocity
 
     def _track_objects(self, est: TaskEstimate, wrist: FloatArray | None) -> None:
-        """Move an object to the wrist when a reaching action on it ends (the person carried it)."""
+        """Move an object to where the person put it down when a reaching action on it ends (they carried it):
+        the wrist where it was slowest over the last :data:`PUT_DOWN_WINDOW` s. The recognized action ends a
+        little after the true one, when the hand may already be on its way to the next object; the put-down
+        itself is where the hand stopped."""
         st = next(s for s in self._tasks if s.task is est.task)
         now, before = est.corrected_action, st.last_corrected
         st.last_corrected = now
         if before is not None and now != before and before.motion in st.reaching and wrist is not None:
-            st.positions[before.object] = wrist.copy()
+            still = min(self._recent, key=lambda r: r[2]) if self._recent else (0.0, wrist, 0.0)
+            st.positions[before.object] = still[1].copy()

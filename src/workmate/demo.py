@@ -1,0 +1,133 @@
+"""``workmate demo``: one collaborative episode of the desktop assembly, the proposed system against the reactive
+robot on the same worker (subject, plan, seed), and its report folder:
+
+* ``timeline.png``: a Gantt chart of the human and robot actions, proposed above, reactive below;
+* ``posterior.png``: the plan posterior over time (proposed), with the planner's threshold;
+* ``distance.png``: the minimum human-robot distance over time (true capsules), with d_min;
+* ``episode.mcap``: the proposed episode's log (ROS 2 messages; Foxglove, rosbag2), when the ``ros`` extra is
+  installed;
+* ``summary.json``: both episodes' metrics, the decisions and events of the proposed one.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from workmate.episode import Episode, EpisodeConfig, EpisodeResult
+
+#: The demo's worker: subject S1 doing plan P2 (CPU fan, cables, system fan), seed 0.
+SUBJECT, PLAN, SEED = 0, 1, (0, 2026)
+
+
+def run_demo(out: str | Path, subject: int = SUBJECT, plan: int = PLAN) -> dict[str, Any]:
+    """Run both episodes, write the report into ``out`` and return the summary (also in ``summary.json``)."""
+    from workmate.sim import SUBJECTS, load_scene
+    from workmate.task import load_task
+
+    folder = Path(out)
+    folder.mkdir(parents=True, exist_ok=True)
+    task, scene = load_task("desktop_assembly"), load_scene("desktop_cell")
+    worker = SUBJECTS[subject]
+    has_mcap = importlib.util.find_spec("mcap_ros2") is not None
+    mcap = folder / "episode.mcap" if has_mcap else None
+    runs: dict[str, EpisodeResult] = {}
+    for mode in ("proposed", "reactive"):
+        ep = Episode(task, scene, worker, plan, SEED, EpisodeConfig(mode=mode))  # type: ignore[arg-type]
+        runs[mode] = ep.run(mcap=mcap if mode == "proposed" else None)
+    threshold = EpisodeConfig().threshold
+    d_min = EpisodeConfig().safety.d_min
+    _timeline(runs, folder / "timeline.png")
+    _posterior(runs["proposed"], threshold, folder / "posterior.png")
+    _distance(runs, d_min, folder / "distance.png")
+    p, r = runs["proposed"].metrics, runs["reactive"].metrics
+    summary: dict[str, Any] = {
+        "worker": {"subject": worker.name, "plan": task.plans[plan].name, "seed": list(SEED)},
+        "proposed": asdict(p),
+        "reactive": asdict(r),
+        "reduction_vs_reactive": (r.completion_time - p.completion_time) / r.completion_time,
+        "decisions": [
+            {"t": d.t, "buffer": list(d.buffer), "execute": d.execute, "recover": d.recover, "reason": d.reason}
+            for d in runs["proposed"].log.decisions
+        ],
+        "events": [{"t": t, "text": e} for t, e in runs["proposed"].log.events],
+        "files": {
+            "timeline": "timeline.png",
+            "posterior": "posterior.png",
+            "distance": "distance.png",
+            "mcap": "episode.mcap" if has_mcap else None,
+        },
+    }
+    (folder / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return summary
+
+
+def _plt():  # type: ignore[no-untyped-def]
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _timeline(runs: dict[str, EpisodeResult], path: Path) -> None:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(10, 3.6))
+    rows = []
+    for mode in ("proposed", "reactive"):
+        rows += [(f"{mode}: robot", runs[mode].robot), (f"{mode}: human", runs[mode].human)]
+    cmap = plt.get_cmap("tab20")
+    names = sorted({s.action for _, spans in rows for s in spans})
+    color = {n: cmap(i % 20) for i, n in enumerate(names)}
+    for y, (_, spans) in enumerate(rows):
+        for s in spans:
+            ax.barh(y, s.end - s.start, left=s.start, color=color[s.action], edgecolor="k", lw=0.4)
+            if s.end - s.start > 2.0:
+                ax.text((s.start + s.end) / 2, y, s.action, ha="center", va="center", fontsize=7)
+    for mode, y in (("proposed", 1), ("reactive", 3)):
+        t = runs[mode].metrics.completion_time
+        ax.plot([t, t], [y - 0.45, y + 0.45], color="k", lw=1.5)
+    ax.set_yticks(range(len(rows)), [label for label, _ in rows])
+    ax.set_xlabel("time (s)")
+    ax.set_title("who did what: the proposed robot brings tools ahead of time; the reactive one waits to be asked")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def _posterior(run: EpisodeResult, threshold: float, path: Path) -> None:
+    plt = _plt()
+    rows = run.log.recognition
+    t = np.array([r[0] for r in rows])
+    P = np.array([r[6] for r in rows])
+    fig, ax = plt.subplots(figsize=(10, 3.2))
+    for g, name in enumerate(run.log.plans):
+        ax.plot(t, P[:, g], label=name, lw=1.2)
+    ax.axhline(threshold, color="k", ls="--", lw=0.8, label=f"threshold {threshold:.2f}")
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("P(plan | observations)")
+    ax.legend(fontsize=7, ncol=4, loc="center right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def _distance(runs: dict[str, EpisodeResult], d_min: float, path: Path) -> None:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(10, 3.2))
+    for mode, run in runs.items():
+        ax.plot(run.log.t, run.log.distance, label=mode, lw=1.0)
+    ax.axhline(d_min, color="C3", ls="--", lw=0.8, label=f"d_min {d_min:.2f} m")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("min. human-robot distance (m)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
