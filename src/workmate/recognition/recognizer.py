@@ -24,7 +24,6 @@ passes them to :meth:`step` as ``object_positions``; they replace the tracked po
 from __future__ import annotations
 
 from collections import deque
-
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
