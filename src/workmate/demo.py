@@ -67,7 +67,7 @@ def run_demo(out: str | Path, subject: int = SUBJECT, plan: int = PLAN) -> dict[
     return summary
 
 
-def _plt():  # type: ignore[no-untyped-def]
+def _plt() -> Any:
     import matplotlib
 
     matplotlib.use("Agg")
