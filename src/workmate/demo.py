@@ -38,7 +38,7 @@ def run_demo(out: str | Path, subject: int = SUBJECT, plan: int = PLAN) -> dict[
     mcap = folder / "episode.mcap" if has_mcap else None
     runs: dict[str, EpisodeResult] = {}
     for mode in ("proposed", "reactive"):
-        ep = Episode(task, scene, worker, plan, SEED, EpisodeConfig(mode=mode))  # type: ignore[arg-type]
+        ep = Episode(task, scene, worker, plan, SEED, EpisodeConfig(mode=mode))
         runs[mode] = ep.run(mcap=mcap if mode == "proposed" else None)
     threshold = EpisodeConfig().threshold
     d_min = EpisodeConfig().safety.d_min
