@@ -677,6 +677,76 @@ def print_safety(r: PredictionBench) -> None:
     )
 
 
+TARGET_US_LOOP = 2000.0  # the whole loop per control step, the issue's aim (well inside a 33 ms frame)
+
+
+@dataclass(frozen=True)
+class LoopBench:
+    steps: int
+    median_us: float
+    p99_us: float
+    simulated_s: float
+    wall_s: float
+    realtime_factor: float  # simulated seconds per wall-clock second
+    target_us: float
+    median_met: bool
+
+
+def bench_loop(repeats: int) -> LoopBench:
+    """The whole loop of Algorithm 1 per control step (``Episode.step``: worker, arrived frames, recognizer,
+    predictor, planner, efficiency and safety controllers, true distance, log), proposed system with trajectory
+    prediction on, whole desktop-assembly episodes of S1..S8; and simulated seconds per wall-clock second."""
+    from workmate.episode import Episode, EpisodeConfig
+    from workmate.sim import SUBJECTS, load_scene
+
+    task, scene = load_task("desktop_assembly"), load_scene("desktop_cell")
+    clock = time.perf_counter_ns
+    times: list[int] = []
+    sim = wall = 0.0
+    for r in range(repeats):
+        ep = Episode(task, scene, SUBJECTS[r % 8], r % 6, (98, r), EpisodeConfig(), radius=np.full(10, 0.08))
+        gc.collect()
+        t_start = clock()
+        while True:
+            t0 = clock()
+            if not ep.step():
+                break
+            times.append(clock() - t0)
+        wall += (clock() - t_start) / 1e9
+        sim += ep.t
+    us = np.array(times) / 1e3
+    median = float(np.median(us))
+    return LoopBench(
+        steps=len(us),
+        median_us=median,
+        p99_us=float(np.percentile(us, 99)),
+        simulated_s=sim,
+        wall_s=wall,
+        realtime_factor=sim / wall,
+        target_us=TARGET_US_LOOP,
+        median_met=median < TARGET_US_LOOP,
+    )
+
+
+def print_loop(r: LoopBench) -> None:
+    print("\n6. the whole loop (Episode.step, proposed, prediction on) per control step (us), whole episodes")
+    print(
+        table(
+            ["steps timed", "median", "p99", "target", "median met", "simulated s / wall s"],
+            [
+                [
+                    f"{r.steps:,}",
+                    f"{r.median_us:.1f}",
+                    f"{r.p99_us:.1f}",
+                    f"< {r.target_us:,.0f}",
+                    yes_no(r.median_met),
+                    f"{r.realtime_factor:.1f} ({r.simulated_s:.0f} s in {r.wall_s:.1f} s)",
+                ]
+            ],
+        )
+    )
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0] if __doc__ else None)
     parser.add_argument("--quick", action="store_true", help="small frame counts, a few seconds in all (smoke use)")
@@ -740,6 +810,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         safety = bench_safety(1 if args.quick else 3)
     print_safety(safety)
     share_safety.report()
+    with Contention() as share_loop:
+        loop = bench_loop(1 if args.quick else 3)
+    print_loop(loop)
+    share_loop.report()
     elapsed = (dt.datetime.now().astimezone() - started).total_seconds()
     print(f"\ndone in {elapsed:.1f} s")
 
@@ -757,6 +831,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 "recognizer": share_rec.to_dict(),
                 "prediction": share_pred.to_dict(),
                 "safety": share_safety.to_dict(),
+                "loop": share_loop.to_dict(),
             },
             "stream": {"noise": NOISE, "hold_frames": [MIN_HOLD, MAX_HOLD]},
             "targets": {
@@ -769,6 +844,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             "recognizer": asdict(recog),
             "prediction": asdict(pred),
             "safety": asdict(safety),
+            "loop": asdict(loop),
             "elapsed_s": elapsed,
         }
         args.json.parent.mkdir(parents=True, exist_ok=True)

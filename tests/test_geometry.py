@@ -337,3 +337,23 @@ def test_human_and_robot_capsules_end_to_end() -> None:
     assert m.d_min == pytest.approx(0.2)
     assert caps[m.j].name == "hand_right"
     np.testing.assert_allclose(m.n, [0.0, 1.0, 0.0], atol=1e-12)
+
+
+def test_human_capsule_array_matches_human_capsules() -> None:
+    from workmate.control.geometry import human_capsule_array
+    from workmate.sim import SUBJECTS, load_scene, simulate_worker
+    from workmate.task import load_task
+
+    task = load_task("desktop_assembly")
+    tr = simulate_worker(task, task.plans[0], load_scene("desktop_cell"), SUBJECTS[0], 0)
+    for xyz in (tr.xyz[40].copy(), tr.xyz[80].copy()):
+        ref = stack_capsules(human_capsules({n: xyz[k] for k, n in enumerate(tr.joints)}))
+        got = human_capsule_array(tr.joints, xyz)
+        assert got.names == ref.names
+        np.testing.assert_array_equal(got.p, ref.p)
+        np.testing.assert_array_equal(got.q, ref.q)
+        np.testing.assert_array_equal(got.radius, ref.radius)
+        xyz[tr.joints.index("hand_tip_right")] = np.nan  # a lost joint: the hand capsule falls back to "hand"
+        ref = stack_capsules(human_capsules({n: xyz[k] for k, n in enumerate(tr.joints)}))
+        got = human_capsule_array(tr.joints, xyz)
+        assert got.names == ref.names and np.array_equal(got.q, ref.q)

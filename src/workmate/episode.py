@@ -49,12 +49,10 @@ from workmate.control import (
     SafetyController,
     SafetyParams,
     ToolCapsule,
-    human_capsules,
     lr_mate_200id7l,
     robot_capsules,
-    stack_capsules,
 )
-from workmate.control.geometry import CapsuleArray, capsule_distance_matrix
+from workmate.control.geometry import CapsuleArray, capsule_distance_matrix, human_capsule_array
 from workmate.control.robot import RobotModel
 from workmate.errors import ConfigError
 from workmate.perception.frame import PoseFrame
@@ -237,7 +235,7 @@ def calibrated_radius(seed: int = 0, n_subjects: int = 2) -> tuple[float, ...]:
 
 
 def _capsules(joints: tuple[str, ...], xyz: FloatArray) -> CapsuleArray:
-    return stack_capsules(human_capsules({n: xyz[k] for k, n in enumerate(joints)}))
+    return human_capsule_array(joints, xyz)
 
 
 #: ``perturb(episode, t, xyz) -> xyz``: moves the true pose at time ``t`` (s) before anything sees it.

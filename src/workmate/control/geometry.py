@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
@@ -360,3 +361,26 @@ def human_capsules(joints: Mapping[str, npt.ArrayLike], radii: HumanRadii | None
     return tuple(
         Capsule(p=points[a], q=points[b], radius=r, name=name) for name, a, b, r in human_capsule_layout(names, radii)
     )
+
+
+@lru_cache(maxsize=16)
+def _layout_arrays(joint_names: tuple[str, ...]) -> tuple[tuple[str, ...], IntArray, IntArray, FloatArray]:
+    layout = human_capsule_layout(joint_names)
+    return (
+        tuple(r[0] for r in layout),
+        np.array([r[1] for r in layout], dtype=np.intp),
+        np.array([r[2] for r in layout], dtype=np.intp),
+        np.array([r[3] for r in layout]),
+    )
+
+
+def human_capsule_array(joint_names: Sequence[str], xyz: npt.ArrayLike) -> CapsuleArray:
+    """:func:`human_capsules` of one frame given as names and an (J, 3) array (default radii), as a
+    :class:`CapsuleArray`; the same capsules, built by indexing (for a control loop's every step)."""
+    names_t = tuple(joint_names)
+    P = np.asarray(xyz, dtype=np.float64)
+    names, ia, ib, r = _layout_arrays(names_t)
+    p, q = P[ia], P[ib]
+    if not (np.isfinite(p).all() and np.isfinite(q).all()):  # a lost joint: the per-joint rules decide
+        return stack_capsules(human_capsules({n: P[k] for k, n in enumerate(names_t)}))
+    return CapsuleArray(p=p, q=q, radius=r.copy(), names=names)

@@ -69,8 +69,8 @@ import qpsolvers
 from workmate.control.geometry import (
     Capsule,
     CapsuleArray,
+    _layout_arrays,
     capsule_distance_matrix,
-    human_capsule_layout,
     stack_capsules,
 )
 from workmate.control.robot import N_JOINTS, RobotModel
@@ -497,8 +497,5 @@ def _predicted_capsules(pred: Prediction, horizon: float = math.inf) -> CapsuleA
 def _predicted_layout(
     joints: tuple[str, ...], horizon: int
 ) -> tuple[tuple[str, ...], npt.NDArray[np.intp], npt.NDArray[np.intp], FloatArray]:
-    layout = human_capsule_layout(joints)
-    names = tuple(f"{name}@{h}" for h in range(horizon) for name, _, _, _ in layout)
-    ia = np.array([a for _, a, _, _ in layout], dtype=np.intp)
-    ib = np.array([b for _, _, b, _ in layout], dtype=np.intp)
-    return names, ia, ib, np.array([rad for _, _, _, rad in layout])
+    names, ia, ib, r = _layout_arrays(joints)
+    return tuple(f"{name}@{h}" for h in range(horizon) for name in names), ia, ib, r
