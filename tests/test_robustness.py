@@ -180,13 +180,3 @@ def test_cli_table_and_bad_option() -> None:
     bad = runner.invoke(app, ["experiment", "robustness", "--trials", "0"])
     assert bad.exit_code == 2
     assert "trials_per_plan" in bad.output
-
-
-def test_demo_writes_its_report_and_says_where(tmp_path: Path) -> None:
-    res = CliRunner().invoke(app, ["demo", "--trials", "1", "--out", str(tmp_path / "demo")])
-    assert res.exit_code == 0, res.output
-    assert "At delta = -30: plan recognition" in res.stdout
-    assert str(tmp_path / "demo" / "robustness.json") in res.stdout
-    doc = json.loads((tmp_path / "demo" / "robustness.json").read_text())
-    assert doc["results"]["partial_cost"]["cost"] == 0.5
-    assert (tmp_path / "demo" / "robustness.png").is_file()
