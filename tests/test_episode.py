@@ -113,3 +113,22 @@ def test_bad_settings_are_named() -> None:
         EpisodeConfig(threshold=1.5)
     with pytest.raises(ConfigError, match="plan 9"):
         Episode(TASK, SCENE, SUBJECTS[0], 9, 0)
+
+
+def test_episode_command_prints_metrics_and_writes_logs(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    import json
+
+    from typer.testing import CliRunner
+
+    from workmate.cli import app
+
+    log = tmp_path / "ep.json"
+    args = ["episode", "--plan", "P3", "--mode", "oracle", "--no-prediction", "--json", "--log", str(log)]
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 0, res.output
+    m = json.loads(res.stdout)
+    assert m["finished"] and m["deliveries"] == 3
+    doc = json.loads(log.read_text())
+    assert doc["plans"][2] == "P3" and len(doc["t"]) == len(doc["distance"]) > 100
+    bad = CliRunner().invoke(app, ["episode", "--plan", "P9"])
+    assert bad.exit_code == 2 and "P1, P2" in bad.output

@@ -448,6 +448,79 @@ def recognize(
 
 
 @app.command()
+def episode(
+    task: Annotated[str, typer.Option(help="A built-in task or a task file.")] = "desktop_assembly",
+    scene: Annotated[str, typer.Option(help="A built-in scene or a scene file.")] = "desktop_cell",
+    subject: Annotated[str, typer.Option(help="The simulated worker: S1..S8.")] = "S1",
+    plan: Annotated[str, typer.Option(help="The plan the worker follows (a name from `workmate task show`).")] = "P1",
+    mode: Annotated[str, typer.Option(help="Planner: reactive, oracle or proposed.")] = "proposed",
+    prediction: Annotated[bool, typer.Option(help="Trajectory prediction on or off.")] = True,
+    threshold: Annotated[float, typer.Option(help="Algorithm 1's threshold.")] = 0.70,
+    seed: Annotated[int, typer.Option(help="Seed of the worker and the sensor.")] = 0,
+    motion_model: Annotated[Path | None, typer.Option(help="A motion model file (default: the shipped one).")] = None,
+    trajectory_model: Annotated[
+        Path | None, typer.Option(help="A trajectory model file (default: the shipped one).")
+    ] = None,
+    mcap: Annotated[Path | None, typer.Option(help="Write the episode as MCAP (ROS 2 messages) here.")] = None,
+    log: Annotated[Path | None, typer.Option(help="Write the whole episode log as JSON here.")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the metrics as JSON on stdout.")] = False,
+) -> None:
+    """Run one collaborative episode: a simulated worker, the recognizer, the planner and the robot."""
+    from dataclasses import asdict
+
+    from workmate.episode import MODES, Episode, EpisodeConfig
+    from workmate.prediction.network import load_trajectory_model
+    from workmate.recognition.motion import load_motion_model
+    from workmate.sim import SUBJECTS, load_scene
+    from workmate.task import load_task
+
+    try:
+        t = load_task(task)
+        cell = load_scene(scene)
+        by_name = {s.name: s for s in SUBJECTS}
+        if subject not in by_name:
+            raise ConfigError(f"--subject {subject!r}: unknown; allowed: {', '.join(by_name)}")
+        plans = {p.name: p.index for p in t.plans}
+        if plan not in plans:
+            raise ConfigError(f"--plan {plan!r}: task {t.name!r} has no such plan; allowed: {', '.join(plans)}")
+        if mode not in MODES:
+            raise ConfigError(f"--mode {mode!r}: allowed: {', '.join(MODES)}")
+        cfg = EpisodeConfig(mode=mode, prediction=prediction, threshold=threshold)  # type: ignore[arg-type]
+        ep = Episode(
+            t,
+            cell,
+            by_name[subject],
+            plans[plan],
+            (seed,),
+            cfg,
+            motion_model=load_motion_model(motion_model) if motion_model else None,
+            trajectory_model=load_trajectory_model(trajectory_model) if trajectory_model else None,
+        )
+        try:
+            result = ep.run(mcap=mcap)
+        finally:
+            if log is not None:  # also after an interruption: everything up to it
+                log.write_text(json.dumps(ep.log.to_json()) + "\n")
+    except WorkmateError as exc:
+        raise _fail(exc) from None
+    m = result.metrics
+    if as_json:
+        typer.echo(json.dumps(asdict(m), indent=2))
+    else:
+        typer.echo(
+            f"{t.name}, {subject} doing {plan}, {mode} robot, prediction {'on' if prediction else 'off'}: "
+            f"{'done' if m.finished else 'NOT done'} in {m.completion_time:.1f} s, waited {m.waiting_time:.1f} s, "
+            f"{m.deliveries} deliveries, {m.recoveries} recoveries, min distance {100 * m.min_distance:.1f} cm, "
+            f"{m.collisions} collisions"
+        )
+        for d in result.log.decisions:
+            typer.echo(f"  {d.t:6.1f} s  {d.execute or 'wait':<5} {d.reason}")
+    for path, what in ((mcap, "MCAP log"), (log, "episode log")):
+        if path is not None:
+            err.print(f"wrote {what} {path}", highlight=False)
+
+
+@app.command()
 def demo(
     out: Annotated[Path, typer.Option(help="Report folder.")] = Path("reports/demo"),
 ) -> None:

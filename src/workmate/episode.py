@@ -66,6 +66,8 @@ from workmate.task.model import RobotAction, Task
 
 if TYPE_CHECKING:
     from workmate.logs import EpisodeMcapWriter
+    from workmate.prediction.network import TrajectoryModel
+    from workmate.recognition.motion import MotionModel
 
 FloatArray = npt.NDArray[np.float64]
 #: Human joints the robot's logs and the MCAP skeleton carry.
@@ -248,6 +250,8 @@ class Episode:
     ``seed`` (ints): the worker's and the sensor's randomness; the same seed gives the same episode, bit for bit.
     ``change_plan``: (time s, plan index) at which the person switches plans. ``radius``: the predictor's
     uncertainty radius (m per horizon step; None: :func:`calibrated_radius`). ``perturb``: see :data:`Perturb`.
+    ``motion_model``, ``trajectory_model``: the recognizer's and predictor's networks (None: the shipped desktop
+    ones; a task of your own needs its own, see ``workmate train``).
     Use :meth:`run`, or :meth:`step` until it returns False, then :meth:`result`.
     """
 
@@ -264,6 +268,8 @@ class Episode:
         radius: npt.ArrayLike | None = None,
         perturb: Perturb | None = None,
         model: RobotModel | None = None,
+        motion_model: MotionModel | None = None,
+        trajectory_model: TrajectoryModel | None = None,
     ) -> None:
         self.config = cfg = config or EpisodeConfig()
         if not 0 <= plan < len(task.plans):
@@ -294,7 +300,7 @@ class Episode:
             self.recognizer = Recognizer(
                 task,
                 scene.object_positions,
-                default_motion_model(),
+                motion_model if motion_model is not None else default_motion_model(),
                 RecognizerConfig(expected_object_cost=True),
                 handover=scene.handover,
             )
@@ -303,7 +309,8 @@ class Episode:
             from workmate.experiments.prediction import default_trajectory_model
 
             r = np.asarray(calibrated_radius() if radius is None else radius, dtype=np.float64)
-            self.predictor = NetworkPredictor(default_trajectory_model(), DEFAULT_ADAPTATION, radius=r)
+            net = trajectory_model if trajectory_model is not None else default_trajectory_model()
+            self.predictor = NetworkPredictor(net, DEFAULT_ADAPTATION, radius=r)
         self.perturb = perturb
         self._tools = {r.object for r in task.robot_actions.values()}
         joints = self.worker.trial.joints
@@ -358,6 +365,8 @@ class Episode:
         if self.predictor is not None:
             self._pred = self.predictor.predict()
         sc = self.safety.step(self.q, cmd.u_ref, humans, self._pred, t, self.dt, perception_stale=stale)
+        if sc.mode in ("slowing", "stopped") and (not self.log.safety_mode or self.log.safety_mode[-1] != sc.mode):
+            self._event(t, f"safety: {sc.reason}")  # a fail-safe or protective stop begins
         robot, _ = robot_capsules(self.model, self.q, self.config.safety.tool)
         true_humans = _capsules(worker.trial.joints, xyz)
         d = float(capsule_distance_matrix(robot, true_humans).d.min())

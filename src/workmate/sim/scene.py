@@ -9,7 +9,7 @@ for a complete, commented example)::
     robot: {model: fanuc_lrmate200id7l, base: [0.0, 0.70, 0.90], reach: 0.911}
     human: {base: [0.0, -0.15, 0.0], facing: [0.0, 1.0]}     # floor point below the pelvis; horizontal facing
     working_area: [0.0, 0.18, 0.90]                          # centre of the working area, on the table top
-    handover: [0.20, 0.42, 1.00]                             # where the robot presents a tool
+    handover: [0.30, 0.48, 1.00]                             # where the robot presents a tool
     objects:                                                 # every object the task names
       part: {position: [0.36, 0.06, 0.935], area: parts, place: [-0.04, 0.20, 0.935]}
       screwdriver: {position: [-0.4, 0.62, 0.915], area: tools}
