@@ -228,10 +228,12 @@ class SafetyController:
     _v_q: FloatArray | None = None
     _stale_since: float | None = None
     _last_safe: FloatArray | None = None
+    _infeasible: bool = False  # the last step found no feasible command (logged once per episode of it)
 
     def reset(self) -> None:
         self.u_prev = np.zeros(N_JOINTS)
         self._prev_humans, self._prev_t, self._stale_since, self._last_safe = None, None, None, None
+        self._infeasible = False
         self._v_p = self._v_q = None
 
     # -- pieces -------------------------------------------------------------------------------------------------
@@ -394,7 +396,10 @@ class SafetyController:
         lb, ub = self.box(q_, dt)
         u, n_active, relaxed = self.project(ur, c, lb, ub)
         if u is None:
-            logger.warning("safety: no feasible command at t=%.3f s; stopping", t)
+            if not self._infeasible:  # once when it begins, not every step it lasts
+                # info, not warning: a protective stop beside a person is part of normal operation (the
+                # command's mode and reason say so at every step, and an Episode logs it as an event)
+                logger.info("safety: no feasible command at t=%.3f s; stopping", t)
             u = self._stop(q_, dt)
             mode: Mode = "stopped"
             reason = "safety constraints infeasible, no command can help: stopping"
@@ -404,6 +409,7 @@ class SafetyController:
             mode, reason = "projected", f"{n_active} safety constraint(s) active"
         else:
             mode, reason = "free", "no active constraint"
+        self._infeasible = mode == "stopped"
         self.u_prev = u
         self._last_safe = u
         phi = float(np.max(c.phi0 + c.L @ u)) if c.S.size else -math.inf  # phi(u) = phi0 + L u
