@@ -197,3 +197,25 @@ def test_step_code_accepts_unknown_as_minus_one_and_rejects_out_of_range() -> No
     assert unknown.distance[0] == pytest.approx(0.5)  # one of two frames mismatched
     with pytest.raises(UnknownActionError, match="outside task"):
         pi.step_code((len(DESKTOP.motions), 0))
+
+
+@pytest.mark.parametrize("partial", [1.0, 0.5])
+def test_expected_object_cost(partial: float) -> None:
+    """With an object posterior, each frame costs its expectation: a one-hot posterior is the plain code, and a
+    posterior split between two objects costs the mixture of their rows."""
+    cfg = PlanInferenceConfig(partial_cost=partial)
+    m = DESKTOP.motion_index["receiving"]
+    a, b = DESKTOP.object_index["screwdriver_a"], DESKTOP.object_index["scissors"]
+    n_o = len(DESKTOP.objects)
+    one_hot = np.eye(n_o)[a]
+    plain, soft = PlanInference(DESKTOP, cfg), PlanInference(DESKTOP, cfg)
+    for _ in range(5):
+        e1, e2 = plain.step_code((m, a)), soft.step_code((m, a), one_hot)
+    np.testing.assert_allclose(e1.distance, e2.distance)
+    mix = np.zeros(n_o)
+    mix[[a, b]] = 0.5
+    pi = PlanInference(DESKTOP, cfg)
+    expected = 0.5 * pi.local_cost(("receiving", "screwdriver_a")) + 0.5 * pi.local_cost(("receiving", "scissors"))
+    np.testing.assert_allclose(pi._expected_cost(m, mix), expected)
+    with pytest.raises(ConfigError, match="object_posterior"):
+        pi.step_code((m, a), np.full(n_o, np.nan))

@@ -59,7 +59,13 @@ from workmate.perception.frame import PoseFrame
 from workmate.planning import Belief, Decision, Planner, PlannerConfig
 from workmate.planning.planner import Mode
 from workmate.prediction import DEFAULT_ADAPTATION, NetworkPredictor, Prediction
-from workmate.recognition.recognizer import RecognitionStep, Recognizer, RecognizerConfig
+from workmate.recognition.plan_inference import PlanInferenceConfig
+from workmate.recognition.recognizer import (
+    DEFAULT_REFERENCE_RATE_HZ,
+    RecognitionStep,
+    Recognizer,
+    RecognizerConfig,
+)
 from workmate.sim import KinectConfig, OnlineWorker, Scene
 from workmate.sim.worker import Subject
 from workmate.task.model import RobotAction, Task
@@ -70,7 +76,13 @@ if TYPE_CHECKING:
     from workmate.recognition.motion import MotionModel
 
 FloatArray = npt.NDArray[np.float64]
-#: Human joints the robot's logs and the MCAP skeleton carry.
+#: Plan inference's cost of a frame whose motion matches a reference action but whose object does not (the
+#: paper's is 1, as for a frame that matches nothing). In the loop the person often waits, still, for a tool,
+#: and a still hand says nothing of which tool; with 1, a long wait on the nearest object's evidence drags the
+#: alignment to another plan's step with that object.
+PARTIAL_COST = 0.5
+#: A tool farther than this (m) from the handover point, after the robot set it down there, has been taken.
+TAKEN_AWAY = 0.05
 MODES: tuple[str, ...] = ("reactive", "oracle", "proposed")
 
 
@@ -301,7 +313,10 @@ class Episode:
                 task,
                 scene.object_positions,
                 motion_model if motion_model is not None else default_motion_model(),
-                RecognizerConfig(expected_object_cost=True),
+                RecognizerConfig(
+                    plan=PlanInferenceConfig(reference_rate_hz=DEFAULT_REFERENCE_RATE_HZ, partial_cost=PARTIAL_COST),
+                    expected_object_cost=True,
+                ),
                 handover=scene.handover,
             )
         self.predictor: NetworkPredictor | None = None
@@ -420,7 +435,7 @@ class Episode:
             motion, obj = str(sensed.motion[kf]), str(sensed.object[kf])
             if self.recognizer is not None:
                 frame = PoseFrame(t=float(sensed.t[kf]), joints=sensed.joints, xyz=xyz, valid=sensed.valid[kf].copy())
-                positions = {o: p[kf] for o, p in sensed.object_positions.items() if o not in self._tools}
+                positions = self._object_positions(kf)
                 out = self.recognizer.step(frame, positions)
                 if out is not None:
                     self._estimate = out
@@ -443,6 +458,18 @@ class Episode:
         stale = t - float(sensed.arrival_t[k_valid]) > self.config.stale_after
         xyz = self._seen[min(k_valid, k)] + sensed.xyz[k_valid] - sensed.true_xyz[k_valid]
         return _capsules(sensed.joints, xyz), stale
+
+    def _object_positions(self, kf: int) -> dict[str, FloatArray]:
+        """What the perception module reports of the objects at frame ``kf``: the simulator's positions of the
+        parts and of every tool the person has taken; a tool not taken yet is where the person will receive it,
+        at the handover point (the robot brings it there). Reporting it in the tool area would make the nearest
+        tool look like the one a waiting person wants."""
+        out = {}
+        handover = self.scene.handover
+        for o, p in self.worker.sensed.object_positions.items():
+            taken = o in self.worker.ready and float(np.linalg.norm(p[kf] - handover)) > TAKEN_AWAY
+            out[o] = p[kf] if o not in self._tools or taken else handover
+        return out
 
     def _belief(self, t: float) -> Belief | None:
         mode = self.config.mode

@@ -75,6 +75,12 @@ class RecognizerConfig:
     #: likely object (False, the paper's). The closed loop uses True: a person waiting, still, for a tool that
     #: is not there yet gives no evidence of which tool, and the arg-max object would then pick one at random.
     expected_object_cost: bool = False
+    #: With ``expected_object_cost``: a reaching motion whose wrist moved less than this (m/s) net over the last
+    #: :data:`PUT_DOWN_WINDOW` s gives no evidence of its object (every candidate weighs alike). 0.1 m/s: a reach
+    #: covers 0.3-0.5 m in about a second; Kinect noise (1.5 cm per axis) moves a still wrist's net displacement
+    #: by about 3 cm. The frame-to-frame velocity cannot tell: smoothed, a still wrist's reads 0.16-0.52 m/s
+    #: (10th-90th percentile, measured on a simulated waiting worker), a moving one's 0.19-0.78 m/s.
+    still_speed: float = 0.1
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.velocity_smoothing < 1.0:
@@ -262,9 +268,7 @@ class Recognizer:
             q_task = st.task_motion_posterior(q)
             obj = st.filter.step(q_task, wrist, velocity, st.positions)
             m_idx = int(st.motion_map[int(np.argmax(q))])
-            plan = st.inference.step_code(
-                (m_idx, obj.best), obj.posterior if self.config.expected_object_cost else None
-            )
+            plan = st.inference.step_code((m_idx, obj.best), self._object_evidence(st, m_idx, obj.posterior))
             log_evidence[i] = plan.log_evidence
             estimates.append(TaskEstimate(st.task, obj.posterior, obj.object, (motion, obj.object), plan))
         logit = log_evidence + self._log_task_prior
@@ -280,6 +284,20 @@ class Recognizer:
             task_posterior=task_posterior,
             tasks=tuple(estimates),
         )
+
+    def _object_evidence(self, st: _Task, m_idx: int, posterior: FloatArray) -> FloatArray | None:
+        """The object distribution plan inference weighs a frame's cost by (``expected_object_cost`` only): the
+        filter's posterior, except for a reaching motion with the hand still (a person waiting for a tool), which
+        says nothing of its target: then every candidate object of the motion alike."""
+        if not self.config.expected_object_cost:
+            return None
+        if m_idx < 0 or st.task.motions[m_idx] not in st.reaching or len(self._recent) < 2:
+            return posterior
+        (t0, w0, _), (t1, w1, _) = self._recent[0], self._recent[-1]
+        if t1 - t0 < 0.5 * PUT_DOWN_WINDOW or float(np.linalg.norm(w1 - w0)) >= self.config.still_speed * (t1 - t0):
+            return posterior
+        cand = st.filter.candidates[m_idx].astype(np.float64)
+        return cand / cand.sum() if cand.any() else posterior
 
     def _wrist_velocity(self, t: float, wrist: FloatArray | None) -> FloatArray | None:
         if wrist is None:
