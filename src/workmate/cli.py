@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import sys
 from pathlib import Path
 from typing import Annotated, Any
@@ -16,6 +17,9 @@ from workmate.errors import ConfigError, WorkmateError
 
 app = typer.Typer(no_args_is_help=True, add_completion=False, help="Human-robot collaboration on assembly tasks.")
 task_app = typer.Typer(no_args_is_help=True, help="Inspect tasks and their plan libraries.")
+#: Default worker processes of the experiments: the machine's cores.
+CORES = os.cpu_count() or 1
+JOBS_HELP = "Worker processes (default: the machine's cores); the result does not depend on it."
 experiment_app = typer.Typer(no_args_is_help=True, help="Rerun the paper's experiments.")
 train_app = typer.Typer(no_args_is_help=True, help="Train the learned models.")
 app.add_typer(task_app, name="task")
@@ -320,7 +324,7 @@ def experiment_safety(
         100
     ),
     seed: Annotated[int, typer.Option(help="Random seed of the workers, sensor and lunges.")] = 0,
-    jobs: Annotated[int, typer.Option(help="Worker processes (the result does not depend on it).")] = 2,
+    jobs: Annotated[int, typer.Option(help=JOBS_HELP)] = CORES,
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON on stdout.")] = False,
     out: Annotated[Path | None, typer.Option(help="Write safety.json and safety_distance.png here.")] = None,
 ) -> None:
@@ -352,7 +356,7 @@ def experiment_efficiency(
     ] = "",
     sweep_trials: Annotated[int, typer.Option(help="Trials per subject at each sweep threshold.")] = 1,
     seed: Annotated[int, typer.Option(help="Random seed of the workers, their plans and the sensor.")] = 0,
-    jobs: Annotated[int, typer.Option(help="Worker processes (the result does not depend on it).")] = 2,
+    jobs: Annotated[int, typer.Option(help=JOBS_HELP)] = CORES,
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON on stdout.")] = False,
     out: Annotated[Path | None, typer.Option(help="Write efficiency.json and efficiency.png here.")] = None,
 ) -> None:
