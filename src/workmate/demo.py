@@ -81,7 +81,7 @@ def _timeline(runs: dict[str, EpisodeResult], path: Path) -> None:
     fig, ax = plt.subplots(figsize=(10, 3.6))
     rows = []
     for mode in ("proposed", "reactive"):
-        rows += [(f"{mode}: robot", runs[mode].robot), (f"{mode}: human", runs[mode].human)]
+        rows += [(f"{mode}: human", runs[mode].human), (f"{mode}: robot", runs[mode].robot)]
     cmap = plt.get_cmap("tab20")
     names = sorted({s.action for _, spans in rows for s in spans})
     color = {n: cmap(i % 20) for i, n in enumerate(names)}
@@ -90,10 +90,11 @@ def _timeline(runs: dict[str, EpisodeResult], path: Path) -> None:
             ax.barh(y, s.end - s.start, left=s.start, color=color[s.action], edgecolor="k", lw=0.4)
             if s.end - s.start > 2.0:
                 ax.text((s.start + s.end) / 2, y, s.action, ha="center", va="center", fontsize=7)
-    for mode, y in (("proposed", 1), ("reactive", 3)):
+    for mode, y in (("proposed", 0), ("reactive", 2)):
         t = runs[mode].metrics.completion_time
         ax.plot([t, t], [y - 0.45, y + 0.45], color="k", lw=1.5)
     ax.set_yticks(range(len(rows)), [label for label, _ in rows])
+    ax.invert_yaxis()  # proposed on top
     ax.set_xlabel("time (s)")
     ax.set_title("who did what: the proposed robot brings tools ahead of time; the reactive one waits to be asked")
     fig.tight_layout()
