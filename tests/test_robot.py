@@ -273,3 +273,18 @@ def test_validation() -> None:
     robot = lr_mate_200id7l()
     with pytest.raises(ValueError, match="read-only"):
         robot.d[0] = 1.0
+
+
+def test_point_jacobians_match_jacobian_per_link() -> None:
+    model = lr_mate_200id7l()
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        q = rng.uniform(model.limits.q_min, model.limits.q_max)
+        links = rng.integers(0, 7, size=8)
+        local = rng.normal(scale=0.2, size=(8, 3))
+        world = np.array([model.points(q, int(k), p) for k, p in zip(links, local, strict=True)])
+        got = model.point_jacobians(q, links, world)
+        want = np.array([model.jacobian(q, int(k), p) for k, p in zip(links, local, strict=True)])
+        np.testing.assert_allclose(got, want, atol=1e-12)
+    with pytest.raises(ValueError, match="links"):
+        model.point_jacobians(np.zeros(6), [7], np.zeros((1, 3)))

@@ -289,6 +289,20 @@ class RobotModel:
         J[..., k:, :] = 0.0
         return np.asarray(np.swapaxes(J, -1, -2), dtype=np.float64)
 
+    def point_jacobians(self, q: ArrayLike, links: ArrayLike, points: ArrayLike) -> FloatArray:
+        """Positional Jacobians (N, 3, 6), m/rad, of N world points ``points`` (N, 3), m, each fixed on the link
+        ``links[i]`` (index 0..6): :meth:`jacobian` for many points on several links with one forward kinematics."""
+        T_dh = self.dh_frames(q)
+        P = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        k = np.asarray(links, dtype=np.intp).reshape(-1)
+        if k.shape[0] != P.shape[0] or np.any((k < 0) | (k > N_JOINTS)):
+            raise ValueError(f"links: {k.shape[0]} indices in 0..{N_JOINTS} expected, one per point")
+        z = T_dh[:N_JOINTS, :3, 2] * self.joint_sign[:, None]
+        o = T_dh[:N_JOINTS, :3, 3]
+        J = np.cross(z[None], P[:, None, :] - o[None])  # (N, 6, 3)
+        J[np.arange(N_JOINTS)[None, :] >= k[:, None]] = 0.0  # joints after the point's link do not move it
+        return np.asarray(np.swapaxes(J, -1, -2), dtype=np.float64)
+
     # -- limits -------------------------------------------------------------------------------------------------
 
     @property

@@ -290,14 +290,9 @@ class SafetyController:
         s = res.s[ii, jj]
         tt = res.t[ii, jj][:, None]
         v_h = (1.0 - tt) * vp[jj] + tt * vq[jj]
-        local = (1.0 - s)[:, None] * spec.local_p[ii] + s[:, None] * spec.local_q[ii]
-        J = np.zeros((ii.size, 3, N_JOINTS))
-        links = np.array(spec.links)[ii]
-        for link in np.unique(links):
-            sel = np.nonzero(links == link)[0]
-            if link == 0:
-                continue  # the base does not move
-            J[sel] = self.model.jacobian(q, int(link), local[sel])
+        # the robot's closest axis points, in the world, and their Jacobians (one forward kinematics for all)
+        closest = robot.p[ii] + s[:, None] * (robot.q[ii] - robot.p[ii])
+        J = self.model.point_jacobians(q, np.array(spec.links)[ii], closest)
         nJ = np.einsum("mi,mij->mj", n, J)
         nv = np.einsum("mi,mi->m", n, v_h)
         # phi(u) = D^2 - d^2 - k_v (n^T J u - n^T v_h) <= -eta
