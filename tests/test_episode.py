@@ -132,3 +132,13 @@ def test_episode_command_prints_metrics_and_writes_logs(tmp_path) -> None:  # ty
     assert doc["plans"][2] == "P3" and len(doc["t"]) == len(doc["distance"]) > 100
     bad = CliRunner().invoke(app, ["episode", "--plan", "P9"])
     assert bad.exit_code == 2 and "P1, P2" in bad.output
+
+
+def test_loop_faster_than_the_sensor() -> None:
+    """A 60 Hz loop on a 30 Hz sensor: each frame still carries the pose of the step it was captured at."""
+    cfg = EpisodeConfig(mode="oracle", prediction=False, control_hz=60.0, time_limit=150.0)
+    ep = Episode(TASK, SCENE, SUBJECTS[2], 4, (4, 9), cfg)
+    r = ep.run()
+    assert r.metrics.finished and r.metrics.deliveries == 3 and r.metrics.collisions == 0
+    assert np.allclose(np.diff(r.log.t), 1 / 60)
+    assert ep._step_at(1.0) == 60

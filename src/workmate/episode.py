@@ -423,7 +423,7 @@ class Episode:
     def _perceive(self, t: float) -> tuple[CapsuleArray | None, bool]:
         """Feed the frames that have arrived by ``t`` to the recognizer and predictor; the latest valid frame's
         capsules and whether it is stale."""
-        sensed, k = self.worker.sensed, self.k
+        sensed = self.worker.sensed
         k_new = self._k_frame
         while k_new + 1 < len(sensed) and sensed.arrival_t[k_new + 1] <= t + 1e-9:
             k_new += 1
@@ -431,7 +431,7 @@ class Episode:
             if sensed.dropped[kf]:
                 continue
             # a frame's sensor error (measured - true) on the pose used at its capture
-            xyz = self._seen[min(kf, k)] + sensed.xyz[kf] - sensed.true_xyz[kf]
+            xyz = self._seen[self._step_at(sensed.t[kf])] + sensed.xyz[kf] - sensed.true_xyz[kf]
             motion, obj = str(sensed.motion[kf]), str(sensed.object[kf])
             if self.recognizer is not None:
                 frame = PoseFrame(t=float(sensed.t[kf]), joints=sensed.joints, xyz=xyz, valid=sensed.valid[kf].copy())
@@ -456,8 +456,13 @@ class Episode:
         if k_valid < 0:
             return None, True
         stale = t - float(sensed.arrival_t[k_valid]) > self.config.stale_after
-        xyz = self._seen[min(k_valid, k)] + sensed.xyz[k_valid] - sensed.true_xyz[k_valid]
+        xyz = self._seen[self._step_at(sensed.t[k_valid])] + sensed.xyz[k_valid] - sensed.true_xyz[k_valid]
         return _capsules(sensed.joints, xyz), stale
+
+    def _step_at(self, t_capture: float) -> int:
+        """The control step whose pose a frame captured at ``t_capture`` (s) saw (the sensor and the loop may run
+        at different rates)."""
+        return min(int(round(float(t_capture) * self.config.control_hz)), self.k)
 
     def _object_positions(self, kf: int) -> dict[str, FloatArray]:
         """What the perception module reports of the objects at frame ``kf``: the simulator's positions of the
