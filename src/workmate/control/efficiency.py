@@ -561,8 +561,8 @@ class EfficiencyController:
         self._run = _Running(None, [_Phase("hold", hold=hold)])
 
     def rest(self) -> None:
-        """Go back to the rest configuration (through :meth:`_tuck`'s motion); e.g. when an action is dropped
-        before its tool was grasped."""
+        """Go straight back to the rest configuration, e.g. when an action is dropped before its tool was
+        grasped (the robot is then on its side of the table, between rest and the tool area)."""
         self._run = _Running(None, [_Phase("return", self.q_rest.copy(), target=self.tcp(self.q_rest))])
 
     def handed_over(self) -> None:
