@@ -78,9 +78,8 @@ class RecognizerConfig:
     #: With ``expected_object_cost``: a reaching motion whose wrist moved less than this (m/s) net over the last
     #: :data:`PUT_DOWN_WINDOW` s gives no evidence of its object (every candidate weighs alike). 0.1 m/s: a reach
     #: covers 0.3-0.5 m in about a second, while Kinect noise (1.5 cm per axis, on both frames compared) gives a
-    #: still wrist a net displacement of about 3-4 cm. The frame-to-frame velocity cannot tell: smoothed, a
-    #: still wrist's reads 0.16-0.52 m/s (10th-90th percentile, measured on a simulated waiting worker), a
-    #: moving one's 0.19-0.78 m/s.
+    #: still wrist a net displacement of about 3-4 cm. The frame-to-frame velocity cannot tell: even smoothed,
+    #: the noise alone makes a still wrist's read a few tenths of a m/s, as slow as a moving one's.
     still_speed: float = 0.1
 
     def __post_init__(self) -> None:

@@ -35,7 +35,7 @@ working_area: [0.00, 0.18, 0.90]
 # right front, 0.37 m horizontally from the robot base axis, and about 0.66 m from the worker's right shoulder, a
 # comfortable reach with the arm nearly outstretched (assumed). Chosen among candidate points by six simulated
 # safety-loop trials each (trajectory prediction off; first compared on S1..S6, then confirmed on six validation
-# subjects, none of S1..S8: minimum distance 0.10 m, 18 of 18 deliveries) so that the robot setting a tool down there keeps clear of a
+# subjects, none of S1..S8; a one-off study, not a project command) so that the robot setting a tool down there keeps clear of a
 # person working at the chassis by more than d_min + the largest calibrated prediction radius (0.10 + 0.13 m),
 # and the person's hand at the tool keeps clear of the robot's fixed base. Earlier points, 0.3 m nearer the
 # working area or nearer the base, left the robot hovering at that boundary or the hand within 2 cm of the base;
