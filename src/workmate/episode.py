@@ -176,8 +176,8 @@ class EpisodeLog:
 
 
 @dataclass(frozen=True)
-class HumanSpan:
-    """One human action: ``action`` from ``start`` to ``end`` (s)."""
+class Span:
+    """One action (a human's or the robot's): ``action`` from ``start`` to ``end`` (s)."""
 
     action: str
     start: float
@@ -214,8 +214,8 @@ class EpisodeMetrics:
 class EpisodeResult:
     metrics: EpisodeMetrics
     log: EpisodeLog
-    human: tuple[HumanSpan, ...]
-    robot: tuple[HumanSpan, ...]  # robot actions: (name, start, end)
+    human: tuple[Span, ...]
+    robot: tuple[Span, ...]
 
 
 def robot_for(scene: Scene) -> RobotModel:
@@ -246,10 +246,6 @@ def calibrated_radius(seed: int = 0, n_subjects: int = 2) -> tuple[float, ...]:
     ]
     r = calibrate_radius(lambda: NetworkPredictor(model, DEFAULT_ADAPTATION), episodes, stride=3)
     return tuple(float(x) for x in r)
-
-
-def _capsules(joints: tuple[str, ...], xyz: FloatArray) -> CapsuleArray:
-    return human_capsule_array(joints, xyz)
 
 
 #: ``perturb(episode, t, xyz) -> xyz``: moves the true pose at time ``t`` (s) before anything sees it.
@@ -383,7 +379,7 @@ class Episode:
         if sc.mode in ("slowing", "stopped") and (not self.log.safety_mode or self.log.safety_mode[-1] != sc.mode):
             self._event(t, f"safety: {sc.reason}")  # a fail-safe or protective stop begins
         robot, _ = robot_capsules(self.model, self.q, self.config.safety.tool)
-        true_humans = _capsules(worker.trial.joints, xyz)
+        true_humans = human_capsule_array(worker.trial.joints, xyz)
         d = float(capsule_distance_matrix(robot, true_humans).d.min())
         contact = d <= 0.0
         self._collisions += contact and not self._in_contact
@@ -457,7 +453,7 @@ class Episode:
             return None, True
         stale = t - float(sensed.arrival_t[k_valid]) > self.config.stale_after
         xyz = self._seen[self._step_at(sensed.t[k_valid])] + sensed.xyz[k_valid] - sensed.true_xyz[k_valid]
-        return _capsules(sensed.joints, xyz), stale
+        return human_capsule_array(sensed.joints, xyz), stale
 
     def _step_at(self, t_capture: float) -> int:
         """The control step whose pose a frame captured at ``t_capture`` (s) saw (the sensor and the loop may run
@@ -610,8 +606,6 @@ class Episode:
             safety_modified_time=float(np.isin(modes, ("projected", "evading")).sum()) * self.dt,
             safety_stopped_time=float(np.isin(modes, ("slowing", "stopped")).sum()) * self.dt,
         )
-        human = tuple(
-            HumanSpan(a, tm.start, tm.end) for a, tm in zip(trial.actions_followed, trial.timings, strict=True)
-        )
-        robot = tuple(HumanSpan(n, s, e if math.isfinite(e) else self.t) for n, s, e in self._spans)
+        human = tuple(Span(a, tm.start, tm.end) for a, tm in zip(trial.actions_followed, trial.timings, strict=True))
+        robot = tuple(Span(n, s, e if math.isfinite(e) else self.t) for n, s, e in self._spans)
         return EpisodeResult(metrics, log, human, robot)
