@@ -490,9 +490,11 @@ class RecognizerResult:
 def bench_recognizer(repeats: int) -> RecognizerResult:
     """Per-frame cost of ``Recognizer.step`` (cleaning, features, LSTM, object filter, plan inference) on simulated
     desktop-assembly trials as the Kinect model delivers them, with the default configuration."""
-    from workmate.experiments.recognition import default_motion_model, simulate_sensed
+    from workmate.recognition.motion import default_motion_model
     from workmate.recognition.recognizer import Recognizer
-    from workmate.sim import SUBJECTS, KinectConfig, load_scene
+    from workmate.scene import load_scene
+    from workmate.sim import SUBJECTS, KinectConfig
+    from workmate.sim.trials import simulate_sensed
 
     task, scene = load_task("desktop_assembly"), load_scene("desktop_cell")
     rec = Recognizer(task, scene.object_positions, default_motion_model(), handover=scene.handover)
@@ -558,10 +560,11 @@ def bench_prediction(repeats: int) -> PredictionBench:
     """Per-frame cost of the adapted network predictor (observe, predict, and the RLS-PAA update when a target
     window completes), on simulated Kinect frames of the desktop task; the median is over the frames that
     made one prediction and one adaptation step."""
-    from workmate.experiments.prediction import default_trajectory_model
-    from workmate.experiments.recognition import simulate_sensed
     from workmate.prediction import DEFAULT_ADAPTATION, LabeledTrajectory, NetworkPredictor
-    from workmate.sim import SUBJECTS, KinectConfig, load_scene
+    from workmate.prediction.network import default_trajectory_model
+    from workmate.scene import load_scene
+    from workmate.sim import SUBJECTS, KinectConfig
+    from workmate.sim.trials import simulate_sensed
 
     task, scene = load_task("desktop_assembly"), load_scene("desktop_cell")
     model = default_trajectory_model()
@@ -611,10 +614,10 @@ def bench_safety(repeats: int) -> PredictionBench:
     from workmate.control import EfficiencyController, SafetyController, human_capsules, stack_capsules
     from workmate.episode import robot_for
     from workmate.experiments import safety as sf
-    from workmate.experiments.prediction import default_trajectory_model
-    from workmate.experiments.recognition import simulate_sensed
     from workmate.prediction import DEFAULT_ADAPTATION, LabeledTrajectory, NetworkPredictor
+    from workmate.prediction.network import default_trajectory_model
     from workmate.sim import SUBJECTS, KinectConfig
+    from workmate.sim.trials import simulate_sensed
 
     task, scene = sf._setup()
     model = robot_for(scene)
@@ -697,7 +700,8 @@ def bench_loop(repeats: int) -> LoopBench:
     predictor, planner, efficiency and safety controllers, true distance, log), proposed system with trajectory
     prediction on, whole desktop-assembly episodes of S1..S8; and simulated seconds per wall-clock second."""
     from workmate.episode import Episode, EpisodeConfig
-    from workmate.sim import SUBJECTS, load_scene
+    from workmate.scene import load_scene
+    from workmate.sim import SUBJECTS
 
     task, scene = load_task("desktop_assembly"), load_scene("desktop_cell")
     clock = time.perf_counter_ns

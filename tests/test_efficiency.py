@@ -14,7 +14,7 @@ from workmate.control.efficiency import (
 )
 from workmate.control.robot import lr_mate_200id7l
 from workmate.errors import ConfigError
-from workmate.sim.scene import load_scene
+from workmate.scene.model import load_scene
 from workmate.task.model import RobotAction
 
 SCENE = load_scene("desktop_cell")

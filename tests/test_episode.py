@@ -9,7 +9,8 @@ import pytest
 
 from workmate.episode import Episode, EpisodeConfig, EpisodeResult
 from workmate.errors import ConfigError
-from workmate.sim import SUBJECTS, KinectConfig, load_scene
+from workmate.scene import load_scene
+from workmate.sim import SUBJECTS, KinectConfig
 from workmate.task import load_task
 
 TASK, SCENE = load_task("desktop_assembly"), load_scene("desktop_cell")

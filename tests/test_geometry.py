@@ -341,7 +341,8 @@ def test_human_and_robot_capsules_end_to_end() -> None:
 
 def test_human_capsule_array_matches_human_capsules() -> None:
     from workmate.control.geometry import human_capsule_array
-    from workmate.sim import SUBJECTS, load_scene, simulate_worker
+    from workmate.scene import load_scene
+    from workmate.sim import SUBJECTS, simulate_worker
     from workmate.task import load_task
 
     task = load_task("desktop_assembly")

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from workmate.errors import ConfigError
-from workmate.sim import SUBJECTS, OnlineWorker, load_scene
+from workmate.scene import load_scene
+from workmate.sim import SUBJECTS, OnlineWorker
 from workmate.sim.online import POSTURE_LOOKAHEAD
 from workmate.task import load_task
 

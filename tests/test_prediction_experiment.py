@@ -11,14 +11,15 @@ from typer.testing import CliRunner
 
 from workmate.cli import app
 from workmate.experiments import prediction as pr
-from workmate.experiments.recognition import training_subjects
 from workmate.prediction import NetworkPredictor, RLSConfig, load_trajectory_model
+from workmate.prediction.network import default_trajectory_model
+from workmate.sim.trials import training_subjects
 
 runner = CliRunner()
 
 
 def test_the_shipped_trajectory_model_is_the_documented_one() -> None:
-    model = pr.default_trajectory_model()
+    model = default_trajectory_model()
     assert model.hidden == (40, 40, 40)  # the paper's choice: 3 layers of 40 units
     assert model.spec.rate == 10.0 and model.spec.history == 10 and model.spec.horizon == 10  # 1 s -> 1 s
     assert model.info["seed"] == 0 and "none of S1..S8" in str(model.info["description"])
@@ -26,7 +27,7 @@ def test_the_shipped_trajectory_model_is_the_documented_one() -> None:
 
 def test_rls_choice_and_evaluation_on_a_small_set() -> None:
     cfg = pr.PredictionConfig(eval_trials_per_subject=1)
-    model = pr.default_trajectory_model()
+    model = default_trajectory_model()
     episodes = pr._episodes(cfg, training_subjects(2, np.random.default_rng(5), "X"), 1, 9)
     rls = pr.choose_rls(model, episodes[:1], stride=3)
     assert (rls.lam, rls.F0) in pr.RLS_GRID
@@ -70,9 +71,10 @@ def test_cli_train_trajectory_smoke(tmp_path: Path) -> None:
 
 
 def test_cli_train_trajectory_from_recordings(tmp_path: Path) -> None:
-    from workmate.experiments.recognition import simulate_sensed
     from workmate.perception.files import Recording, save_recording
-    from workmate.sim import SUBJECTS, KinectConfig, load_scene
+    from workmate.scene import load_scene
+    from workmate.sim import SUBJECTS, KinectConfig
+    from workmate.sim.trials import simulate_sensed
     from workmate.task import load_task
 
     task, scene = load_task("desktop_assembly"), load_scene("desktop_cell")

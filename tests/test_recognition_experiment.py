@@ -14,8 +14,9 @@ from workmate.experiments import card_task as ct
 from workmate.experiments import recognition as rc
 from workmate.perception.card_task import find_card_task_data
 from workmate.perception.files import Recording, save_recording
-from workmate.recognition.motion import load_motion_model
-from workmate.sim import SUBJECTS, KinectConfig, load_scene
+from workmate.recognition.motion import default_motion_model, load_motion_model
+from workmate.scene import load_scene
+from workmate.sim import SUBJECTS, KinectConfig
 from workmate.task import load_task
 
 runner = CliRunner()
@@ -31,7 +32,7 @@ def test_training_subjects_are_new_people_within_the_built_in_ranges() -> None:
 
 
 def test_the_shipped_model_is_the_documented_one() -> None:
-    model = rc.default_motion_model()
+    model = default_motion_model()
     assert model.motions == load_task("desktop_assembly").motions
     assert model.hidden == 60  # the paper's choice
     assert model.info["seed"] == 0 and "none of S1..S8" in str(model.info["description"])

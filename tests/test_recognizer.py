@@ -10,11 +10,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from workmate.errors import ConfigError
-from workmate.experiments.recognition import default_motion_model, simulate_sensed
 from workmate.perception.features import FULL_FEATURES, WRIST_FEATURES
 from workmate.perception.frame import JOINTS, PoseFrame
+from workmate.recognition.motion import default_motion_model
 from workmate.recognition.recognizer import Recognizer, RecognizerConfig, feature_spec_from_names
-from workmate.sim import SUBJECTS, KinectConfig, load_scene
+from workmate.scene import load_scene
+from workmate.sim import SUBJECTS, KinectConfig
+from workmate.sim.trials import simulate_sensed
 from workmate.task import load_task, task_from_dict
 
 TASK = load_task("desktop_assembly")

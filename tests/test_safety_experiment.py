@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from workmate.experiments import safety as S
-from workmate.sim import SUBJECTS, KinectConfig, load_scene
+from workmate.scene import load_scene
+from workmate.sim import SUBJECTS, KinectConfig
 from workmate.task import load_task
 
 

@@ -14,20 +14,8 @@ import yaml
 
 from workmate.errors import ConfigError, WorkmateError
 from workmate.perception.frame import FINGER_JOINTS, JOINTS, PoseFrame
-from workmate.sim import (
-    BUILTIN_SCENES,
-    SUBJECTS,
-    KinectConfig,
-    Scene,
-    SceneFileError,
-    Subject,
-    WorkerTrial,
-    load_scene,
-    scene_from_dict,
-    sense,
-    simulate_worker,
-    subject_by_name,
-)
+from workmate.scene import BUILTIN_SCENES, Scene, SceneFileError, load_scene, scene_from_dict
+from workmate.sim import SUBJECTS, KinectConfig, Subject, WorkerTrial, sense, simulate_worker, subject_by_name
 from workmate.task import Plan, Task, load_task, task_from_dict
 
 TASK = load_task("desktop_assembly")
@@ -37,7 +25,7 @@ S1 = SUBJECTS[0]
 
 
 def _builtin_scene_dict() -> dict[str, Any]:
-    text = resources.files("workmate.sim").joinpath("builtin", "desktop_cell.yaml").read_text(encoding="utf-8")
+    text = resources.files("workmate.scene").joinpath("builtin", "desktop_cell.yaml").read_text(encoding="utf-8")
     data = yaml.safe_load(text)
     assert isinstance(data, dict)
     return data

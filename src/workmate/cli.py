@@ -401,11 +401,10 @@ def recognize(
     as_json: Annotated[bool, typer.Option("--json", help="Print every frame as JSON on stdout.")] = False,
 ) -> None:
     """Recognize a recording frame by frame: motion, object, action, plan, corrected action."""
-    from workmate.experiments.recognition import default_motion_model
     from workmate.perception.files import load_recording
-    from workmate.recognition.motion import load_motion_model
+    from workmate.recognition.motion import default_motion_model, load_motion_model
     from workmate.recognition.recognizer import Recognizer, RecognizerConfig
-    from workmate.sim.scene import load_scene
+    from workmate.scene.model import load_scene
     from workmate.task import load_task
 
     try:
@@ -475,7 +474,8 @@ def episode(
     from workmate.episode import MODES, Episode, EpisodeConfig
     from workmate.prediction.network import load_trajectory_model
     from workmate.recognition.motion import load_motion_model
-    from workmate.sim import SUBJECTS, load_scene
+    from workmate.scene import load_scene
+    from workmate.sim import SUBJECTS
     from workmate.task import load_task
 
     try:

@@ -27,7 +27,8 @@ SUBJECT, PLAN, SEED = 0, 1, (0, 2026)
 
 def run_demo(out: str | Path, subject: int = SUBJECT, plan: int = PLAN) -> dict[str, Any]:
     """Run both episodes, write the report into ``out`` and return the summary (also in ``summary.json``)."""
-    from workmate.sim import SUBJECTS, load_scene
+    from workmate.scene import load_scene
+    from workmate.sim import SUBJECTS
     from workmate.task import load_task
 
     folder = Path(out)

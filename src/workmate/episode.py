@@ -36,7 +36,6 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from functools import lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -59,6 +58,8 @@ from workmate.perception.frame import PoseFrame
 from workmate.planning import Belief, Decision, Planner, PlannerConfig
 from workmate.planning.planner import Mode
 from workmate.prediction import DEFAULT_ADAPTATION, NetworkPredictor, Prediction
+from workmate.prediction.network import default_trajectory_model
+from workmate.recognition.motion import default_motion_model
 from workmate.recognition.plan_inference import PlanInferenceConfig
 from workmate.recognition.recognizer import (
     DEFAULT_REFERENCE_RATE_HZ,
@@ -66,7 +67,9 @@ from workmate.recognition.recognizer import (
     Recognizer,
     RecognizerConfig,
 )
-from workmate.sim import KinectConfig, OnlineWorker, Scene
+from workmate.scene import Scene
+from workmate.sim import KinectConfig, OnlineWorker
+from workmate.sim.trials import calibrated_radius
 from workmate.sim.worker import Subject
 from workmate.task.model import RobotAction, Task
 
@@ -225,29 +228,6 @@ def robot_for(scene: Scene) -> RobotModel:
     return lr_mate_200id7l(base=T)
 
 
-@lru_cache(maxsize=4)
-def calibrated_radius(seed: int = 0, n_subjects: int = 2) -> tuple[float, ...]:
-    """The default predictor's uncertainty radius (m per horizon step), calibrated (95 %) on simulated validation
-    workers of the desktop assembly (none of S1..S8), with late tools as in the loop."""
-    from workmate.experiments.prediction import default_trajectory_model
-    from workmate.experiments.recognition import LATE_TOOLS, simulate_sensed, training_subjects
-    from workmate.prediction import LabeledTrajectory, calibrate_radius
-    from workmate.sim import load_scene
-    from workmate.task import load_task
-
-    task, scene = load_task("desktop_assembly"), load_scene("desktop_cell")
-    model = default_trajectory_model()
-    subjects = training_subjects(n_subjects, np.random.default_rng([seed, 77]), "V")
-    episodes = [
-        LabeledTrajectory.from_sensed(
-            simulate_sensed(task, scene, s, i % len(task.plans), (seed, 77, i), KinectConfig(), LATE_TOOLS)
-        )
-        for i, s in enumerate(subjects)
-    ]
-    r = calibrate_radius(lambda: NetworkPredictor(model, DEFAULT_ADAPTATION), episodes, stride=3)
-    return tuple(float(x) for x in r)
-
-
 #: ``perturb(episode, t, xyz) -> xyz``: moves the true pose at time ``t`` (s) before anything sees it.
 Perturb = Callable[["Episode", float, FloatArray], FloatArray]
 
@@ -303,8 +283,6 @@ class Episode:
         self.planner = Planner(task, PlannerConfig(cfg.mode, cfg.threshold))
         self.recognizer: Recognizer | None = None
         if cfg.mode == "proposed":
-            from workmate.experiments.recognition import default_motion_model
-
             self.recognizer = Recognizer(
                 task,
                 scene.object_positions,
@@ -317,8 +295,6 @@ class Episode:
             )
         self.predictor: NetworkPredictor | None = None
         if cfg.prediction:
-            from workmate.experiments.prediction import default_trajectory_model
-
             r = np.asarray(calibrated_radius() if radius is None else radius, dtype=np.float64)
             net = trajectory_model if trajectory_model is not None else default_trajectory_model()
             self.predictor = NetworkPredictor(net, DEFAULT_ADAPTATION, radius=r)

@@ -34,7 +34,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from workmate.control.robot import N_JOINTS, RobotModel
 from workmate.errors import ConfigError
-from workmate.sim.scene import Scene
+from workmate.scene.model import Scene
 from workmate.task.model import RobotAction
 
 FloatArray = NDArray[np.float64]

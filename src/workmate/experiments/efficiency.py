@@ -23,10 +23,12 @@ from typing import Any
 
 import numpy as np
 
-from workmate.episode import Episode, EpisodeConfig, EpisodeMetrics, calibrated_radius
+from workmate.episode import Episode, EpisodeConfig, EpisodeMetrics
 from workmate.errors import ConfigError
 from workmate.experiments.parallel import run_jobs
-from workmate.sim import SUBJECTS, Scene, load_scene
+from workmate.scene import Scene, load_scene
+from workmate.sim import SUBJECTS
+from workmate.sim.trials import calibrated_radius
 from workmate.task import load_task
 from workmate.task.model import Task
 

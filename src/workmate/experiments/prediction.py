@@ -30,7 +30,6 @@ import json
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from functools import partial
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -41,6 +40,7 @@ from workmate.prediction.network import (
     LabeledTrajectory,
     TrajectoryModel,
     TrajectorySpec,
+    default_trajectory_model,
     load_trajectory_model,
     make_samples,
     train_trajectory_model,
@@ -61,16 +61,8 @@ from workmate.prediction.predictors import (
 from workmate.prediction.rls import RLSConfig
 
 PREDICTORS = ("constant_position", "constant_velocity", "constant_acceleration", "network", "network_rls")
-DEFAULT_MODEL = "desktop_trajectory.npz"
 #: The upstream card-task paper (arXiv:1909.05089): adaptation lowers the new actor's error by more than 28 %.
 UPSTREAM_ADAPTATION_GAIN = 0.28
-
-
-def default_trajectory_model() -> TrajectoryModel:
-    """The trajectory model shipped in the package (``workmate train trajectory --seed 0``)."""
-    ref = resources.files("workmate.prediction").joinpath("models", DEFAULT_MODEL)
-    with resources.as_file(ref) as path:
-        return load_trajectory_model(path)
 
 
 @dataclass(frozen=True)
@@ -92,9 +84,10 @@ class PredictionConfig:
 def _episodes(
     cfg: PredictionConfig, subjects: Sequence[Any], trials: int, stream: int, late_tools: float = 0.0
 ) -> list[LabeledTrajectory]:
-    """Simulated trials; ``late_tools`` for the training data (see :data:`~.recognition.LATE_TOOLS`)."""
-    from workmate.experiments.recognition import simulate_sensed
-    from workmate.sim import KinectConfig, load_scene
+    """Simulated trials; ``late_tools`` for the training data (see :data:`workmate.sim.trials.LATE_TOOLS`)."""
+    from workmate.scene import load_scene
+    from workmate.sim import KinectConfig
+    from workmate.sim.trials import simulate_sensed
     from workmate.task import load_task
 
     task, scene = load_task("desktop_assembly"), load_scene("desktop_cell")
@@ -118,7 +111,7 @@ def desktop_spec() -> TrajectorySpec:
 
 def train_desktop_trajectory_model(cfg: PredictionConfig | None = None) -> TrajectoryModel:
     """The shipped default: trained on simulated training subjects, chosen on validation subjects."""
-    from workmate.experiments.recognition import LATE_TOOLS, training_subjects
+    from workmate.sim.trials import LATE_TOOLS, training_subjects
 
     cfg = cfg or PredictionConfig()
     rng = np.random.default_rng([cfg.seed, 10])
@@ -262,8 +255,8 @@ Figure = tuple[list[Prediction], LabeledTrajectory]
 
 
 def run_simulated(cfg: PredictionConfig) -> tuple[DataSetResult, Figure]:
-    from workmate.experiments.recognition import training_subjects
     from workmate.sim import SUBJECTS
+    from workmate.sim.trials import training_subjects
 
     model = load_trajectory_model(cfg.model) if cfg.model else default_trajectory_model()
     rng = np.random.default_rng([cfg.seed, 10])

@@ -20,8 +20,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field, fields, replace
-from importlib import resources
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -31,13 +30,13 @@ import numpy.typing as npt
 from workmate.errors import ConfigError
 from workmate.perception.features import FULL_FEATURES, FeatureExtractor, FeatureSpec
 from workmate.perception.stream import GapPolicy, StreamCleaner
-from workmate.recognition.motion import MotionModel, load_motion_model, train_motion_model
+from workmate.recognition.motion import MotionModel, default_motion_model, load_motion_model, train_motion_model
 from workmate.recognition.recognizer import Recognizer, RecognizerConfig
-from workmate.sim.scene import Scene, load_scene
-from workmate.sim.sensor import KinectConfig, SensedTrial, sense
-from workmate.sim.worker import SUBJECTS, Subject, simulate_worker
+from workmate.scene.model import load_scene
+from workmate.sim.sensor import KinectConfig, SensedTrial
+from workmate.sim.trials import LATE_TOOLS, simulate_sensed, training_subjects
+from workmate.sim.worker import SUBJECTS, Subject
 from workmate.task.loader import load_task
-from workmate.task.model import Task
 
 FloatArray = npt.NDArray[np.float64]
 Sequences = list[tuple[FloatArray, npt.NDArray[np.int64]]]
@@ -54,65 +53,6 @@ PAPER_TABLE_I: tuple[tuple[float, float, float, float], ...] = (
     (85.8, 8.8, 90.5, 0.3),
 )
 PAPER_PEARSON_MC_PR = -0.11
-
-DEFAULT_MODEL = "desktop_motion.npz"
-
-
-def default_motion_model() -> MotionModel:
-    """The motion model shipped in the package (trained by ``workmate train motion --seed 0``)."""
-    ref = resources.files("workmate.recognition").joinpath("models", DEFAULT_MODEL)
-    with resources.as_file(ref) as path:
-        return load_motion_model(path)
-
-
-def training_subjects(n: int, rng: np.random.Generator, prefix: str = "T") -> list[Subject]:
-    """``n`` random subjects, each parameter uniform within the range the eight built-in subjects span."""
-    out = []
-    names = [f.name for f in fields(Subject) if f.name != "name"]
-    lo = {k: min(getattr(s, k) for s in SUBJECTS) for k in names}
-    hi = {k: max(getattr(s, k) for s in SUBJECTS) for k in names}
-    for i in range(n):
-        values = {k: float(rng.uniform(lo[k], hi[k])) for k in names}
-        out.append(Subject(name=f"{prefix}{i + 1}", **values))
-    return out
-
-
-#: Without a robot in the loop, each tool is at the handover point this long before the person's hand arrives
-#: there (as a proactive robot would have it); the tool area keeps the others.
-TOOL_LEAD_S = 1.0
-
-
-#: Training data for the closed loop: the share of tools that come late, and how late (s, uniform). In the loop
-#: the robot is often slower than the person (a delivery takes ~15 s, a human step a few s), and the person
-#: waits where they are, still, for the tool: the models must have seen such waits.
-LATE_TOOLS = 0.5
-LATE_BY = (1.0, 20.0)
-
-
-def simulate_sensed(
-    task: Task,
-    scene: Scene,
-    subject: Subject,
-    plan_index: int,
-    seed: Sequence[int],
-    kinect: KinectConfig,
-    late_tools: float = 0.0,
-) -> SensedTrial:
-    """One simulated trial as the Kinect sees it (deterministic in ``seed``). Each tool is ready
-    :data:`TOOL_LEAD_S` before the person's hand arrives, except, with probability ``late_tools``, a tool that
-    comes :data:`LATE_BY` late, the person waiting for it where they are."""
-    rng = np.random.default_rng(list(seed))
-    delays = np.random.default_rng([*seed, 5])
-
-    def ready(tool: str, t: float) -> float:
-        late = late_tools > 0 and delays.random() < late_tools
-        return t + float(delays.uniform(*LATE_BY)) if late else t - TOOL_LEAD_S
-
-    trial = simulate_worker(
-        task, task.plans[plan_index], scene, subject, rng, robot_ready=ready, wait_before_reach=late_tools > 0
-    )
-    return sense(trial, kinect, rng)
-
 
 def labelled_features(
     sensed: SensedTrial, motions: Sequence[str], spec: FeatureSpec, policy: GapPolicy | None = None

@@ -38,10 +38,12 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from workmate.episode import Episode, EpisodeConfig, calibrated_radius
+from workmate.episode import Episode, EpisodeConfig
 from workmate.errors import ConfigError
 from workmate.experiments.parallel import run_jobs
-from workmate.sim import SUBJECTS, KinectConfig, Scene, load_scene
+from workmate.scene import Scene, load_scene
+from workmate.sim import SUBJECTS, KinectConfig
+from workmate.sim.trials import calibrated_radius
 from workmate.task import load_task
 from workmate.task.model import Task
 

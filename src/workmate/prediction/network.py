@@ -44,6 +44,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
+from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
 
@@ -901,3 +902,14 @@ def _check_metadata(meta: dict[str, Any], error: Any) -> None:
     for name, kind in fields_.items():
         if not isinstance(spec[name], kind) or isinstance(spec[name], bool):
             raise error(f"metadata: spec: {name!r} is {spec[name]!r}, of the wrong JSON type")
+
+
+#: The trajectory model shipped in the package (``workmate/prediction/models/``).
+DEFAULT_TRAJECTORY_MODEL = "desktop_trajectory.npz"
+
+
+def default_trajectory_model() -> TrajectoryModel:
+    """The trajectory model shipped in the package (trained by ``workmate train trajectory --seed 0``)."""
+    ref = resources.files("workmate.prediction").joinpath("models", DEFAULT_TRAJECTORY_MODEL)
+    with resources.as_file(ref) as path:
+        return load_trajectory_model(path)

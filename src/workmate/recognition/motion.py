@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
+from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -565,3 +566,14 @@ def load_motion_model(path: str | Path) -> MotionModel:
         )
     except MotionModelError as exc:
         raise error(str(exc)) from exc
+
+
+#: The motion model shipped in the package (``workmate/recognition/models/``).
+DEFAULT_MOTION_MODEL = "desktop_motion.npz"
+
+
+def default_motion_model() -> MotionModel:
+    """The motion model shipped in the package (trained by ``workmate train motion --seed 0``)."""
+    ref = resources.files("workmate.recognition").joinpath("models", DEFAULT_MOTION_MODEL)
+    with resources.as_file(ref) as path:
+        return load_motion_model(path)

@@ -25,7 +25,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from workmate.errors import ConfigError
-from workmate.sim.scene import Scene
+from workmate.scene.model import Scene
 from workmate.sim.sensor import KinectConfig, SensedTrial, sense
 from workmate.sim.worker import Subject, WorkerTrial, simulate_worker
 from workmate.task.model import Plan, Task

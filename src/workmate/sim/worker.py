@@ -53,7 +53,7 @@ from scipy.signal import fftconvolve
 
 from workmate.errors import ConfigError
 from workmate.perception.frame import JOINTS, PoseFrame
-from workmate.sim.scene import Scene
+from workmate.scene.model import Scene
 from workmate.task.model import Action, Plan, Step, Task
 
 FloatArray = npt.NDArray[np.float64]
@@ -691,7 +691,7 @@ def simulate_worker(
 
     Raises :class:`~workmate.errors.ConfigError` for a bad rate, a plan of another task, an action without a
     nominal duration or a motion the model cannot perform, and
-    :class:`~workmate.sim.scene.SceneFileError` when the scene does not place every object of the task.
+    :class:`~workmate.scene.model.SceneFileError` when the scene does not place every object of the task.
     """
     if not (isinstance(rate_hz, int | float) and math.isfinite(rate_hz) and rate_hz > 0):
         raise ConfigError(f"rate_hz must be a positive number of samples per second, got {rate_hz!r}")

@@ -48,7 +48,7 @@ if TYPE_CHECKING:
 
 FloatArray = npt.NDArray[np.float64]
 
-#: Scenes shipped with the package (``workmate/sim/builtin/<name>.yaml``).
+#: Scenes shipped with the package (``workmate/scene/builtin/<name>.yaml``).
 BUILTIN_SCENES = ("desktop_cell",)
 
 #: Allowed values of an object's ``area``.
@@ -363,5 +363,5 @@ def scene_from_dict(data: object, source: str = "<dict>") -> Scene:
 
 def load_scene(name_or_path: str | Path) -> Scene:
     """Load a built-in scene by name (``desktop_cell``) or a scene file by path."""
-    data, source = read_yaml(name_or_path, "workmate.sim", BUILTIN_SCENES, "scene", SceneFileError)
+    data, source = read_yaml(name_or_path, "workmate.scene", BUILTIN_SCENES, "scene", SceneFileError)
     return scene_from_dict(data, source)
