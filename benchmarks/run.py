@@ -561,7 +561,7 @@ def bench_prediction(repeats: int) -> PredictionBench:
     window completes), on simulated Kinect frames of the desktop task; the median is over the frames that
     made one prediction and one adaptation step."""
     from workmate.prediction import DEFAULT_ADAPTATION, LabeledTrajectory, NetworkPredictor
-    from workmate.prediction.network import default_trajectory_model
+    from workmate.prediction.modelfile import default_trajectory_model
     from workmate.scene import load_scene
     from workmate.sim import SUBJECTS, KinectConfig
     from workmate.sim.trials import simulate_sensed
@@ -615,7 +615,7 @@ def bench_safety(repeats: int) -> PredictionBench:
     from workmate.episode import robot_for
     from workmate.experiments import safety as sf
     from workmate.prediction import DEFAULT_ADAPTATION, LabeledTrajectory, NetworkPredictor
-    from workmate.prediction.network import default_trajectory_model
+    from workmate.prediction.modelfile import default_trajectory_model
     from workmate.sim import SUBJECTS, KinectConfig
     from workmate.sim.trials import simulate_sensed
 

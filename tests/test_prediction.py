@@ -16,21 +16,9 @@ from hypothesis import strategies as st
 
 from workmate.errors import ConfigError, WorkmateError
 from workmate.perception.frame import PoseFrame
-from workmate.prediction.network import (
-    LabeledTrajectory,
-    TrajectoryModel,
-    TrajectoryModelError,
-    TrajectoryNet,
-    TrajectorySamples,
-    TrajectorySpec,
-    encode_input,
-    interpolate_valid,
-    load_trajectory_model,
-    make_samples,
-    mean_displacement_error,
-    save_trajectory_model,
-    train_trajectory_model,
-)
+from workmate.prediction.data import LabeledTrajectory, TrajectorySamples, interpolate_valid, make_samples
+from workmate.prediction.modelfile import load_trajectory_model, save_trajectory_model
+from workmate.prediction.net import TrajectoryModel, TrajectoryNet
 from workmate.prediction.predictors import (
     DEFAULT_ADAPTATION,
     DEFAULT_RADIUS_SPEED,
@@ -47,6 +35,8 @@ from workmate.prediction.predictors import (
     run_predictor,
 )
 from workmate.prediction.rls import RLSConfig, rls_step
+from workmate.prediction.spec import TrajectoryModelError, TrajectorySpec, encode_input
+from workmate.prediction.training import mean_displacement_error, train_trajectory_model
 
 JOINTS = ("shoulder_right", "elbow_right", "wrist_right")
 OBJECTS = {"a": (0.10, 0.40, -0.20), "b": (-0.20, 0.45, -0.30), "c": (0.35, 0.30, -0.25)}

@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 from workmate.cli import app
 from workmate.experiments import prediction as pr
 from workmate.prediction import NetworkPredictor, RLSConfig, load_trajectory_model
-from workmate.prediction.network import default_trajectory_model
+from workmate.prediction.modelfile import default_trajectory_model
 from workmate.sim.trials import training_subjects
 
 runner = CliRunner()

@@ -278,7 +278,7 @@ def train_trajectory(
 ) -> None:
     """Train the trajectory transition network (the shipped default: `workmate train trajectory --seed 0`)."""
     from workmate.experiments import prediction as pr
-    from workmate.prediction.network import save_trajectory_model
+    from workmate.prediction.modelfile import save_trajectory_model
 
     try:
         if recording:
@@ -472,7 +472,7 @@ def episode(
     from dataclasses import asdict
 
     from workmate.episode import MODES, Episode, EpisodeConfig
-    from workmate.prediction.network import load_trajectory_model
+    from workmate.prediction.modelfile import load_trajectory_model
     from workmate.recognition.motion import load_motion_model
     from workmate.scene import load_scene
     from workmate.sim import SUBJECTS

@@ -58,7 +58,7 @@ from workmate.perception.frame import PoseFrame
 from workmate.planning import Belief, Decision, Planner, PlannerConfig
 from workmate.planning.planner import Mode
 from workmate.prediction import DEFAULT_ADAPTATION, NetworkPredictor, Prediction
-from workmate.prediction.network import default_trajectory_model
+from workmate.prediction.modelfile import default_trajectory_model
 from workmate.recognition.motion import default_motion_model
 from workmate.recognition.plan_inference import PlanInferenceConfig
 from workmate.recognition.recognizer import (
@@ -75,7 +75,7 @@ from workmate.task.model import RobotAction, Task
 
 if TYPE_CHECKING:
     from workmate.logs import EpisodeMcapWriter
-    from workmate.prediction.network import TrajectoryModel
+    from workmate.prediction.net import TrajectoryModel
     from workmate.recognition.motion import MotionModel
 
 FloatArray = npt.NDArray[np.float64]

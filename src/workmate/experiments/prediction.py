@@ -36,15 +36,9 @@ from typing import Any
 import numpy as np
 
 from workmate.errors import DataNotFoundError
-from workmate.prediction.network import (
-    LabeledTrajectory,
-    TrajectoryModel,
-    TrajectorySpec,
-    default_trajectory_model,
-    load_trajectory_model,
-    make_samples,
-    train_trajectory_model,
-)
+from workmate.prediction.data import LabeledTrajectory, make_samples
+from workmate.prediction.modelfile import default_trajectory_model, load_trajectory_model
+from workmate.prediction.net import TrajectoryModel
 from workmate.prediction.predictors import (
     ConstantAcceleration,
     ConstantPosition,
@@ -59,6 +53,8 @@ from workmate.prediction.predictors import (
     run_predictor,
 )
 from workmate.prediction.rls import RLSConfig
+from workmate.prediction.spec import TrajectorySpec
+from workmate.prediction.training import train_trajectory_model
 
 PREDICTORS = ("constant_position", "constant_velocity", "constant_acceleration", "network", "network_rls")
 #: The upstream card-task paper (arXiv:1909.05089): adaptation lowers the new actor's error by more than 28 %.

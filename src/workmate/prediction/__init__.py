@@ -1,17 +1,19 @@
 """Trajectory prediction: the transition network, its RLS-PAA adaptation, baselines, uncertainty radius."""
 
-from workmate.prediction.network import (
+from workmate.prediction.data import (
     LabeledTrajectory,
-    TrajectoryModel,
-    TrajectoryModelError,
-    TrajectoryNet,
+    TrajectoryLike,
     TrajectorySamples,
-    TrajectorySpec,
-    load_trajectory_model,
+    interpolate_valid,
     make_samples,
-    save_trajectory_model,
-    train_trajectory_model,
 )
+from workmate.prediction.modelfile import (
+    DEFAULT_TRAJECTORY_MODEL,
+    default_trajectory_model,
+    load_trajectory_model,
+    save_trajectory_model,
+)
+from workmate.prediction.net import TrajectoryModel, TrajectoryNet
 from workmate.prediction.predictors import (
     DEFAULT_ADAPTATION,
     ConstantAcceleration,
@@ -31,9 +33,12 @@ from workmate.prediction.predictors import (
     run_predictor,
 )
 from workmate.prediction.rls import RLSAdapter, RLSConfig, RLSStats, rls_step
+from workmate.prediction.spec import TrajectoryModelError, TrajectorySpec, decode_output, encode_input
+from workmate.prediction.training import mean_displacement_error, train_trajectory_model
 
 __all__ = [
     "DEFAULT_ADAPTATION",
+    "DEFAULT_TRAJECTORY_MODEL",
     "ConstantAcceleration",
     "ConstantPosition",
     "ConstantVelocity",
@@ -48,6 +53,7 @@ __all__ = [
     "RLSAdapter",
     "RLSConfig",
     "RLSStats",
+    "TrajectoryLike",
     "TrajectoryModel",
     "TrajectoryModelError",
     "TrajectoryNet",
@@ -56,9 +62,14 @@ __all__ = [
     "calibrate_radius",
     "collect_predictions",
     "coverage",
+    "decode_output",
+    "default_trajectory_model",
     "displacement_errors",
+    "encode_input",
+    "interpolate_valid",
     "load_trajectory_model",
     "make_samples",
+    "mean_displacement_error",
     "rls_step",
     "run_predictor",
     "save_trajectory_model",

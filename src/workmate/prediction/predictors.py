@@ -5,7 +5,7 @@ Every predictor is fed frame by frame: :meth:`HistoryPredictor.observe` with the
 :meth:`HistoryPredictor.predict` returns a :class:`Prediction` (or None while no usable history exists). All of
 them work on the same *model-rate history*: the anchor ``t0`` is the latest frame where every joint is valid, and
 the history is sampled at ``t0 + spec.history_offsets`` (default 10 samples 0.1 s apart, the current one
-included) by linear interpolation over each joint's valid frames (:func:`workmate.prediction.network.
+included) by linear interpolation over each joint's valid frames (:func:`workmate.prediction.data.
 interpolate_valid`). There is no prediction when the history does not reach back far enough yet, crosses a gap
 longer than ``max_gap``, or when the anchor is stale (older than ``max_gap`` behind the latest frame). A frame
 with a non-finite or non-increasing time stamp is ignored (counted in :attr:`PredictorStats.frames_ignored`); a
@@ -20,7 +20,7 @@ Predictors:
   its degree. Constant acceleration was chosen over a Kalman filter on constant velocity: it is the next term of
   the same family (the three baselines differ in one number), it needs no noise parameters to tune, and it is
   exact on a parabola, which a constant-velocity Kalman filter is not.
-* :class:`NetworkPredictor`: the feed-forward transition model of :mod:`workmate.prediction.network`, optionally
+* :class:`NetworkPredictor`: the feed-forward transition model of :mod:`workmate.prediction.net`, optionally
   with RLS-PAA on its output layer (paper Section IV).
 
 Uncertainty: each prediction carries a radius (H,) in metres, one per horizon step, non-decreasing. Until
@@ -43,16 +43,10 @@ import numpy.typing as npt
 
 from workmate.errors import ConfigError, WorkmateError
 from workmate.perception.frame import PoseFrame, finite_rows
-from workmate.prediction.network import (
-    DEFAULT_MAX_GAP,
-    TIME_EPS,
-    LabeledTrajectory,
-    TrajectoryModel,
-    TrajectoryNet,
-    TrajectorySpec,
-    interpolate_valid,
-)
+from workmate.prediction.data import DEFAULT_MAX_GAP, TIME_EPS, LabeledTrajectory, interpolate_valid
+from workmate.prediction.net import TrajectoryModel, TrajectoryNet
 from workmate.prediction.rls import RLSAdapter, RLSConfig, RLSStats
+from workmate.prediction.spec import TrajectorySpec
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]

@@ -70,7 +70,7 @@ def calibrated_radius(seed: int = 0, n_subjects: int = 2) -> tuple[float, ...]:
     """The default predictor's uncertainty radius (m per horizon step), calibrated (95 %) on simulated validation
     workers of the desktop assembly (none of S1..S8), with late tools as in the loop."""
     from workmate.prediction import DEFAULT_ADAPTATION, LabeledTrajectory, NetworkPredictor, calibrate_radius
-    from workmate.prediction.network import default_trajectory_model
+    from workmate.prediction.modelfile import default_trajectory_model
     from workmate.scene import load_scene
     from workmate.task import load_task
 

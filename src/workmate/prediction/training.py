@@ -1,0 +1,211 @@
+"""Training of the transition model (:mod:`workmate.prediction.net`) with torch on the CPU.
+
+MSE on the normalized output ``y_n``, Adam, mini-batches (:func:`train_trajectory_model`); the same seed and thread
+count give bit-identical weights; optional model choice on validation samples (:func:`mean_displacement_error`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import replace
+from typing import TYPE_CHECKING
+
+import numpy as np
+import numpy.typing as npt
+
+from workmate.errors import ConfigError
+from workmate.prediction.data import TrajectorySamples
+from workmate.prediction.net import TrajectoryModel, TrajectoryNet
+from workmate.prediction.spec import TrajectoryModelError, TrajectorySpec, _int, _positive
+
+if TYPE_CHECKING:
+    import torch
+
+FloatArray = npt.NDArray[np.float64]
+
+#: The paper's hidden layers (Section VI.C: 3 layers of 40 units).
+DEFAULT_HIDDEN: tuple[int, ...] = (40, 40, 40)
+#: A training column whose standard deviation is at most this is treated as constant (sigma = 1).
+STD_MIN = 1e-12
+
+
+def _fit_normalization(A: FloatArray, fixed_from: int | None = None) -> tuple[FloatArray, FloatArray]:
+    """Mean and std per column; std = 1 for a constant column; columns from ``fixed_from`` on keep (0, 1)."""
+    mean = A.mean(axis=0)
+    std = A.std(axis=0)
+    std = np.where(std > STD_MIN, std, 1.0)
+    if fixed_from is not None:
+        mean[fixed_from:] = 0.0
+        std[fixed_from:] = 1.0
+    return mean, std
+
+
+def mean_displacement_error(model: TrajectoryModel, samples: TrajectorySamples) -> float:
+    """Mean over samples, horizon steps and joints of ``||p_hat - p||`` (m), the network frozen."""
+    if samples.spec != model.spec:
+        raise TrajectoryModelError(f"samples of {samples.spec} given to a model of {model.spec}")
+    if len(samples) == 0:
+        raise TrajectoryModelError("no samples to measure the error on")
+    y, _ = TrajectoryNet(model).forward(samples.X)
+    d = (y - samples.Y).reshape(len(samples), -1, 3)
+    return float(np.linalg.norm(d, axis=2).mean())
+
+
+def _model_from_torch(
+    net: torch.nn.Sequential,
+    spec: TrajectorySpec,
+    norm: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
+) -> TrajectoryModel:
+    import torch
+
+    linears = [m for m in net if isinstance(m, torch.nn.Linear)]
+    weights = tuple(m.weight.detach().numpy().astype(np.float64) for m in linears)
+    biases = tuple(m.bias.detach().numpy().astype(np.float64) for m in linears)
+    return TrajectoryModel(spec, *norm, weights=weights, biases=biases)
+
+
+def build_torch_net(d_in: int, hidden: Sequence[int], d_out: int) -> torch.nn.Sequential:
+    """The torch network of a model: Linear + tanh per hidden layer, then a linear output layer (float32)."""
+    import torch
+
+    layers: list[torch.nn.Module] = []
+    n_in = d_in
+    for units in hidden:
+        layers += [torch.nn.Linear(n_in, units), torch.nn.Tanh()]
+        n_in = units
+    layers.append(torch.nn.Linear(n_in, d_out))
+    return torch.nn.Sequential(*layers)
+
+
+def train_trajectory_model(
+    samples: TrajectorySamples,
+    *,
+    hidden: Sequence[int] = DEFAULT_HIDDEN,
+    epochs: int = 60,
+    lr: float = 3e-3,
+    batch_size: int = 128,
+    weight_decay: float = 0.0,
+    label_dropout: float = 0.2,
+    seed: int = 0,
+    valid: TrajectorySamples | None = None,
+    threads: int = 1,
+    description: str = "",
+) -> TrajectoryModel:
+    """Train the transition model on samples from :func:`make_samples`.
+
+    Loss: the mean squared error of the normalized output ``y_n`` (see the module docstring; normalization fitted
+    on ``samples``); Adam with learning rate ``lr`` (cosine-annealed to 0 over the epochs) and ``weight_decay``;
+    shuffled mini-batches of ``batch_size``. ``hidden``: units per hidden layer (the paper's 3 x 40).
+
+    ``label_dropout``: in each batch, each sample's motion one-hot and (independently) object one-hot is zeroed
+    with this probability, so that the model also learns to predict without a label (the recognizer's "unknown",
+    or before its first answer). On simulated desktop-assembly workers (S1..S8, wrist ADE at 1 s, cm), trained
+    with 0 / 0.2 / 0.5: with true labels 3.56 / 3.65 / 3.75, without labels 10.2 / 4.86 / 4.52 (constant position:
+    7.34). With 0, "unknown" is far outside the training data.
+
+    ``valid``: samples of the same spec for model choice: after each epoch the mean displacement error
+    (:func:`mean_displacement_error`, m) is measured on them and the best epoch's weights (the first, on ties) are
+    returned; ``info`` records ``best_epoch`` and ``valid_mde_m``. Without ``valid`` the last epoch's weights are
+    returned.
+
+    Deterministic: torch's RNG is seeded with ``seed`` inside :func:`torch.random.fork_rng` (the caller's state is
+    untouched), batches come from ``numpy.random.default_rng(seed)``, torch runs on ``threads`` threads (restored
+    afterwards): the same arguments give bit-identical weights.
+    """
+    import torch
+
+    spec = samples.spec
+    hidden_t = tuple(_int("hidden[i]", h, 1) for h in hidden)
+    epochs = _int("epochs", epochs, 1)
+    batch_size = _int("batch_size", batch_size, 1)
+    threads = _int("threads", threads, 1)
+    lr = _positive("lr", lr)
+    if isinstance(weight_decay, bool) or not (isinstance(weight_decay, int | float) and 0 <= weight_decay < math.inf):
+        raise ConfigError(f"weight_decay: {weight_decay!r} given, a finite number >= 0 expected")
+    if isinstance(label_dropout, bool) or not (isinstance(label_dropout, int | float) and 0 <= label_dropout <= 1):
+        raise ConfigError(f"label_dropout: {label_dropout!r} given, a probability in [0, 1] expected")
+    if len(samples) == 0:
+        raise ConfigError("samples: none given; nothing to train on (are the trajectories longer than 2 s?)")
+    if not (np.all(np.isfinite(samples.X)) and np.all(np.isfinite(samples.Y))):
+        raise ConfigError("samples: non-finite values in X or Y")
+    if valid is not None:
+        if valid.spec != spec:
+            raise ConfigError(f"valid: samples of {valid.spec} given, {spec} (the training spec) expected")
+        if len(valid) == 0:
+            raise ConfigError("valid: no samples; nothing to choose a model on")
+
+    n_pos = 3 * spec.n_joints * spec.history
+    n_motions, n_labels = len(spec.motions), len(spec.motions) + len(spec.objects)
+    norm = (*_fit_normalization(samples.X, fixed_from=n_pos), *_fit_normalization(samples.Y))
+    Z = ((samples.X - norm[0]) / norm[1]).astype(np.float32)
+    Yn = ((samples.Y - norm[2]) / norm[3]).astype(np.float32)
+    N = len(samples)
+    rng = np.random.default_rng(seed)
+
+    old_threads = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(seed)
+            net = build_torch_net(spec.input_size, hidden_t, spec.output_size)
+        optimizer = torch.optim.Adam(net.parameters(), lr=lr, weight_decay=weight_decay)
+        steps_per_epoch = math.ceil(N / batch_size)
+        scheduler = torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, T_max=epochs * steps_per_epoch)
+        Zt, Yt = torch.from_numpy(Z), torch.from_numpy(Yn)
+        loss_fn = torch.nn.MSELoss()
+        best: TrajectoryModel | None = None
+        best_error, best_epoch = math.inf, 0
+        epoch_loss = math.nan
+        for epoch in range(1, epochs + 1):
+            order = torch.from_numpy(rng.permutation(N))
+            loss_sum = 0.0
+            for first in range(0, N, batch_size):
+                idx = order[first : first + batch_size]
+                zb = Zt[idx]
+                if label_dropout > 0 and n_labels > 0:
+                    # zero the motion and the object one-hots (normalized: mu = 0, sigma = 1) of some samples
+                    drop = rng.random((len(idx), 2)) < label_dropout
+                    keep = np.ones((len(idx), spec.input_size), dtype=np.float32)
+                    keep[drop[:, 0], n_pos : n_pos + n_motions] = 0.0
+                    keep[drop[:, 1], n_pos + n_motions :] = 0.0
+                    zb = zb * torch.from_numpy(keep)
+                loss = loss_fn(net(zb), Yt[idx])
+                optimizer.zero_grad()
+                loss.backward()
+                optimizer.step()
+                scheduler.step()
+                loss_sum += float(loss.item()) * len(idx)
+            epoch_loss = loss_sum / N
+            if valid is not None:
+                candidate = _model_from_torch(net, spec, norm)
+                error = mean_displacement_error(candidate, valid)
+                if error < best_error:
+                    best, best_error, best_epoch = candidate, error, epoch
+        if best is None:
+            best, best_epoch = _model_from_torch(net, spec, norm), epochs
+    finally:
+        torch.set_num_threads(old_threads)
+
+    # "trainer" keeps the name this function had when the shipped model was trained (before network.py was split),
+    # so that retraining with --seed 0 still gives the shipped file byte for byte
+    info: dict[str, str | int | float] = {
+        "trainer": "workmate.prediction.network.train_trajectory_model",
+        "torch_version": str(torch.__version__),
+        "description": description,
+        "seed": seed,
+        "epochs": epochs,
+        "best_epoch": best_epoch,
+        "lr": float(lr),
+        "batch_size": batch_size,
+        "weight_decay": float(weight_decay),
+        "label_dropout": float(label_dropout),
+        "threads": threads,
+        "n_samples": N,
+        "n_sources": int(np.unique(samples.source).size),
+        "last_epoch_train_loss": epoch_loss,
+    }
+    if valid is not None:
+        info["n_valid_samples"] = len(valid)
+        info["valid_mde_m"] = best_error
+    return replace(best, info=info)
