@@ -78,7 +78,7 @@ def _safety() -> Any:
 def _efficiency() -> Any:
     from workmate.experiments import efficiency as E
 
-    res = E.run_efficiency(E.EfficiencyConfig(subjects=1, trials_per_subject=1))
+    res = E.run_efficiency(E.EfficiencyExperimentConfig(subjects=1, trials_per_subject=1))
     return {"summary": res.to_json(), "trials": [asdict(t) for t in res.trials]}
 
 

@@ -370,7 +370,7 @@ def experiment_efficiency(
             ths = tuple(float(x) for x in sweep.split(",") if x.strip())
         except ValueError:
             raise ConfigError(f"--sweep: {sweep!r} given, comma-separated numbers in (0, 1] expected") from None
-        cfg = ef.EfficiencyConfig(
+        cfg = ef.EfficiencyExperimentConfig(
             subjects=subjects,
             trials_per_subject=trials,
             seed=seed,

@@ -41,7 +41,7 @@ TIME_LIMIT = 240.0
 
 
 @dataclass(frozen=True)
-class EfficiencyConfig:
+class EfficiencyExperimentConfig:
     """Sizes of :func:`run_efficiency`. ``subjects``: the first n of S1..S8; ``sweep``: thresholds for the
     sensitivity run (proposed, prediction on), each with ``sweep_trials_per_subject`` trials per subject."""
 
@@ -54,13 +54,15 @@ class EfficiencyConfig:
 
     def __post_init__(self) -> None:
         if not 1 <= self.subjects <= len(SUBJECTS):
-            raise ConfigError(f"EfficiencyConfig.subjects: {self.subjects} given, 1..{len(SUBJECTS)} expected")
+            raise ConfigError(
+                f"EfficiencyExperimentConfig.subjects: {self.subjects} given, 1..{len(SUBJECTS)} expected"
+            )
         for name in ("trials_per_subject", "sweep_trials_per_subject"):
             if getattr(self, name) < 1:
-                raise ConfigError(f"EfficiencyConfig.{name}: {getattr(self, name)} given, >= 1 expected")
+                raise ConfigError(f"EfficiencyExperimentConfig.{name}: {getattr(self, name)} given, >= 1 expected")
         for th in (self.threshold, *self.sweep):
             if not 0.0 < th <= 1.0:
-                raise ConfigError(f"EfficiencyConfig: threshold {th} given, a value in (0, 1] expected")
+                raise ConfigError(f"EfficiencyExperimentConfig: threshold {th} given, a value in (0, 1] expected")
 
 
 @dataclass(frozen=True)
@@ -159,10 +161,10 @@ def _paired(a: Sequence[Trial], b: Sequence[Trial]) -> dict[str, float]:
 
 
 def run_efficiency(
-    config: EfficiencyConfig | None = None, jobs: int = 1, progress: Callable[[int, int], None] | None = None
+    config: EfficiencyExperimentConfig | None = None, jobs: int = 1, progress: Callable[[int, int], None] | None = None
 ) -> EfficiencyResult:
     """H2: the six groups on the same workers (and the threshold sweep, if asked), ``jobs`` processes."""
-    cfg = config or EfficiencyConfig()
+    cfg = config or EfficiencyExperimentConfig()
     radius = calibrated_radius(cfg.seed)
     main = [
         (cfg.seed, si, k, pr, tp, cfg.threshold, radius)

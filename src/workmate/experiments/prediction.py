@@ -283,7 +283,7 @@ def _card_episodes(clips: Sequence[Any]) -> list[LabeledTrajectory]:
     return out
 
 
-def run_card_task(cfg: PredictionConfig) -> dict[str, DataSetResult]:
+def run_card_task_prediction(cfg: PredictionConfig) -> dict[str, DataSetResult]:
     """Actor A trains, actor B is predicted in recording order and shuffled; DataNotFoundError if absent."""
     from workmate.perception.card_task import load_card_task
     from workmate.task import load_task
@@ -333,7 +333,7 @@ def run_prediction(cfg: PredictionConfig | None = None) -> tuple[PredictionResul
     card, note = None, ""
     if cfg.card_task:
         try:
-            card = run_card_task(cfg)
+            card = run_card_task_prediction(cfg)
         except DataNotFoundError as exc:
             note = f"card-task recordings not available: {exc}"
     return PredictionResult(sim, card, note), figure

@@ -189,7 +189,7 @@ def corrupt_motions(
 
 
 @dataclass(frozen=True)
-class TrialResult:
+class RobustnessTrial:
     mc_accuracy: float
     pr_accuracy: float
     action_accuracy: float
@@ -206,7 +206,7 @@ def run_trial(
     observed_motion: IntArray,
     threshold: float,
     rate_hz: float,
-) -> TrialResult:
+) -> RobustnessTrial:
     """Replay one trial through plan inference and score it."""
     task, lib = inference.task, inference.library
     codes = [task.encode(s.action) for s in plan.steps]
@@ -233,7 +233,7 @@ def run_trial(
         if np.isnan(delay) and k >= second_start and est.best == plan.index and confident:
             delay = (k - second_start) / rate_hz
     n = len(step_of_frame)
-    return TrialResult(
+    return RobustnessTrial(
         mc_accuracy=float(np.mean(observed_motion == true_m)),
         pr_accuracy=pr_ok / n,
         action_accuracy=act_ok / n,
@@ -262,7 +262,7 @@ class ModelCurve:
     delay_s_std: list[float]
 
 
-def _curve(deltas: Sequence[float], trials: Sequence[Sequence[TrialResult]]) -> ModelCurve:
+def _curve(deltas: Sequence[float], trials: Sequence[Sequence[RobustnessTrial]]) -> ModelCurve:
     def col(name: str, fn: Any = np.mean) -> list[float]:
         out = []
         for ts in trials:

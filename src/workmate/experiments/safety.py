@@ -97,7 +97,7 @@ class SafetyConfig:
 
 
 @dataclass(frozen=True)
-class TrialResult:
+class SafetyTrial:
     """One closed-loop trial."""
 
     subject: str
@@ -142,7 +142,7 @@ class SafetyResult:
     config: dict[str, Any]
     radius: list[float]
     summary: dict[str, dict[str, ConditionSummary]]
-    trials: list[TrialResult]
+    trials: list[SafetyTrial]
     traces: dict[str, Trace]
 
     def to_json(self) -> dict[str, Any]:
@@ -213,14 +213,14 @@ class Lunge:
         if self.done:
             return xyz
         if self.t_start is None:
-            if ep.current != self.action or ep.eff.phase != self.phase:
+            if ep.system.current != self.action or ep.system.eff.phase != self.phase:
                 return xyz
             self.t_start = t
             ep.t_end = min(ep.n_steps, ep.k + int((self.duration + 3.0) * ep.config.control_hz))
         joints = ep.worker.trial.joints
         w0 = xyz[joints.index("wrist_right")]
         # toward where the end effector is now, then back
-        goal = ep.eff.tcp(ep.q) - w0 if t - self.t_start < self.duration else np.zeros(3)
+        goal = ep.system.eff.tcp(ep.q) - w0 if t - self.t_start < self.duration else np.zeros(3)
         step = goal - self.offset
         n = float(np.linalg.norm(step))
         limit = self.speed * ep.dt
@@ -245,7 +245,7 @@ def run_trial(
     radius: npt.ArrayLike,
     kinect: KinectConfig,
     trace: bool = False,
-) -> tuple[TrialResult, Trace | None, Episode]:
+) -> tuple[SafetyTrial, Trace | None, Episode]:
     """One closed-loop trial; also its distance trace (if asked) and the episode (its log)."""
     rng = np.random.default_rng([*seed, 1])
     deliveries = task.plans[plan].robot_actions_from(0, ())
@@ -260,7 +260,7 @@ def run_trial(
     config = replace(EPISODE, prediction=prediction, kinect=kinect)
     ep = Episode(task, scene, subject, plan, list(seed), config, radius=radius, perturb=lunge)
     m = ep.run().metrics
-    res = TrialResult(
+    res = SafetyTrial(
         subject=subject.name,
         plan=plan,
         aggressive=aggressive,
@@ -286,7 +286,7 @@ def run_trial(
 # -- the experiment --------------------------------------------------------------------------------------------
 
 
-def _summary(rows: list[TrialResult]) -> ConditionSummary:
+def _summary(rows: list[SafetyTrial]) -> ConditionSummary:
     d = np.array([r.min_distance for r in rows]) if rows else np.zeros(0)
     return ConditionSummary(
         trials=len(rows),
@@ -303,7 +303,7 @@ def _setup() -> tuple[Task, Scene]:
     return load_task("desktop_assembly"), load_scene("desktop_cell")
 
 
-def _one(job: tuple[int, int, str, bool, tuple[float, ...], KinectConfig]) -> tuple[TrialResult, Trace | None]:
+def _one(job: tuple[int, int, str, bool, tuple[float, ...], KinectConfig]) -> tuple[SafetyTrial, Trace | None]:
     """One trial of :func:`run_safety` (a top-level function, so that worker processes can run it)."""
     seed, i, worker, on, radius, kinect = job
     task, scene = _setup()

@@ -40,7 +40,11 @@ if TYPE_CHECKING:
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
-Mode = Literal["reactive", "oracle", "proposed"]
+#: How the planner chooses the robot's next action (see the module docstring); the safety controller's modes are
+#: :data:`workmate.control.safety.Mode`.
+PlannerMode = Literal["reactive", "oracle", "proposed"]
+#: The former name of :data:`PlannerMode`, kept only until its last importers (episode, system) take the new one.
+Mode = PlannerMode
 #: Tolerance on the sum of a belief's posterior.
 SUM_TOL = 1e-6
 
@@ -49,12 +53,12 @@ SUM_TOL = 1e-6
 class PlannerConfig:
     """``mode``: see the module docstring. ``threshold`` in (0, 1]: the paper's 0.70 (Algorithm 1, line 14)."""
 
-    mode: Mode = "proposed"
+    mode: PlannerMode = "proposed"
     threshold: float = 0.70
 
     def __post_init__(self) -> None:
-        if self.mode not in get_args(Mode):
-            raise ConfigError(f"mode must be one of {', '.join(get_args(Mode))}; got {self.mode!r}")
+        if self.mode not in get_args(PlannerMode):
+            raise ConfigError(f"mode must be one of {', '.join(get_args(PlannerMode))}; got {self.mode!r}")
         if not 0.0 < self.threshold <= 1.0:  # NaN fails too
             raise ConfigError(f"threshold must lie in (0, 1], got {self.threshold}")
 
