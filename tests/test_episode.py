@@ -54,8 +54,8 @@ def test_frames_are_used_only_after_they_arrive(runs: dict[str, EpisodeResult]) 
     latency = KinectConfig().latency_s
     rows = runs["proposed"].log.recognition
     assert rows
-    assert all(used >= captured + latency - 1e-9 for captured, used, *_ in rows)
-    assert max(used - captured for captured, used, *_ in rows) < latency + 0.2
+    assert all(r.used >= r.t + latency - 1e-9 for r in rows)
+    assert max(r.used - r.t for r in rows) < latency + 0.2
 
 
 def test_log_has_a_row_per_step_and_decisions_with_reasons(runs: dict[str, EpisodeResult]) -> None:

@@ -471,11 +471,12 @@ def episode(
     """Run one collaborative episode: a simulated worker, the recognizer, the planner and the robot."""
     from dataclasses import asdict
 
-    from workmate.episode import MODES, Episode, EpisodeConfig
+    from workmate.episode import Episode, EpisodeConfig
     from workmate.prediction.modelfile import load_trajectory_model
     from workmate.recognition.motion import load_motion_model
     from workmate.scene import load_scene
     from workmate.sim import SUBJECTS
+    from workmate.system import MODES
     from workmate.task import load_task
 
     try:

@@ -106,8 +106,8 @@ def _timeline(runs: dict[str, EpisodeResult], path: Path) -> None:
 def _posterior(run: EpisodeResult, threshold: float, path: Path) -> None:
     plt = _plt()
     rows = run.log.recognition
-    t = np.array([r[0] for r in rows])
-    P = np.array([r[6] for r in rows])
+    t = np.array([r.t for r in rows])
+    P = np.array([r.posterior for r in rows])
     fig, ax = plt.subplots(figsize=(10, 3.2))
     for g, name in enumerate(run.log.plans):
         ax.plot(t, P[:, g], label=name, lw=1.2)

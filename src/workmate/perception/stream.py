@@ -145,9 +145,10 @@ class StreamCleaner:
         self.policy = policy if policy is not None else GapPolicy()
         self.reset()
 
-    def reset(self) -> None:
-        """Start a new stream: forget all joints and zero the counters."""
-        self._stats = StreamStats()
+    def reset(self, keep_stats: bool = False) -> None:
+        """Start a new stream: forget all joints and zero the counters (unless ``keep_stats``)."""
+        if not keep_stats or not hasattr(self, "_stats"):
+            self._stats = StreamStats()
         self._last: dict[str, tuple[FloatArray, float]] = {}  # joint -> (last accepted position (m), its time (s))
         self._expired: set[str] = set()
         self._t_last: float | None = None

@@ -234,17 +234,24 @@ class Recognizer:
     def reset(self) -> None:
         """Start a new recording: clear every stage's state and put the objects back where they started."""
         self._cleaner.reset()
+        self.new_person()
+        for st in self._tasks:
+            st.filter.reset()
+            st.inference.reset()
+            st.positions = {o: p.copy() for o, p in st.scene_positions.items()}
+            st.last_corrected = None
+
+    def new_person(self) -> None:
+        """Another person takes over the same task: clear the per-person stages (frame policy, features, the
+        motion classifier's state, the wrist's velocity) and keep the task's progress (object and plan state) and
+        the frame policy's counters."""
+        self._cleaner.reset(keep_stats=True)
         self._features.reset()
         self._classifier.reset()
         self._wrist: FloatArray | None = None
         self._wrist_t = 0.0
         self._recent: deque[tuple[float, FloatArray, float]] = deque()  # (t, wrist, smoothed speed)
         self._velocity = np.zeros(3)
-        for st in self._tasks:
-            st.filter.reset()
-            st.inference.reset()
-            st.positions = {o: p.copy() for o, p in st.scene_positions.items()}
-            st.last_corrected = None
 
     def step(
         self, frame: PoseFrame, object_positions: Mapping[str, npt.ArrayLike] | None = None
