@@ -37,6 +37,7 @@ from workmate.perception.features import WRIST_FEATURES, extract_features
 from workmate.recognition.motion import MotionClassifier, MotionModel, train_motion_model
 from workmate.recognition.objects import ObjectFilter, ObjectFilterConfig
 from workmate.recognition.plan_inference import PlanInference, PlanInferenceConfig
+from workmate.recognition.recognizer import DEFAULT_REFERENCE_RATE_HZ
 from workmate.task.loader import load_task
 from workmate.task.model import Task
 
@@ -55,7 +56,7 @@ class CardTaskConfig:
     seed: int = 0
     epochs: int = 40
     chains_per_plan: int = 5
-    reference_rate_hz: float = 10.0  # for the time-expanded plan reference
+    reference_rate_hz: float = DEFAULT_REFERENCE_RATE_HZ  # for the time-expanded plan reference
     data: str | None = None  # path to human_kinect_traj.npz; None: look for shared/ (see perception.card_task)
 
 

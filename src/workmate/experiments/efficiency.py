@@ -26,6 +26,7 @@ import numpy as np
 from workmate.episode import Episode, EpisodeConfig, EpisodeMetrics
 from workmate.errors import ConfigError
 from workmate.experiments.parallel import run_jobs
+from workmate.planning import DEFAULT_THRESHOLD
 from workmate.scene import Scene, load_scene
 from workmate.sim import SUBJECTS
 from workmate.sim.trials import calibrated_radius
@@ -48,7 +49,7 @@ class EfficiencyExperimentConfig:
     subjects: int = 8
     trials_per_subject: int = 3
     seed: int = 0
-    threshold: float = 0.70
+    threshold: float = DEFAULT_THRESHOLD
     sweep: tuple[float, ...] = ()
     sweep_trials_per_subject: int = 1
 

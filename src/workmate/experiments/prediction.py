@@ -54,7 +54,7 @@ from workmate.prediction.predictors import (
 )
 from workmate.prediction.rls import RLSConfig
 from workmate.prediction.spec import TrajectorySpec
-from workmate.prediction.training import train_trajectory_model
+from workmate.prediction.training import DEFAULT_TRAJECTORY_EPOCHS, train_trajectory_model
 
 PREDICTORS = ("constant_position", "constant_velocity", "constant_acceleration", "network", "network_rls")
 #: The upstream card-task paper (arXiv:1909.05089): adaptation lowers the new actor's error by more than 28 %.
@@ -68,7 +68,7 @@ class PredictionConfig:
     valid_subjects: int = 3
     trials_per_subject: int = 2
     eval_trials_per_subject: int = 2
-    epochs: int = 60
+    epochs: int = DEFAULT_TRAJECTORY_EPOCHS
     lam: float = 0.999
     stride: int = 3  # predict at every 3rd frame (10 Hz at 30 Hz frames)
     card_task: bool = True
@@ -127,7 +127,9 @@ def train_desktop_trajectory_model(cfg: PredictionConfig | None = None) -> Traje
     )
 
 
-def train_from_recordings(paths: Sequence[Path], *, epochs: int = 60, seed: int = 0) -> TrajectoryModel:
+def train_from_recordings(
+    paths: Sequence[Path], *, epochs: int = DEFAULT_TRAJECTORY_EPOCHS, seed: int = 0
+) -> TrajectoryModel:
     """Train the network on a user's recordings (the default arm joints; the motion and object labels the files
     carry, if any, become the label inputs). With several files the last one is the validation set."""
     from workmate.perception.files import load_recording

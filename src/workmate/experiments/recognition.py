@@ -30,7 +30,13 @@ import numpy.typing as npt
 from workmate.errors import ConfigError
 from workmate.perception.features import FULL_FEATURES, FeatureExtractor, FeatureSpec
 from workmate.perception.stream import GapPolicy, StreamCleaner
-from workmate.recognition.motion import MotionModel, default_motion_model, load_motion_model, train_motion_model
+from workmate.recognition.motion import (
+    DEFAULT_MOTION_EPOCHS,
+    MotionModel,
+    default_motion_model,
+    load_motion_model,
+    train_motion_model,
+)
 from workmate.recognition.recognizer import Recognizer, RecognizerConfig
 from workmate.scene.model import load_scene
 from workmate.sim.sensor import KinectConfig, SensedTrial
@@ -83,7 +89,7 @@ class TrainingConfig:
     subjects: int = 16
     valid_subjects: int = 4
     trials_per_subject: int = 3
-    epochs: int = 30
+    epochs: int = DEFAULT_MOTION_EPOCHS
     kinect: KinectConfig = field(default_factory=KinectConfig)
 
     def __post_init__(self) -> None:
@@ -306,7 +312,7 @@ def write_report(result: RecognitionResult, out: Path) -> Path:
 
 
 def train_motion_from_recordings(
-    paths: Sequence[Path], *, features: str = "full", epochs: int = 30, seed: int = 0
+    paths: Sequence[Path], *, features: str = "full", epochs: int = DEFAULT_MOTION_EPOCHS, seed: int = 0
 ) -> MotionModel:
     """Train the LSTM on a user's recordings, every frame labelled with its motion; with several files the last
     one is the validation set (``workmate train motion --recording ...``)."""

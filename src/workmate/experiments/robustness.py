@@ -43,6 +43,7 @@ import numpy as np
 import numpy.typing as npt
 
 from workmate.errors import ConfigError
+from workmate.planning import DEFAULT_THRESHOLD
 from workmate.recognition.plan_inference import PlanInference, PlanInferenceConfig
 from workmate.task.loader import load_task
 from workmate.task.model import Plan, Task
@@ -109,7 +110,7 @@ class RobustnessConfig:
     beta: float | None = None  # None: the calibrated default for the reference kind
     step_pattern: str = "asymmetric"
     reference_rate_hz: float | None = None
-    threshold: float = 0.70
+    threshold: float = DEFAULT_THRESHOLD
     partial_cost: float | None = None
 
     def __post_init__(self) -> None:

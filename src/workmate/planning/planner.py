@@ -45,16 +45,18 @@ IntArray = npt.NDArray[np.int64]
 PlannerMode = Literal["reactive", "oracle", "proposed"]
 #: The former name of :data:`PlannerMode`, kept only until its last importers (episode, system) take the new one.
 Mode = PlannerMode
+#: Algorithm 1's threshold on the best plan's posterior (paper Section V, Algorithm 1, line 14: 0.70).
+DEFAULT_THRESHOLD = 0.70
 #: Tolerance on the sum of a belief's posterior.
 SUM_TOL = 1e-6
 
 
 @dataclass(frozen=True)
 class PlannerConfig:
-    """``mode``: see the module docstring. ``threshold`` in (0, 1]: the paper's 0.70 (Algorithm 1, line 14)."""
+    """``mode``: see the module docstring. ``threshold`` in (0, 1]: :data:`DEFAULT_THRESHOLD`, the paper's."""
 
     mode: PlannerMode = "proposed"
-    threshold: float = 0.70
+    threshold: float = DEFAULT_THRESHOLD
 
     def __post_init__(self) -> None:
         if self.mode not in get_args(PlannerMode):

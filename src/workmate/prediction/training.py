@@ -26,6 +26,8 @@ FloatArray = npt.NDArray[np.float64]
 
 #: The paper's hidden layers (Section VI.C: 3 layers of 40 units).
 DEFAULT_HIDDEN: tuple[int, ...] = (40, 40, 40)
+#: Training epochs of :func:`train_trajectory_model` (the shipped model's).
+DEFAULT_TRAJECTORY_EPOCHS = 60
 #: A training column whose standard deviation is at most this is treated as constant (sigma = 1).
 STD_MIN = 1e-12
 
@@ -82,7 +84,7 @@ def train_trajectory_model(
     samples: TrajectorySamples,
     *,
     hidden: Sequence[int] = DEFAULT_HIDDEN,
-    epochs: int = 60,
+    epochs: int = DEFAULT_TRAJECTORY_EPOCHS,
     lr: float = 3e-3,
     batch_size: int = 128,
     weight_decay: float = 0.0,

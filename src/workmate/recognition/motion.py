@@ -46,6 +46,8 @@ IntArray = npt.NDArray[np.int64]
 
 #: Normalized features are clipped to [-Z_MAX, Z_MAX] standard deviations.
 Z_MAX = 100.0
+#: Training epochs of :func:`train_motion_model` (the shipped model's).
+DEFAULT_MOTION_EPOCHS = 30
 #: Label of a frame that is ignored in the loss and in accuracies.
 IGNORE_LABEL = -1
 #: A training column whose standard deviation is at most this is treated as constant (sigma = 1).
@@ -369,7 +371,7 @@ def train_motion_model(
     feature_names: Sequence[str],
     *,
     hidden: int = 60,
-    epochs: int = 30,
+    epochs: int = DEFAULT_MOTION_EPOCHS,
     lr: float = 1e-2,
     window: int = 90,
     batch_size: int = 32,
