@@ -8,6 +8,7 @@ import subprocess
 import sys
 import tempfile
 import textwrap
+import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Any
 
@@ -340,3 +341,49 @@ def test_module_imports_without_the_extra() -> None:
     code = "import sys; sys.modules['mcap'] = None; sys.modules['mcap_ros2'] = None; import workmate.logs; print('ok')"
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env={**os.environ})
     assert done.returncode == 0 and done.stdout.strip() == "ok", done.stderr
+
+
+def test_robot_description_reads_back_intact_and_first(tmp_path: Path) -> None:
+    from workmate.control import ToolCapsule, lr_mate_200id7l, robot_urdf, urdf_transforms
+
+    model = lr_mate_200id7l()
+    urdf = robot_urdf(model, ToolCapsule(), name="LR Mate 200iD/7L – cell 1 <sim> & ü")  # escaped, non-ASCII
+    path = tmp_path / "e.mcap"
+    q = np.array([0.1, 0.2, -0.3, 0.4, -0.5, 0.6])
+    with EpisodeMcapWriter(path, chunk_size=1024) as w:  # the URDF spans several chunk sizes
+        w.robot_description(urdf)
+        w.joint_state(0.0, [f"joint_{i}" for i in range(1, 7)], q)
+        w.transforms(0.0, urdf_transforms(model, q))
+        w.robot_description(urdf, t=0.5)  # a later description (a changed tool) is allowed
+    messages = read_mcap(path)
+    assert [(tp, t) for tp, t, _ in messages if tp == "/robot_description"] == [
+        ("/robot_description", 0.0),
+        ("/robot_description", 0.5),
+    ]
+    first, again = only(messages, "/robot_description")
+    assert first.data == urdf and again.data == urdf and len(urdf) > 10_000
+    # first in the file itself, not only in log-time order; a std_msgs/msg/String, as Foxglove expects
+    with path.open("rb") as f:
+        reader = make_reader(f)
+        schema, channel, message = next(iter(reader.iter_messages(log_time_order=False)))
+    assert channel.topic == "/robot_description" and schema is not None and schema.name == "std_msgs/msg/String"
+    assert message.log_time == 0
+    # every frame on /tf is a link of the URDF, so that Foxglove can place each link's shapes
+    (tf,) = only(messages, "/tf")
+    links = {el.get("name") for el in ET.fromstring(first.data).iter("link")}
+    assert {x.child_frame_id for x in tf.transforms} | {x.header.frame_id for x in tf.transforms} <= links
+
+
+@pytest.mark.parametrize(
+    ("bad", "match"),
+    [
+        (b"<robot name='x'/>", "must be the URDF text"),
+        ("<robot name='x'>", "not well-formed XML"),
+        ("<sdf version='1.6'/>", "root element is <sdf>"),
+    ],
+)
+def test_robot_description_rejects_what_is_not_a_urdf(tmp_path: Path, bad: Any, match: str) -> None:
+    with EpisodeMcapWriter(tmp_path / "e.mcap") as w:
+        with pytest.raises(EpisodeLogError, match=match):
+            w.robot_description(bad)
+    assert only(read_mcap(tmp_path / "e.mcap"), "/robot_description") == []

@@ -10,14 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from workmate.control.geometry import Capsule, CapsuleArray, capsule_distance_matrix, stack_capsules
-from workmate.control.robot import lr_mate_200id7l
-from workmate.control.safety import (
-    Constraints,
-    SafetyController,
-    SafetyParams,
-    ToolCapsule,
-    robot_capsules,
-)
+from workmate.control.robot import ToolCapsule, lr_mate_200id7l, robot_capsules
+from workmate.control.safety import Constraints, SafetyController, SafetyParams
 from workmate.prediction.predictors import Prediction
 
 MODEL = lr_mate_200id7l()

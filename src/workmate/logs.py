@@ -1,11 +1,11 @@
 """Episode logs as MCAP files of ROS 2 messages (CDR), for Foxglove and the rosbag2 tools.
 
-Topics: ``/robot/joint_states`` (``sensor_msgs/msg/JointState``), ``/human/skeleton`` and ``/{ns}/capsules``
-(``visualization_msgs/msg/MarkerArray``), ``/tf`` (``tf2_msgs/msg/TFMessage``), ``/plan/posterior``
-(``std_msgs/msg/Float64MultiArray``) with ``/plan/names`` (``std_msgs/msg/String``), events (``std_msgs/msg/String``)
-and scalars (``std_msgs/msg/Float64``). Times are simulated seconds, stored as nanoseconds; lengths are metres.
-Each schema is the ROS 2 ``.msg`` text with its dependencies appended as rosbag2 writes them (a line of 80 ``=``,
-then ``MSG: pkg/Type``, then that type's text).
+Topics: ``/robot_description`` (``std_msgs/msg/String``, the robot's URDF), ``/robot/joint_states``
+(``sensor_msgs/msg/JointState``), ``/human/skeleton`` and ``/{ns}/capsules`` (``visualization_msgs/msg/MarkerArray``),
+``/tf`` (``tf2_msgs/msg/TFMessage``), ``/plan/posterior`` (``std_msgs/msg/Float64MultiArray``) with ``/plan/names``
+(``std_msgs/msg/String``), events (``std_msgs/msg/String``) and scalars (``std_msgs/msg/Float64``). Times are
+simulated seconds, stored as nanoseconds; lengths are metres. Each schema is the ROS 2 ``.msg`` text with its
+dependencies appended as rosbag2 writes them (a line of 80 ``=``, then ``MSG: pkg/Type``, then that type's text).
 
 Interruption safety. ``close()`` (also run by ``__exit__`` on any exception, ``KeyboardInterrupt`` included) writes
 the summary and footer. If the process dies without it, the messages already packed into complete chunks survive:
@@ -14,6 +14,11 @@ write to the operating system at once (no fsync: a killed process loses nothing 
 ``read_mcap`` reads such a footerless file record by record and keeps everything up to the torn tail. The trade-off:
 a kill loses the open chunk, about the last ``chunk_size`` bytes (uncompressed) of messages; smaller chunks lose
 less but compress worse and add more index records.
+
+The robot description follows the ROS 2 convention Foxglove reads: a ``std_msgs/msg/String`` on the topic
+``/robot_description`` whose ``data`` is the URDF; Foxglove's 3D panel loads it as a robot model, draws each
+link's shapes in the frame named after the link and places those frames by ``/tf``, so the URDF's link names must be
+the ``/tf`` frame names. Write it once, at t = 0, before any other message (not enforced).
 
 Capsules are drawn as ``CYLINDER`` markers (axis p -> q, diameter 2 r; the hemispherical caps are not drawn), a
 zero-length capsule as a ``SPHERE``; marker ``id`` is the capsule's index, and a capsule with NaN is sent as a
@@ -26,6 +31,7 @@ import io
 import math
 import re
 import warnings
+import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from pathlib import Path
 from types import TracebackType
@@ -236,6 +242,24 @@ class EpisodeMcapWriter:
         }  # fmt: skip
         marker.update(fields)
         return marker
+
+    def robot_description(self, urdf: str, t: float = 0.0) -> None:
+        """``/robot_description``: the robot's URDF (XML text) as a ``std_msgs/msg/String``, for Foxglove's 3D panel
+        (and RViz) to draw the robot; write it once, at t = 0, before anything else.
+
+        Raises:
+            EpisodeLogError: ``urdf`` is not a string holding an XML document whose root element is ``<robot>``.
+        """
+        ns = self._begin(t)
+        if not isinstance(urdf, str):
+            raise EpisodeLogError(f"robot_description: urdf must be the URDF text (str), got {type(urdf).__name__}")
+        try:
+            root = ET.fromstring(urdf)
+        except ET.ParseError as e:
+            raise EpisodeLogError(f"robot_description: the URDF text is not well-formed XML ({e})") from e
+        if root.tag != "robot":
+            raise EpisodeLogError(f"robot_description: the URDF's root element is <{root.tag}>; it must be <robot>")
+        self._write("/robot_description", "std_msgs/msg/String", ns, {"data": urdf})
 
     def joint_state(
         self, t: float, names: Sequence[str], position: ArrayLike, velocity: ArrayLike | None = None

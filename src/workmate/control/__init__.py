@@ -1,4 +1,5 @@
-"""Robot control: the LR Mate 200iD/7L kinematic model, capsule geometry, the efficiency and safety controllers."""
+"""Robot control: the LR Mate 200iD/7L kinematic model and its URDF, capsule geometry, the efficiency and safety
+controllers."""
 
 from workmate.control.efficiency import (
     EfficiencyCommand,
@@ -19,8 +20,16 @@ from workmate.control.geometry import (
     segment_distance,
     stack_capsules,
 )
-from workmate.control.robot import JointLimits, RobotModel, dh_transforms, lr_mate_200id7l
-from workmate.control.safety import SafetyCommand, SafetyController, SafetyParams, ToolCapsule, robot_capsules
+from workmate.control.robot import (
+    JointLimits,
+    RobotModel,
+    ToolCapsule,
+    dh_transforms,
+    lr_mate_200id7l,
+    robot_capsules,
+)
+from workmate.control.safety import SafetyCommand, SafetyController, SafetyParams
+from workmate.control.urdf import robot_urdf, urdf_transforms
 
 __all__ = [
     "Capsule",
@@ -44,7 +53,9 @@ __all__ = [
     "lr_mate_200id7l",
     "min_capsule_distance",
     "robot_capsules",
+    "robot_urdf",
     "segment_distance",
     "solve_ik",
     "stack_capsules",
+    "urdf_transforms",
 ]

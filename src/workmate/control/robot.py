@@ -22,6 +22,10 @@ at ``q = 0``, axes parallel to ``base_link``. They are the DH frames times a con
 whose frame is the ROS-Industrial ``flange`` frame (x along the tool axis). The flange at ``q = 0`` is at
 (0.55, 0, 0.805) m in ``base_link``. Joint axes in the link frames (the URDF's ``<axis>``): z, y, -y, -x, -y, -x,
 so positive q3, q4, q5, q6 turn about the negative axes.
+
+Link capsules. The arm's volume, for the safety controller's distances (and the generated URDF's shapes): capsules
+fixed in the link frames (``LR_MATE_CAPSULES``, optionally a ``ToolCapsule`` on link 6); ``robot_capsules`` puts
+them in the world at joint angles ``q``.
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from workmate.control.geometry import CapsuleArray
 from workmate.errors import ConfigError
 
 FloatArray = NDArray[np.float64]
@@ -372,3 +377,57 @@ def lr_mate_200id7l(base: ArrayLike | None = None, qd_collab: ArrayLike | None =
         base=np.eye(4) if base is None else np.asarray(base, dtype=np.float64),
         T_dh_link=T_dh_link,
     )
+
+
+# -- link capsules ---------------------------------------------------------------------------------------------
+
+#: LR Mate 200iD/7L link capsules: (name, link index, local p, local q, radius). Segments between successive link
+#: frame origins (the forearm runs along the joint-4 axis, so it is fixed in link 3). Radii are ASSUMED, read off
+#: the published outline drawing (base ~0.2 m wide, upper arm ~0.15 m, forearm ~0.12 m, wrist ~0.1 m) and rounded
+#: up; not measured by us.
+LR_MATE_CAPSULES: tuple[tuple[str, int, tuple[float, float, float], tuple[float, float, float], float], ...] = (
+    ("base", 0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.33), 0.09),
+    ("link_1", 1, (0.0, 0.0, 0.0), (0.05, 0.0, 0.0), 0.09),
+    ("upper_arm", 2, (0.0, 0.0, 0.0), (0.0, 0.0, 0.44), 0.08),
+    ("elbow", 3, (0.0, 0.0, 0.0), (0.0, 0.0, 0.035), 0.08),
+    ("forearm", 3, (0.0, 0.0, 0.035), (0.42, 0.0, 0.035), 0.07),
+    ("wrist", 5, (0.0, 0.0, 0.0), (0.08, 0.0, 0.0), 0.06),
+)
+TOOL_LINK = 6
+
+
+@dataclass(frozen=True)
+class RobotCapsuleSpec:
+    """For each robot capsule: the link it is fixed on and its endpoints in that link's frame (m)."""
+
+    links: tuple[int, ...]
+    local_p: FloatArray  # (N, 3)
+    local_q: FloatArray  # (N, 3)
+
+
+@dataclass(frozen=True)
+class ToolCapsule:
+    """A tool capsule fixed on link 6 (the flange frame, x along the tool axis): endpoints in m, radius in m."""
+
+    p: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    q: tuple[float, float, float] = (0.12, 0.0, 0.0)
+    radius: float = 0.05
+
+
+def robot_capsules(
+    model: RobotModel, q: ArrayLike, tool: ToolCapsule | None = None
+) -> tuple[CapsuleArray, RobotCapsuleSpec]:
+    """World capsules of the LR Mate links (plus ``tool`` on link 6) at joint angles ``q`` (rad), and their spec."""
+    rows = list(LR_MATE_CAPSULES)
+    if tool is not None:
+        rows.append(("tool", TOOL_LINK, tool.p, tool.q, float(tool.radius)))
+    T = model.fk(q)
+    links = tuple(r[1] for r in rows)
+    lp = np.array([r[2] for r in rows], dtype=np.float64)
+    lq = np.array([r[3] for r in rows], dtype=np.float64)
+    R = T[list(links), :3, :3]
+    t = T[list(links), :3, 3]
+    wp = np.einsum("nij,nj->ni", R, lp) + t
+    wq = np.einsum("nij,nj->ni", R, lq) + t
+    caps = CapsuleArray(p=wp, q=wq, radius=np.array([r[4] for r in rows]), names=tuple(r[0] for r in rows))
+    return caps, RobotCapsuleSpec(links=links, local_p=lp, local_q=lq)

@@ -73,7 +73,7 @@ from workmate.control.geometry import (
     capsule_distance_matrix,
     stack_capsules,
 )
-from workmate.control.robot import N_JOINTS, RobotModel
+from workmate.control.robot import N_JOINTS, RobotModel, ToolCapsule, robot_capsules
 from workmate.errors import ConfigError
 from workmate.prediction.predictors import Prediction
 
@@ -84,57 +84,6 @@ Mode = Literal["free", "projected", "evading", "slowing", "stopped"]
 RELAX_WEIGHT = 1e4
 
 logger = logging.getLogger(__name__)
-
-#: LR Mate 200iD/7L link capsules: (name, link index, local p, local q, radius). Segments between successive link
-#: frame origins (the forearm runs along the joint-4 axis, so it is fixed in link 3). Radii are ASSUMED, read off
-#: the published outline drawing (base ~0.2 m wide, upper arm ~0.15 m, forearm ~0.12 m, wrist ~0.1 m) and rounded
-#: up; not measured by us.
-LR_MATE_CAPSULES: tuple[tuple[str, int, tuple[float, float, float], tuple[float, float, float], float], ...] = (
-    ("base", 0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.33), 0.09),
-    ("link_1", 1, (0.0, 0.0, 0.0), (0.05, 0.0, 0.0), 0.09),
-    ("upper_arm", 2, (0.0, 0.0, 0.0), (0.0, 0.0, 0.44), 0.08),
-    ("elbow", 3, (0.0, 0.0, 0.0), (0.0, 0.0, 0.035), 0.08),
-    ("forearm", 3, (0.0, 0.0, 0.035), (0.42, 0.0, 0.035), 0.07),
-    ("wrist", 5, (0.0, 0.0, 0.0), (0.08, 0.0, 0.0), 0.06),
-)
-TOOL_LINK = 6
-
-
-@dataclass(frozen=True)
-class RobotCapsuleSpec:
-    """For each robot capsule: the link it is fixed on and its endpoints in that link's frame (m)."""
-
-    links: tuple[int, ...]
-    local_p: FloatArray  # (N, 3)
-    local_q: FloatArray  # (N, 3)
-
-
-@dataclass(frozen=True)
-class ToolCapsule:
-    """A tool capsule fixed on link 6 (the flange frame, x along the tool axis): endpoints in m, radius in m."""
-
-    p: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    q: tuple[float, float, float] = (0.12, 0.0, 0.0)
-    radius: float = 0.05
-
-
-def robot_capsules(
-    model: RobotModel, q: npt.ArrayLike, tool: ToolCapsule | None = None
-) -> tuple[CapsuleArray, RobotCapsuleSpec]:
-    """World capsules of the LR Mate links (plus ``tool`` on link 6) at joint angles ``q`` (rad), and their spec."""
-    rows = list(LR_MATE_CAPSULES)
-    if tool is not None:
-        rows.append(("tool", TOOL_LINK, tool.p, tool.q, float(tool.radius)))
-    T = model.fk(q)
-    links = tuple(r[1] for r in rows)
-    lp = np.array([r[2] for r in rows], dtype=np.float64)
-    lq = np.array([r[3] for r in rows], dtype=np.float64)
-    R = T[list(links), :3, :3]
-    t = T[list(links), :3, 3]
-    wp = np.einsum("nij,nj->ni", R, lp) + t
-    wq = np.einsum("nij,nj->ni", R, lq) + t
-    caps = CapsuleArray(p=wp, q=wq, radius=np.array([r[4] for r in rows]), names=tuple(r[0] for r in rows))
-    return caps, RobotCapsuleSpec(links=links, local_p=lp, local_q=lq)
 
 
 @dataclass(frozen=True)
