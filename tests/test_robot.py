@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from workmate.control import JointLimits, RobotModel, lr_mate_200id7l
+from workmate.control import EfficiencyConfig, JointLimits, RobotModel, lr_mate_200id7l
 from workmate.errors import ConfigError
 
 URDF_REL = Path("robots") / "fanuc_lrmate200id7l" / "lrmate200id7l.urdf"
@@ -213,21 +213,88 @@ def test_urdf_base_frame_is_above_base_link(urdf: UrdfChain) -> None:
     assert [float(x) for x in joint.find("origin").get("xyz").split()] == [0.0, 0.0, 0.33]  # type: ignore[union-attr]
 
 
-@needs_urdf
-def test_every_link_pose_matches_pinocchio(robot: RobotModel) -> None:
-    pin = pytest.importorskip("pinocchio", reason="pinocchio not installed (optional extra 'kin': pip install pin)")
+# -- pinocchio's forward kinematics (in the 'dev' and 'kin' extras) --------------------------------------------
+
+
+PIN_SAMPLES = 1000
+PIN_SEED = 1
+PIN_SKIP_REASON = "pinocchio not installed (in the 'dev' and 'kin' extras: pip install pin)"
+
+
+def _rotation_angle(Ra: np.ndarray, Rb: np.ndarray) -> float:
+    """Angle of the rotation between ``Ra`` and ``Rb``, rad: ||Ra - Rb||_F = 2 sqrt(2) sin(angle / 2).
+
+    Exact to rounding for small angles (unlike arccos((trace(Ra^T Rb) - 1) / 2), which loses half the digits).
+    """
+    s = np.linalg.norm(Ra - Rb) / (2.0 * np.sqrt(2.0))
+    return float(2.0 * np.arcsin(min(s, 1.0)))
+
+
+def pinocchio_errors(n: int = PIN_SAMPLES, seed: int = PIN_SEED, robot: RobotModel | None = None) -> dict[str, float]:
+    """Largest differences between our forward kinematics and pinocchio's on the third-party URDF.
+
+    Over ``n`` configurations drawn uniformly within the joint limits (seeded): ``link_position`` is the largest
+    distance between a link origin (link_1..link_6) of ours and pinocchio's, m; ``link_rotation`` the largest angle
+    between their link orientations, rad; ``tcp_position`` and ``tcp_rotation`` the same for the tool centre point
+    (the efficiency controller's default tool point in the flange frame, added to pinocchio's model as a frame on
+    ``flange``). ``robot`` defaults to :func:`lr_mate_200id7l`. Needs pinocchio and the URDF. Reproduce with
+    ``.venv/bin/python -c "import sys; sys.path[:0] = ['tests']; import test_robot as t; print(t.pinocchio_errors())"``
+    """
+    import pinocchio as pin  # optional dependency, imported only here
+
+    assert URDF is not None, "URDF absent"
+    robot = lr_mate_200id7l() if robot is None else robot
     model = pin.buildModelFromUrdf(str(URDF))
-    data = model.createData()
     assert [model.names[i] for i in range(1, model.njoints)] == [f"joint_{i}" for i in range(1, 7)]
-    rng = np.random.default_rng(1)
-    for q in _random_q(rng, robot, 100):
+    tool_point = np.asarray(EfficiencyConfig().tool_point, dtype=np.float64)
+    flange = model.frames[model.getFrameId("flange")]
+    tcp_placement = flange.placement * pin.SE3(np.eye(3), tool_point)
+    tcp_id = model.addFrame(
+        pin.Frame("tcp", flange.parentJoint, model.getFrameId("flange"), tcp_placement, pin.FrameType.OP_FRAME)
+    )
+    link_ids = [model.getFrameId(name) for name in LINKS]
+    data = model.createData()
+    rng = np.random.default_rng(seed)
+    err = dict.fromkeys(("link_position", "link_rotation", "tcp_position", "tcp_rotation"), 0.0)
+    for q in _random_q(rng, robot, n):
         pin.forwardKinematics(model, data, q)
         pin.updateFramePlacements(model, data)
         ours = robot.fk(q)
-        for i, name in enumerate(LINKS, start=1):
-            M = data.oMf[model.getFrameId(name)]
-            np.testing.assert_allclose(ours[i, :3, 3], M.translation, atol=1e-9)
-            np.testing.assert_allclose(ours[i, :3, :3], M.rotation, atol=1e-9)
+        for i, fid in enumerate(link_ids, start=1):
+            M = data.oMf[fid]
+            err["link_position"] = max(err["link_position"], float(np.linalg.norm(ours[i, :3, 3] - M.translation)))
+            err["link_rotation"] = max(err["link_rotation"], _rotation_angle(ours[i, :3, :3], M.rotation))
+        M = data.oMf[tcp_id]
+        tcp = robot.points(q, "link_6", tool_point)
+        err["tcp_position"] = max(err["tcp_position"], float(np.linalg.norm(tcp - M.translation)))
+        err["tcp_rotation"] = max(err["tcp_rotation"], _rotation_angle(robot.flange(q)[:3, :3], M.rotation))
+    return err
+
+
+@needs_urdf
+def test_every_link_pose_matches_pinocchio() -> None:
+    pytest.importorskip("pinocchio", reason=PIN_SKIP_REASON)
+    err = pinocchio_errors()
+    figures = ", ".join(f"{k} {v:.3g}" for k, v in err.items())
+    msg = f"max over {PIN_SAMPLES} configurations within the limits (m, rad): {figures}"
+    assert err["link_position"] < 1e-12 and err["tcp_position"] < 1e-12, msg
+    assert err["link_rotation"] < 1e-12 and err["tcp_rotation"] < 1e-12, msg
+
+
+@needs_urdf
+def test_pinocchio_errors_see_a_displaced_robot() -> None:
+    """The measure is not blind: a base moved 1 mm, or turned 1 mrad about z, shows up as exactly that."""
+    pytest.importorskip("pinocchio", reason=PIN_SKIP_REASON)
+    shifted = np.eye(4)
+    shifted[:3, 3] = [0.0, 1e-3, 0.0]
+    err = pinocchio_errors(n=20, robot=lr_mate_200id7l(base=shifted))
+    np.testing.assert_allclose([err["link_position"], err["tcp_position"]], 1e-3, rtol=1e-9)
+    assert err["link_rotation"] < 1e-12 and err["tcp_rotation"] < 1e-12
+    c, s = np.cos(1e-3), np.sin(1e-3)
+    turned = np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
+    err = pinocchio_errors(n=20, robot=lr_mate_200id7l(base=turned))
+    np.testing.assert_allclose([err["link_rotation"], err["tcp_rotation"]], 1e-3, rtol=1e-9)
+    assert 0.0 < err["link_position"] < 2e-3 and 0.0 < err["tcp_position"] < 2e-3  # reach < 2 m
 
 
 # -- limits and the collaborative cap --------------------------------------------------------------------------
