@@ -20,6 +20,7 @@ from workmate.control.geometry import (
     segment_distance,
     stack_capsules,
 )
+from workmate.control.phases import Phase
 from workmate.control.robot import (
     JointLimits,
     RobotModel,
@@ -41,6 +42,7 @@ __all__ = [
     "IKResult",
     "JointLimits",
     "JointMotion",
+    "Phase",
     "RobotModel",
     "SafetyCommand",
     "SafetyController",

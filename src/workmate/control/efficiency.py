@@ -32,6 +32,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from workmate.control.phases import Phase
 from workmate.control.robot import N_JOINTS, RobotModel
 from workmate.errors import ConfigError
 from workmate.scene.model import Scene
@@ -384,12 +385,12 @@ class EfficiencyConfig:
 
 
 class EfficiencyCommand:
-    """One step's output: ``u_ref`` (rad/s, shape (6,)), the ``phase`` name, ``progress`` in [0, 1] through
-    the action, ``done``, and ``gripper_closed``."""
+    """One step's output: ``u_ref`` (rad/s, shape (6,)), the :class:`Phase`, ``progress`` in [0, 1] through the
+    action, ``done``, and ``gripper_closed``."""
 
     __slots__ = ("u_ref", "phase", "progress", "done", "gripper_closed")
 
-    def __init__(self, u_ref: FloatArray, phase: str, progress: float, done: bool, gripper_closed: bool) -> None:
+    def __init__(self, u_ref: FloatArray, phase: Phase, progress: float, done: bool, gripper_closed: bool) -> None:
         self.u_ref = u_ref
         self.phase = phase
         self.progress = progress
@@ -397,14 +398,14 @@ class EfficiencyCommand:
         self.gripper_closed = gripper_closed
 
     def __repr__(self) -> str:
-        return f"EfficiencyCommand(phase={self.phase!r}, progress={self.progress:.3f}, done={self.done})"
+        return f"EfficiencyCommand(phase={self.phase.value!r}, progress={self.progress:.3f}, done={self.done})"
 
 
 @dataclass
 class _Phase:
     """A phase: a motion to ``q_goal`` (if given), else a hold for ``hold`` s (None: until an event)."""
 
-    name: str
+    name: Phase
     q_goal: FloatArray | None = None
     hold: float | None = 0.0
     gripper_closed: bool = False
@@ -421,7 +422,7 @@ class _Running:
     handed_over: bool = False
     q_prev: FloatArray | None = None
     t_prev: float | None = None
-    phase_log: list[str] = field(default_factory=list)
+    phase_log: list[Phase] = field(default_factory=list)
 
 
 class EfficiencyController:
@@ -482,13 +483,13 @@ class EfficiencyController:
         """Through the rest configuration: the tools and the handover point lie on either side of the base, and
         a straight joint-space line between them swings the stretched arm past the front of the base, toward the
         person; tucked at rest, the arm turns over its own side of the table instead."""
-        return _Phase("tuck", self.q_rest.copy(), gripper_closed=closed, target=self.tcp(self.q_rest))
+        return _Phase(Phase.TUCK, self.q_rest.copy(), gripper_closed=closed, target=self.tcp(self.q_rest))
 
     def _plan_phases(self, action: RobotAction, q: FloatArray) -> list[_Phase]:
         c = self.config
         up = np.array([0.0, 0.0, c.approach_height])
         if action.motion in WAIT_MOTIONS:
-            return [_Phase("hold", hold=c.wait_time)]
+            return [_Phase(Phase.HOLD, hold=c.wait_time)]
         if action.object not in self.scene.objects:
             raise ConfigError(
                 f"EfficiencyController: action {action.name!r} names object {action.object!r}, which the scene "
@@ -503,30 +504,30 @@ class EfficiencyController:
             lead = [self._tuck(closed=False)] if float(np.max(np.abs(q - self.q_rest))) > 1e-3 else []
             fetch = [
                 *lead,
-                _Phase("approach", q_above, target=p_tool + up),
-                _Phase("descend", q_grasp, target=p_tool.copy()),
-                _Phase("grasp", hold=c.grasp_time, gripper_closed=True),
-                _Phase("lift", q_above, gripper_closed=True, target=p_tool + up),
+                _Phase(Phase.APPROACH, q_above, target=p_tool + up),
+                _Phase(Phase.DESCEND, q_grasp, target=p_tool.copy()),
+                _Phase(Phase.GRASP, hold=c.grasp_time, gripper_closed=True),
+                _Phase(Phase.LIFT, q_above, gripper_closed=True, target=p_tool + up),
                 self._tuck(closed=True),
             ]
-            back = _Phase("return", self.q_rest.copy(), target=self.tcp(self.q_rest))
+            back = _Phase(Phase.RETURN, self.q_rest.copy(), target=self.tcp(self.q_rest))
             if c.handover == "place":
                 q_over = self.ik(p_hand + up, q_above, "above the handover point").q
                 q_set = self.ik(p_hand, q_over, "handover point").q
                 return [
                     *fetch,
-                    _Phase("transport", q_over, gripper_closed=True, target=p_hand + up),
-                    _Phase("set_down", q_set, gripper_closed=True, target=p_hand.copy()),
-                    _Phase("release", hold=c.release_time),
-                    _Phase("withdraw", q_over, target=p_hand + up),
+                    _Phase(Phase.TRANSPORT, q_over, gripper_closed=True, target=p_hand + up),
+                    _Phase(Phase.SET_DOWN, q_set, gripper_closed=True, target=p_hand.copy()),
+                    _Phase(Phase.RELEASE, hold=c.release_time),
+                    _Phase(Phase.WITHDRAW, q_over, target=p_hand + up),
                     back,
                 ]
             q_hand = self.ik(p_hand, q_above, "handover point").q
             return [
                 *fetch,
-                _Phase("transport", q_hand, gripper_closed=True, target=p_hand),
-                _Phase("wait_handover", hold=None, gripper_closed=True),
-                _Phase("release", hold=c.release_time),
+                _Phase(Phase.TRANSPORT, q_hand, gripper_closed=True, target=p_hand),
+                _Phase(Phase.WAIT_HANDOVER, hold=None, gripper_closed=True),
+                _Phase(Phase.RELEASE, hold=c.release_time),
                 back,
             ]
         if action.motion in PUT_BACK_MOTIONS:
@@ -534,11 +535,11 @@ class EfficiencyController:
             q_place = self.ik(p_tool, q_above, f"place of {action.object}").q
             return [
                 self._tuck(closed=True),
-                _Phase("approach", q_above, gripper_closed=True, target=p_tool + up),
-                _Phase("descend", q_place, gripper_closed=True, target=p_tool.copy()),
-                _Phase("release", hold=c.release_time),
-                _Phase("lift", q_above, target=p_tool + up),
-                _Phase("return", self.q_rest.copy(), target=self.tcp(self.q_rest)),
+                _Phase(Phase.APPROACH, q_above, gripper_closed=True, target=p_tool + up),
+                _Phase(Phase.DESCEND, q_place, gripper_closed=True, target=p_tool.copy()),
+                _Phase(Phase.RELEASE, hold=c.release_time),
+                _Phase(Phase.LIFT, q_above, target=p_tool + up),
+                _Phase(Phase.RETURN, self.q_rest.copy(), target=self.tcp(self.q_rest)),
             ]
         raise ConfigError(
             f"EfficiencyController: action {action.name!r} has motion {action.motion!r}; allowed: "
@@ -558,12 +559,12 @@ class EfficiencyController:
     def wait(self, duration: float | None = None) -> None:
         """Hold the current configuration for ``duration`` s (``wait_time`` if None)."""
         hold = self.config.wait_time if duration is None else float(duration)
-        self._run = _Running(None, [_Phase("hold", hold=hold)])
+        self._run = _Running(None, [_Phase(Phase.HOLD, hold=hold)])
 
     def rest(self) -> None:
         """Go straight back to the rest configuration, e.g. when an action is dropped before its tool was
         grasped (the robot is then on its side of the table, between rest and the tool area)."""
-        self._run = _Running(None, [_Phase("return", self.q_rest.copy(), target=self.tcp(self.q_rest))])
+        self._run = _Running(None, [_Phase(Phase.RETURN, self.q_rest.copy(), target=self.tcp(self.q_rest))])
 
     def handed_over(self) -> None:
         """The person has taken the tool: leave ``wait_handover``."""
@@ -571,12 +572,12 @@ class EfficiencyController:
             self._run.handed_over = True
 
     @property
-    def phase(self) -> str:
-        """The current phase name ("idle" when there is no action, "done" at its end)."""
+    def phase(self) -> Phase:
+        """The current phase (``IDLE`` when there is no action, ``DONE`` at its end)."""
         run = self._run
         if run is None:
-            return "idle"
-        return run.phases[run.index].name if run.index < len(run.phases) else "done"
+            return Phase.IDLE
+        return run.phases[run.index].name if run.index < len(run.phases) else Phase.DONE
 
     @property
     def tool_released(self) -> bool:
@@ -585,7 +586,7 @@ class EfficiencyController:
         if run is None or run.action is None or run.action.motion not in DELIVER_MOTIONS:
             return False
         names = [ph.name for ph in run.phases]
-        return "release" in names and run.index > names.index("release")
+        return Phase.RELEASE in names and run.index > names.index(Phase.RELEASE)
 
     @property
     def holding(self) -> bool:
@@ -594,7 +595,7 @@ class EfficiencyController:
         return run is not None and run.index < len(run.phases) and run.phases[run.index].gripper_closed
 
     @property
-    def phase_log(self) -> tuple[str, ...]:
+    def phase_log(self) -> tuple[Phase, ...]:
         """Phases entered so far in the current action, in order."""
         return tuple(self._run.phase_log) if self._run is not None else ()
 
@@ -619,7 +620,7 @@ class EfficiencyController:
             raise ConfigError(f"EfficiencyController.step: dt must be > 0, got {dt}")
         run = self._run
         if run is None:
-            return EfficiencyCommand(np.zeros(N_JOINTS), "idle", 0.0, True, False)
+            return EfficiencyCommand(np.zeros(N_JOINTS), Phase.IDLE, 0.0, True, False)
         qd_meas = np.zeros(N_JOINTS)
         if run.q_prev is not None and run.t_prev is not None and t > run.t_prev:
             qd_meas = (q_ - run.q_prev) / (t - run.t_prev)
