@@ -3,17 +3,20 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import sys
 from pathlib import Path
 from typing import Annotated, Any
 
+import numpy as np
 import typer
 from rich.console import Console
 from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
 
 from workmate.errors import ConfigError, WorkmateError
+from workmate.planning import DEFAULT_THRESHOLD
 
 app = typer.Typer(no_args_is_help=True, add_completion=False, help="Human-robot collaboration on assembly tasks.")
 task_app = typer.Typer(no_args_is_help=True, help="Inspect tasks and their plan libraries.")
@@ -350,7 +353,7 @@ def experiment_safety(
 def experiment_efficiency(
     subjects: Annotated[int, typer.Option(help="Subjects, the first n of S1..S8.")] = 8,
     trials: Annotated[int, typer.Option(help="Trials per subject and group (the paper: 3).")] = 3,
-    threshold: Annotated[float, typer.Option(help="Algorithm 1's threshold.")] = 0.70,
+    threshold: Annotated[float, typer.Option(help="Algorithm 1's threshold.")] = DEFAULT_THRESHOLD,
     sweep: Annotated[
         str, typer.Option(help="Comma-separated thresholds for the sensitivity run (e.g. 0.5,0.6,0.7,0.8,0.9).")
     ] = "",
@@ -458,7 +461,7 @@ def episode(
     plan: Annotated[str, typer.Option(help="The plan the worker follows (a name from `workmate task show`).")] = "P1",
     mode: Annotated[str, typer.Option(help="Planner: reactive, oracle or proposed.")] = "proposed",
     prediction: Annotated[bool, typer.Option(help="Trajectory prediction on or off.")] = True,
-    threshold: Annotated[float, typer.Option(help="Algorithm 1's threshold.")] = 0.70,
+    threshold: Annotated[float, typer.Option(help="Algorithm 1's threshold.")] = DEFAULT_THRESHOLD,
     seed: Annotated[int, typer.Option(help="Seed of the worker and the sensor.")] = 0,
     motion_model: Annotated[Path | None, typer.Option(help="A motion model file (default: the shipped one).")] = None,
     trajectory_model: Annotated[
@@ -466,12 +469,17 @@ def episode(
     ] = None,
     mcap: Annotated[Path | None, typer.Option(help="Write the episode as MCAP (ROS 2 messages) here.")] = None,
     log: Annotated[Path | None, typer.Option(help="Write the whole episode log as JSON here.")] = None,
+    record: Annotated[
+        Path | None,
+        typer.Option(help="Save the frames the system received as a recording (.npz) for `workmate run`."),
+    ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the metrics as JSON on stdout.")] = False,
 ) -> None:
     """Run one collaborative episode: a simulated worker, the recognizer, the planner and the robot."""
     from dataclasses import asdict
 
     from workmate.episode import Episode, EpisodeConfig
+    from workmate.perception.files import save_recording
     from workmate.prediction.modelfile import load_trajectory_model
     from workmate.recognition.motion import load_motion_model
     from workmate.scene import load_scene
@@ -506,6 +514,8 @@ def episode(
         finally:
             if log is not None:  # also after an interruption: everything up to it
                 log.write_text(json.dumps(ep.log.to_json()) + "\n")
+            if record is not None and ep.arrived:
+                save_recording(ep.recording(), record)
     except WorkmateError as exc:
         raise _fail(exc) from None
     m = result.metrics
@@ -520,9 +530,109 @@ def episode(
         )
         for d in result.log.decisions:
             typer.echo(f"  {d.t:6.1f} s  {d.execute or 'wait':<5} {d.reason}")
-    for path, what in ((mcap, "MCAP log"), (log, "episode log")):
+    for path, what in ((mcap, "MCAP log"), (log, "episode log"), (record, "recording")):
         if path is not None:
             err.print(f"wrote {what} {path}", highlight=False)
+
+
+@app.command("run")
+def run_recording(
+    recording: Annotated[Path, typer.Argument(help="A recording (.npz or .csv; see workmate.perception.files).")],
+    task: Annotated[str, typer.Option(help="A built-in task or a task file.")] = "desktop_assembly",
+    scene: Annotated[str, typer.Option(help="A built-in scene or a scene file (the cell's layout).")] = (
+        "desktop_cell"
+    ),
+    model: Annotated[Path | None, typer.Option(help="A motion model file (default: the shipped one).")] = None,
+    trajectory_model: Annotated[
+        Path | None, typer.Option(help="A trajectory model file (default: the shipped one; needs --radius).")
+    ] = None,
+    radius: Annotated[
+        float | None,
+        typer.Option(help="The predictor's 95 % radius (m), at every horizon step (default: the shipped model's)."),
+    ] = None,
+    prediction: Annotated[bool, typer.Option(help="Trajectory prediction on or off.")] = True,
+    threshold: Annotated[float, typer.Option(help="Algorithm 1's threshold.")] = DEFAULT_THRESHOLD,
+    latency: Annotated[
+        float, typer.Option(help="Seconds from capture to arrival, for a recording without received times.")
+    ] = 0.06,
+    mcap: Annotated[Path | None, typer.Option(help="Write the run as MCAP (ROS 2 messages, URDF) here.")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the outcome as JSON on stdout.")] = False,
+) -> None:
+    """Replay a recorded person through the collaborative system against the kinematic robot (no simulated
+    person: the recorded one does not react to the robot)."""
+    from workmate.perception.files import load_recording
+    from workmate.prediction.modelfile import load_trajectory_model
+    from workmate.recognition.motion import load_motion_model
+    from workmate.replay import replay
+    from workmate.scene import load_scene
+    from workmate.system import CollaborativeSystem, SystemConfig
+    from workmate.task import load_task
+
+    try:
+        t = load_task(task)
+        cell = load_scene(scene)
+        data = load_recording(recording)
+        traj = load_trajectory_model(trajectory_model) if trajectory_model else None
+        r: Any = None
+        if prediction:
+            if radius is not None:
+                if not (math.isfinite(radius) and radius > 0):
+                    raise ConfigError(f"--radius {radius!r}: a finite number of metres > 0 expected")
+                r = np.full((traj.horizon if traj is not None else _shipped_horizon()), radius)
+            elif traj is not None:
+                raise ConfigError("--trajectory-model needs --radius (m), calibrated on people like yours")
+            else:
+                from workmate.sim.trials import calibrated_radius
+
+                r = calibrated_radius()
+        system = CollaborativeSystem(
+            t,
+            cell,
+            SystemConfig(prediction=prediction, threshold=threshold),
+            motion_model=load_motion_model(model) if model else None,
+            trajectory_model=traj,
+            radius=r,
+        )
+        res = replay(system, data, latency=latency, mcap=mcap)
+    except WorkmateError as exc:
+        raise _fail(exc) from None
+    best = res.log.recognition[-1] if res.log.recognition else None
+    summary = {
+        "recording": str(recording),
+        "frames": res.frames,
+        "duration": res.duration,
+        "finished": res.finished,
+        "deliveries": list(res.deliveries),
+        "min_sensed_distance": res.min_distance if math.isfinite(res.min_distance) else None,
+        "worker_switches": res.worker_switches,
+        "best_plan": None if best is None else t.plans[best.best].name,
+        "stream": None if res.stream is None else res.stream.to_dict(),
+        "decisions": [
+            {"t": d.t, "buffer": list(d.buffer), "execute": d.execute, "recover": d.recover, "reason": d.reason}
+            for d in res.log.decisions
+        ],
+        "events": [{"t": te, "text": e} for te, e in res.log.events],
+    }
+    if as_json:
+        typer.echo(json.dumps(summary, indent=2))
+    else:
+        typer.echo(
+            f"{recording}: {res.frames} frames over {res.duration:.1f} s; robot delivered "
+            f"{', '.join(res.deliveries) or 'nothing'}; best plan {summary['best_plan']}; "
+            f"min sensed distance {100 * res.min_distance:.1f} cm; {res.worker_switches} worker switches"
+        )
+        for te, e in res.log.events:
+            typer.echo(f"  {te:6.1f} s  {e}")
+        if res.stream is not None:
+            typer.echo(f"stream: {res.stream.summary()}")
+    if mcap is not None:
+        err.print(f"wrote MCAP log {mcap}", highlight=False)
+
+
+def _shipped_horizon() -> int:
+    from workmate.prediction.modelfile import default_trajectory_model
+
+    return default_trajectory_model().horizon
 
 
 @app.command()

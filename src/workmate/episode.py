@@ -52,9 +52,9 @@ from workmate.control import EfficiencyConfig, EfficiencyController, SafetyParam
 from workmate.control.geometry import capsule_distance_matrix, human_capsule_array
 from workmate.control.robot import RobotModel
 from workmate.errors import ConfigError
+from workmate.perception.files import Recording
 from workmate.perception.frame import PoseFrame
-from workmate.planning import Belief, PlannerConfig
-from workmate.planning.planner import Mode
+from workmate.planning import DEFAULT_THRESHOLD, Belief, PlannerConfig, PlannerMode
 from workmate.scene import Scene
 from workmate.sim import KinectConfig, OnlineWorker
 from workmate.sim.trials import calibrated_radius
@@ -77,16 +77,16 @@ class EpisodeConfig:
     """Settings of one :class:`Episode` (SI units).
 
     ``mode``: the planner's (reactive, oracle, proposed); ``prediction``: trajectory prediction on or off;
-    ``threshold``: Algorithm 1's (0.70). ``control_hz``: the loop's rate, the Kinect's 30 Hz.
+    ``threshold``: Algorithm 1's. ``control_hz``: the loop's rate, the Kinect's 30 Hz.
     ``receive_clearance`` (m): how far the TCP must be from the handover point before the person reaches for a
     tool set down there (ASSUMED: people keep clear of a moving industrial arm). ``stale_after`` (s): a frame older
     than this (by arrival) makes perception stale for the safety controller. ``patience`` (s): how long the
     person waits for a tool before fetching it themselves. The system's settings are :attr:`system`.
     """
 
-    mode: Mode = "proposed"
+    mode: PlannerMode = "proposed"
     prediction: bool = True
-    threshold: float = 0.70
+    threshold: float = DEFAULT_THRESHOLD
     time_limit: float = 240.0
     control_hz: float = 30.0
     receive_clearance: float = 0.3
@@ -256,6 +256,7 @@ class Episode:
         self.k = 0
         self.q = self.system.q_rest
         self._k_frame = -1
+        self.arrived: list[ArrivedFrame] = []  # every frame given to the system, in order
         self._collisions = 0
         self._in_contact = False
         self._mcap: EpisodeMcapWriter | None = None
@@ -349,7 +350,29 @@ class Episode:
             action = (str(sensed.motion[kf]), str(sensed.object[kf]))
             out.append(ArrivedFrame(frame, float(sensed.arrival_t[kf]), self._object_positions(kf), action))
         self._k_frame = k_new
+        self.arrived.extend(out)
         return out
+
+    def recording(self) -> Recording:
+        """The frames the system was given so far, as a recording (with their arrival times, the object
+        positions reported with them and the true labels): ``workmate run`` replays it through the system alone.
+        The person in it does not react to the robot of the replay."""
+        frames = self.arrived
+        if not frames:
+            raise ConfigError("Episode.recording: no frame has arrived yet (step the episode first)")
+        names = tuple(self.worker.sensed.object_positions)
+        return Recording(
+            t=np.array([a.frame.t for a in frames]),
+            joints=frames[0].frame.joints,
+            xyz=np.stack([a.frame.xyz for a in frames]),
+            valid=np.stack([a.frame.valid for a in frames]),
+            motion=tuple(a.action[0] if a.action else "" for a in frames),
+            object=tuple(a.action[1] if a.action else "" for a in frames),
+            source=f"episode {self.subject.name} {self.task.plans[self.plan].name}",
+            received=np.array([a.received for a in frames], dtype=np.float64),
+            object_names=names,
+            object_xyz=np.stack([np.stack([(a.objects or {})[o] for o in names]) for a in frames]),
+        )
 
     def _step_at(self, t_capture: float) -> int:
         """The control step whose pose a frame captured at ``t_capture`` (s) saw (the sensor and the loop may run

@@ -41,7 +41,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, get_args
 
 import numpy as np
 import numpy.typing as npt
@@ -54,6 +54,8 @@ from workmate.control import (
     ToolCapsule,
     lr_mate_200id7l,
     robot_capsules,
+    robot_urdf,
+    urdf_transforms,
 )
 from workmate.control.efficiency import EfficiencyCommand
 from workmate.control.geometry import CapsuleArray, human_capsule_array
@@ -61,8 +63,7 @@ from workmate.control.robot import RobotModel
 from workmate.control.safety import SafetyCommand
 from workmate.errors import ConfigError
 from workmate.perception.frame import PoseFrame
-from workmate.planning import Belief, Decision, Planner, PlannerConfig
-from workmate.planning.planner import Mode
+from workmate.planning import DEFAULT_THRESHOLD, Belief, Decision, Planner, PlannerConfig, PlannerMode
 from workmate.prediction import DEFAULT_ADAPTATION, NetworkPredictor, Prediction
 from workmate.prediction.modelfile import default_trajectory_model
 from workmate.recognition.motion import default_motion_model
@@ -78,7 +79,8 @@ if TYPE_CHECKING:
 
 FloatArray = npt.NDArray[np.float64]
 
-MODES: tuple[str, ...] = ("reactive", "oracle", "proposed")
+#: The planner modes (the paper's H2 "plan recognition" 0, 1, 2).
+MODES: tuple[str, ...] = get_args(PlannerMode)
 #: Plan inference's cost of a frame whose motion matches a reference action but whose object does not (the
 #: paper's is 1, as for a frame that matches nothing). In the loop the person often waits, still, for a tool,
 #: and a still hand says nothing of which tool; with 1, a long wait on the nearest object's evidence drags the
@@ -108,13 +110,13 @@ class SystemConfig:
     down there is reported ready (ASSUMED: people keep clear of a moving industrial arm). ``stale_after`` (s): no
     worker frame received for this long makes perception stale for the safety controller. ``switch_margin`` (m)
     and ``switch_after`` (s): the worker changes to another tracked body only once it has been this much nearer
-    the working area for this long (see :class:`WorkerSelector`). ``recognizer``: None for
+    the worker's place for this long (see :class:`WorkerSelector`). ``recognizer``: None for
     :func:`loop_recognizer_config`.
     """
 
-    mode: Mode = "proposed"
+    mode: PlannerMode = "proposed"
     prediction: bool = True
-    threshold: float = 0.70
+    threshold: float = DEFAULT_THRESHOLD
     control_hz: float = 30.0
     receive_clearance: float = 0.3
     stale_after: float = 0.2
@@ -260,14 +262,16 @@ class WorkerSelector:
     """Which tracked body is the worker.
 
     Rule: at first, the body whose torso (the first tracked of :data:`TORSO_JOINTS`, else the mean of its valid
-    joints) is nearest the working area, horizontally. Then the worker stays the worker until another body has
-    been nearer by more than ``margin`` (m) for ``hold`` (s) without a break, or until the worker is no longer
-    tracked (no frame for ``forget`` s), when the nearest tracked body takes over. Every change is counted in
-    :attr:`switches`.
+    joints) is nearest the worker's place (the scene's ``human_base``: where the person stands to work),
+    horizontally. Then the worker stays the worker until another body has been nearer by more than ``margin`` (m)
+    for ``hold`` (s) without a break, or until the worker is no longer tracked (no frame for ``forget`` s), when
+    the nearest tracked body takes over. Every change is counted in :attr:`switches`. The worker's place, not the
+    working area: a colleague leaning over the table toward the robot is nearer the working area than the
+    worker standing at it.
     """
 
-    def __init__(self, working_area: npt.ArrayLike, margin: float, hold: float, forget: float) -> None:
-        self.working_area = np.asarray(working_area, dtype=np.float64)
+    def __init__(self, place: npt.ArrayLike, margin: float, hold: float, forget: float) -> None:
+        self.place = np.asarray(place, dtype=np.float64)
         self.margin, self.hold, self.forget = float(margin), float(hold), float(forget)
         self.worker: int | None = None
         self.switches = 0
@@ -279,7 +283,7 @@ class WorkerSelector:
         """A frame of ``body`` received at ``t`` (s)."""
         p = _torso(frame)
         if p is not None:
-            self._distance[body] = float(np.linalg.norm((p - self.working_area)[:2]))
+            self._distance[body] = float(np.linalg.norm((p - self.place)[:2]))
             self._seen[body] = t
 
     def update(self, t: float) -> int | None:
@@ -357,7 +361,7 @@ class CollaborativeSystem:
                 )
             net = trajectory_model if trajectory_model is not None else default_trajectory_model()
             self.predictor = NetworkPredictor(net, DEFAULT_ADAPTATION, radius=np.asarray(radius, dtype=np.float64))
-        self.selector = WorkerSelector(scene.working_area, cfg.switch_margin, cfg.switch_after, cfg.stale_after)
+        self.selector = WorkerSelector(scene.human_base, cfg.switch_margin, cfg.switch_after, cfg.stale_after)
         self.log = log if log is not None else SystemLog(plans=tuple(p.name for p in task.plans))
         self.done: list[str] = []  # robot actions whose tool is down
         self.current: str | None = None  # the delivery under way (tool not down yet)
@@ -385,8 +389,11 @@ class CollaborativeSystem:
         return self.current is None and self.putting_back is None and self.eff.phase in ("idle", "done")
 
     def attach(self, writer: EpisodeMcapWriter | None) -> None:
-        """Write the system's topics to ``writer`` from now on (None: stop writing)."""
+        """Write the system's topics to ``writer`` from now on (None: stop writing), starting with
+        ``/robot_description``: a URDF of the robot model and its capsules, so that a viewer draws the arm."""
         self._mcap = writer
+        if writer is not None:
+            writer.robot_description(robot_urdf(self.model, self.config.safety.tool))
 
     # -- the step -----------------------------------------------------------------------------------------------
 
@@ -552,8 +559,7 @@ class CollaborativeSystem:
         w = self._mcap
         assert w is not None
         w.joint_state(t, [f"joint_{i + 1}" for i in range(6)], q)
-        T = self.model.fk(q)
-        w.transforms(t, [("world", f"link_{i}", T[i]) for i in range(T.shape[0])])
+        w.transforms(t, urdf_transforms(self.model, q))  # along the URDF's tree, as robot_state_publisher
         robot, _ = robot_capsules(self.model, q, self.config.safety.tool)
         w.capsules(t, robot.p, robot.q, robot.radius, "robot")
         if math.isfinite(sc.min_distance):

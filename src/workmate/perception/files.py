@@ -7,7 +7,12 @@ optional per-frame labels ``motion`` and ``object`` (names from the task file; `
 
 ``.npz`` (read with ``allow_pickle=False``: no object arrays)
     ``t`` (T,) float; ``joints`` (J,) unicode; ``xyz`` (T, J, 3) float; optional ``valid`` (T, J) bool (default:
-    where ``xyz`` is finite); optional ``motion``, ``object`` (T,) unicode. No other keys.
+    where ``xyz`` is finite); optional ``motion``, ``object`` (T,) unicode. For a replay through the whole system
+    (``workmate run``), also optional: ``received`` (T,) float, when each frame reached the robot (s, the clock of
+    ``t``; default: ``t`` plus the replay's latency); ``body`` (T,) int, the tracker's body id of each frame (a
+    tracker that sees several people interleaves their frames; default: all 0); ``object_names`` (O,) unicode with
+    ``object_xyz`` (T, O, 3) float, the object positions observed with each frame (m; NaN: not observed). No
+    other keys.
 
 ``.csv`` (UTF-8, long format: one row per joint per frame)
     header ``t,joint,x,y,z`` plus optional ``motion``, ``object`` columns (any order). An empty x, y or z, or
@@ -47,7 +52,8 @@ from workmate.perception.frame import BoolArray, FloatArray, FrameError, PoseFra
 
 FORMATS = (".npz", ".csv")
 _NPZ_REQUIRED = ("t", "joints", "xyz")
-_NPZ_OPTIONAL = ("valid", "motion", "object")
+_NPZ_OPTIONAL = ("valid", "motion", "object", "received", "body", "object_names", "object_xyz")
+_SYSTEM_KEYS = ("received", "body", "object_names", "object_xyz")
 _CSV_REQUIRED = ("t", "joint", "x", "y", "z")
 _CSV_OPTIONAL = ("motion", "object")
 _LABELS = ("motion", "object")
@@ -64,6 +70,10 @@ class Recording:
     motion: tuple[str, ...] | None = None
     object: tuple[str, ...] | None = None
     source: str = "<python>"
+    received: FloatArray | None = None
+    body: npt.NDArray[np.int64] | None = None
+    object_names: tuple[str, ...] | None = None
+    object_xyz: FloatArray | None = None
 
     def __post_init__(self) -> None:
         src = self.source
@@ -101,6 +111,43 @@ class Recording:
             if len(labels) != n_t:
                 raise FrameError(f"{src}: {name} must have one label per frame ({n_t}), got {len(labels)}")
             object.__setattr__(self, name, labels)
+        self._check_system_fields(n_t)
+
+    def _check_system_fields(self, n_t: int) -> None:
+        src = self.source
+        if self.received is not None:
+            received = np.asarray(self.received, dtype=np.float64)
+            if received.shape != (n_t,):
+                raise FrameError(f"{src}: received must have shape (T,) = ({n_t},), got {received.shape}")
+            object.__setattr__(self, "received", received)
+        if self.body is not None:
+            body = np.asarray(self.body)
+            if body.shape != (n_t,) or body.dtype.kind not in "iu":
+                raise FrameError(f"{src}: body must be integer body ids of shape (T,) = ({n_t},), got {body.dtype} "
+                                 f"{body.shape}")  # fmt: skip
+            object.__setattr__(self, "body", body.astype(np.int64))
+        if (self.object_names is None) != (self.object_xyz is None):
+            raise FrameError(f"{src}: object_names and object_xyz come together (one given without the other)")
+        if self.object_names is not None:
+            names = self.object_names
+            if isinstance(names, str) or not all(isinstance(n, str) and n for n in names) or not names:
+                raise FrameError(f"{src}: object_names must be a non-empty sequence of names, got {names!r}")
+            names = tuple(names)
+            if len(set(names)) != len(names):
+                raise FrameError(f"{src}: object_names: duplicate names; each object may appear once")
+            oxyz = np.asarray(self.object_xyz, dtype=np.float64)
+            if oxyz.shape != (n_t, len(names), 3):
+                raise FrameError(f"{src}: object_xyz must have shape (T, O, 3) = ({n_t}, {len(names)}, 3), got "
+                                 f"{oxyz.shape}")  # fmt: skip
+            object.__setattr__(self, "object_names", names)
+            object.__setattr__(self, "object_xyz", oxyz)
+
+    def objects_at(self, k: int) -> dict[str, FloatArray] | None:
+        """The object positions observed with frame ``k`` (m; those not observed left out), or None."""
+        if self.object_names is None or self.object_xyz is None:
+            return None
+        xyz = self.object_xyz[k]
+        return {n: xyz[i] for i, n in enumerate(self.object_names) if np.isfinite(xyz[i]).all()}
 
     def __len__(self) -> int:
         return len(self.t)
@@ -137,9 +184,16 @@ def save_recording(rec: Recording, path: str | Path) -> None:
             labels = getattr(rec, name)
             if labels is not None:
                 arrays[name] = np.array(labels, dtype=np.str_)
+        for name in _SYSTEM_KEYS:
+            value = getattr(rec, name)
+            if value is not None:
+                arrays[name] = np.array(value, dtype=np.str_) if name == "object_names" else value
         with path.open("wb") as f:
             np.savez(f, **arrays)
         return
+    given = [name for name in _SYSTEM_KEYS if getattr(rec, name) is not None]
+    if given:
+        raise FrameError(f"{path}: a .csv recording cannot hold {', '.join(given)}; save it as .npz")
     labels = [name for name in _LABELS if getattr(rec, name) is not None]
     with path.open("w", encoding="utf-8", newline="") as f:
         w = csv.writer(f, lineterminator="\n")
@@ -181,19 +235,23 @@ def _load_npz(path: Path) -> Recording:
     unknown = sorted(set(raw) - set(allowed))
     if unknown:
         raise FrameError(f"{path}: unknown key(s) {unknown}; allowed: {', '.join(allowed)}")
-    kinds = {"t": "iuf", "xyz": "iuf", "joints": "U", "valid": "b", "motion": "U", "object": "U"}
+    kinds = {"t": "iuf", "xyz": "iuf", "joints": "U", "valid": "b", "motion": "U", "object": "U", "received": "iuf",
+             "body": "iu", "object_names": "U", "object_xyz": "iuf"}  # fmt: skip
     what = {"iuf": "numeric", "U": "unicode strings", "b": "bool"}
     for k, arr in raw.items():
         if arr.dtype.kind not in kinds[k]:
             raise FrameError(f"{path}: key {k!r}: dtype {arr.dtype} is not allowed; it must be {what[kinds[k]]}")
-    for k in ("joints", "motion", "object"):
+    for k in ("joints", "motion", "object", "object_names"):
         if k in raw and raw[k].ndim != 1:
             raise FrameError(f"{path}: key {k!r} must be one-dimensional, got shape {raw[k].shape}")
     xyz = raw["xyz"].astype(np.float64)
     valid = raw["valid"] if "valid" in raw else finite_rows(xyz)
-    labels = {k: tuple(str(s) for s in raw[k]) for k in _LABELS if k in raw}
+    labels: dict[str, Any] = {k: tuple(str(s) for s in raw[k]) for k in _LABELS if k in raw}
     joints = tuple(str(j) for j in raw["joints"])
-    return Recording(t=raw["t"], joints=joints, xyz=xyz, valid=valid, source=str(path), **labels)
+    extra: dict[str, Any] = {k: raw[k] for k in ("received", "body", "object_xyz") if k in raw}
+    if "object_names" in raw:
+        extra["object_names"] = tuple(str(n) for n in raw["object_names"])
+    return Recording(t=raw["t"], joints=joints, xyz=xyz, valid=valid, source=str(path), **labels, **extra)
 
 
 def _load_csv(path: Path) -> Recording:
@@ -241,7 +299,7 @@ def _load_csv(path: Path) -> Recording:
     for k, (_, rows, _) in enumerate(frames):
         for joint, p in rows.items():
             xyz[k, joints.index(joint)] = p
-    labels = {name: tuple(fr[2][name][0] for fr in frames) for name in _LABELS if name in cols}
+    labels: dict[str, Any] = {name: tuple(fr[2][name][0] for fr in frames) for name in _LABELS if name in cols}
     t_all = np.array([fr[0] for fr in frames])
     return Recording(t=t_all, joints=joints, xyz=xyz, valid=finite_rows(xyz), source=str(path), **labels)
 

@@ -43,8 +43,6 @@ IntArray = npt.NDArray[np.int64]
 #: How the planner chooses the robot's next action (see the module docstring); the safety controller's modes are
 #: :data:`workmate.control.safety.Mode`.
 PlannerMode = Literal["reactive", "oracle", "proposed"]
-#: The former name of :data:`PlannerMode`, kept only until its last importers (episode, system) take the new one.
-Mode = PlannerMode
 #: Algorithm 1's threshold on the best plan's posterior (paper Section V, Algorithm 1, line 14: 0.70).
 DEFAULT_THRESHOLD = 0.70
 #: Tolerance on the sum of a belief's posterior.
