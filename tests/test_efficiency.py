@@ -5,13 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from workmate.control.efficiency import (
-    DOWN,
-    EfficiencyConfig,
-    EfficiencyController,
-    JointMotion,
-    solve_ik,
-)
+from workmate.control.efficiency import DOWN, EfficiencyConfig, EfficiencyController
+from workmate.control.ik import solve_ik
+from workmate.control.joint_motion import JointMotion
 from workmate.control.robot import lr_mate_200id7l
 from workmate.errors import ConfigError
 from workmate.scene.model import load_scene

@@ -1,14 +1,7 @@
 """Robot control: the LR Mate 200iD/7L kinematic model and its URDF, capsule geometry, the efficiency and safety
 controllers."""
 
-from workmate.control.efficiency import (
-    EfficiencyCommand,
-    EfficiencyConfig,
-    EfficiencyController,
-    IKResult,
-    JointMotion,
-    solve_ik,
-)
+from workmate.control.efficiency import EfficiencyCommand, EfficiencyConfig, EfficiencyController
 from workmate.control.geometry import (
     Capsule,
     CapsuleArray,
@@ -20,6 +13,8 @@ from workmate.control.geometry import (
     segment_distance,
     stack_capsules,
 )
+from workmate.control.ik import IKResult, solve_ik
+from workmate.control.joint_motion import JointMotion
 from workmate.control.phases import Phase
 from workmate.control.robot import (
     JointLimits,

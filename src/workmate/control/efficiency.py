@@ -2,21 +2,16 @@
 efficiency. It turns the planner's robot actions into joint velocity references ``u_ref``; a safety controller (not
 here) may then modify them.
 
-Three parts:
-
-* :func:`solve_ik`: damped-least-squares inverse kinematics for a position goal of a point fixed on link 6 (the
-  tool centre point), with a soft "tool axis pointing down" term, within the joint limits. Unreachable goals are
-  reported (``IKResult.success`` False, or :class:`~workmate.errors.ConfigError` from ``IKResult.require``).
-* :class:`JointMotion`: a straight line in joint space, time-parameterized with a synchronized trapezoidal speed
-  profile within per-joint speed and acceleration bounds; it may start with a non-zero path speed (re-timing).
-* :class:`EfficiencyController`: actions as small state machines of phases (``deliver``: (tuck, if it starts away
-  from rest), approach, descend, grasp, lift, tuck (through the rest configuration, see
-  :meth:`EfficiencyController._tuck`), transport, then either wait for the person to take the tool and release
-  (``handover="hand"``) or set it down at the handover point, release and lift (``handover="place"``), return;
-  ``put back``: tuck, approach, descend, release, lift, return; ``wait``: hold). It follows the planned motion
-  with a small feedback term and re-plans from the current ``q`` (keeping the current path speed) whenever the
-  tracking error grows, e.g. because a safety controller slowed the robot down, so the reference never jumps
-  ahead of the robot.
+:class:`EfficiencyController` runs actions as small state machines of phases (:class:`Phase`; ``deliver``: (tuck,
+if it starts away from rest), approach, descend, grasp, lift, tuck (through the rest configuration, see
+:meth:`EfficiencyController._tuck`), transport, then either wait for the person to take the tool and release
+(``handover="hand"``) or set it down at the handover point, release and lift (``handover="place"``), return;
+``put back``: tuck, approach, descend, release, lift, return; ``wait``: hold). Every goal is solved by inverse
+kinematics (:func:`workmate.control.ik.solve_ik`), and each motion phase is a straight line in joint space with a
+trapezoidal speed profile (:class:`workmate.control.joint_motion.JointMotion`). It follows the planned motion with
+a small feedback term and re-plans from the current ``q`` (keeping the current path speed) whenever the tracking
+error grows, e.g. because a safety controller slowed the robot down, so the reference never jumps ahead of the
+robot.
 
 Frames and units: world frame of the scene, m, rad, s. The flange's x axis is the tool axis (see
 :mod:`workmate.control.robot`); "pointing down" means flange x = world -z.
@@ -24,7 +19,6 @@ Frames and units: world frame of the scene, m, rad, s. The flange's x axis is th
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Literal
@@ -32,6 +26,8 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from workmate.control.ik import IKResult, solve_ik
+from workmate.control.joint_motion import JointMotion
 from workmate.control.phases import Phase
 from workmate.control.robot import N_JOINTS, RobotModel
 from workmate.errors import ConfigError
@@ -47,284 +43,6 @@ DOWN = np.array([0.0, 0.0, -1.0])
 DELIVER_MOTIONS = ("delivering",)
 PUT_BACK_MOTIONS = ("putting_back", "returning")
 WAIT_MOTIONS = ("waiting",)
-
-
-# -- inverse kinematics --------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class IKResult:
-    """The answer of :func:`solve_ik`.
-
-    Attributes:
-        q: best joint angles found, rad, shape (6,), within the joint limits (even on failure).
-        success: whether the point is within ``tol`` of the goal.
-        position_error: distance from the tool point to the goal, m.
-        orientation_error: angle between the tool axis and the wanted direction, rad (0 if none was asked for).
-        iterations: iterations used, over all restarts.
-    """
-
-    q: FloatArray
-    success: bool
-    position_error: float
-    orientation_error: float
-    iterations: int
-    goal: FloatArray
-
-    def require(self) -> FloatArray:
-        """``q`` if the goal was reached, else a ConfigError saying how far off it stayed."""
-        if not self.success:
-            raise ConfigError(
-                f"IK: goal {np.round(self.goal, 4).tolist()} m is out of reach: best tool point stays "
-                f"{self.position_error * 1000:.1f} mm away (allowed: reachable goals within the joint limits)"
-            )
-        return self.q
-
-
-def _angular_jacobian(model: RobotModel, q: FloatArray) -> FloatArray:
-    """Angular-velocity Jacobian of link 6 in the world, shape (3, 6): column j is ``s_j z_{j-1}``."""
-    T_dh = model.dh_frames(q)
-    return np.asarray((T_dh[:N_JOINTS, :3, 2] * model.joint_sign[:, None]).T, dtype=np.float64)
-
-
-def _tool_state(model: RobotModel, q: FloatArray, tool_point: FloatArray) -> tuple[FloatArray, FloatArray]:
-    T = model.flange(q)
-    # p_world_tool = R p_flange_tool + t
-    return T[:3, :3] @ tool_point + T[:3, 3], T[:3, 0]
-
-
-def _dls(
-    model: RobotModel,
-    p_goal: FloatArray,
-    q0: FloatArray,
-    tool_point: FloatArray,
-    direction: FloatArray | None,
-    *,
-    tol: float,
-    max_iter: int,
-    damping: float,
-    w_orient: float,
-    lo: FloatArray,
-    hi: FloatArray,
-) -> tuple[FloatArray, int]:
-    q = q0.copy()
-    for it in range(1, max_iter + 1):
-        p, axis = _tool_state(model, q, tool_point)
-        e_p = p_goal - p
-        J = model.jacobian(q, N_JOINTS, tool_point)
-        e = e_p
-        if direction is not None:
-            # e_o = a x d: the angular velocity that turns the tool axis a towards d
-            e_o = np.cross(axis, direction)
-            if float(np.linalg.norm(e_p)) < tol and float(np.linalg.norm(e_o)) < 1e-6:
-                return q, it
-            J = np.vstack([J, w_orient * _angular_jacobian(model, q)])
-            e = np.concatenate([e_p, w_orient * e_o])
-        elif float(np.linalg.norm(e_p)) < tol:
-            return q, it
-        # dq = J^T (J J^T + lambda^2 I)^-1 e
-        dq = J.T @ np.linalg.solve(J @ J.T + damping**2 * np.eye(J.shape[0]), e)
-        step = float(np.max(np.abs(dq)))
-        if step > 0.3:
-            dq *= 0.3 / step
-        q = np.clip(q + dq, lo, hi)
-    return q, max_iter
-
-
-def solve_ik(
-    model: RobotModel,
-    p_goal: ArrayLike,
-    q_seed: ArrayLike,
-    *,
-    tool_point: ArrayLike = (0.0, 0.0, 0.0),
-    direction: ArrayLike | None = (0.0, 0.0, -1.0),
-    tol: float = 1e-4,
-    max_iter: int = 150,
-    restarts: int = 8,
-    damping: float = 0.02,
-    w_orient: float = 0.3,
-    seed: int = 0,
-) -> IKResult:
-    """Joint angles that put a point fixed on link 6 at ``p_goal`` (world, m), the tool axis along ``direction``.
-
-    Damped least squares on the positional Jacobian, stacked with ``w_orient`` (m/rad) times the angular Jacobian
-    for the soft orientation term (the error ``a x d`` between tool axis ``a`` and ``direction`` ``d``; rotation
-    about the tool axis stays free). Joint angles are clipped into the limits after every step. If the position is
-    not reached with the orientation term, it is retried without it ("pointing down where that is sensible").
-    Starts from ``q_seed``, then from ``restarts`` random configurations (seeded by ``seed``).
-
-    Args:
-        tool_point: the point in the flange frame, m (flange x is the tool axis).
-        direction: wanted tool-axis direction in the world (normalized here), or None for position only.
-        tol: position tolerance, m.
-        damping: DLS damping lambda, m: keeps steps bounded near singularities.
-    """
-    p = np.asarray(p_goal, dtype=np.float64).reshape(3)
-    tp = np.asarray(tool_point, dtype=np.float64).reshape(3)
-    q_start = np.asarray(q_seed, dtype=np.float64).reshape(N_JOINTS)
-    d: FloatArray | None = None
-    if direction is not None:
-        d = np.asarray(direction, dtype=np.float64).reshape(3)
-        n = float(np.linalg.norm(d))
-        if not n > 0:
-            raise ConfigError(f"IK: direction must be a non-zero vector, got {d.tolist()}")
-        d = d / n
-    if not (np.all(np.isfinite(p)) and np.all(np.isfinite(q_start))):
-        raise ConfigError(f"IK: goal and seed must be finite, got {p.tolist()}, {q_start.tolist()}")
-    lim = model.limits
-    lo, hi = lim.q_min + 1e-6, lim.q_max - 1e-6
-    rng = np.random.default_rng(seed)
-    seeds = [np.clip(q_start, lo, hi)] + [rng.uniform(lim.q_min, lim.q_max) for _ in range(restarts)]
-    kw = {"tol": tol, "max_iter": max_iter, "damping": damping, "w_orient": w_orient, "lo": lo, "hi": hi}
-    best: tuple[float, float, FloatArray] | None = None
-    total = 0
-    for q0 in seeds:
-        for dirn in (d, None) if d is not None else (None,):
-            q, it = _dls(model, p, q0, tp, dirn, **kw)  # type: ignore[arg-type]
-            total += it
-            pos, axis = _tool_state(model, q, tp)
-            err = float(np.linalg.norm(pos - p))
-            ang = 0.0 if d is None else float(np.arccos(np.clip(axis @ d, -1.0, 1.0)))
-            # rank: reached first, then orientation error, then position error
-            key = (0.0 if err < tol else 1.0 + err, ang)
-            if best is None or key < (0.0 if best[0] < tol else 1.0 + best[0], best[1]):
-                best = (err, ang, q)
-            if err < tol:
-                break
-            q0 = q
-        if best is not None and best[0] < tol and best[1] < 1e-3:
-            break
-    assert best is not None
-    err, ang, q = best
-    return IKResult(q=q, success=err < tol, position_error=err, orientation_error=ang, iterations=total, goal=p)
-
-
-# -- time-parameterized joint motion ---------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class _Trapezoid:
-    """Path parameter s(t) from (0, v0) to (1, 0): accelerate at ``a1`` to ``vp``, cruise, decelerate at ``a3``."""
-
-    v0: float
-    vp: float
-    a1: float
-    a3: float
-    t1: float
-    t2: float
-    duration: float
-
-    @staticmethod
-    def plan(V: float, A: float, v0: float = 0.0) -> _Trapezoid:
-        """Fastest profile with |sd| <= V, |sdd| <= A (except when v0 forces a harder stop), s from 0 to 1."""
-        v0 = min(max(v0, 0.0), V)
-        if v0 > 0.0 and v0**2 / (2.0 * A) >= 1.0:
-            # already too fast to stop within the path at A: stop on it at a = v0^2 / 2
-            a3 = v0**2 / 2.0
-            return _Trapezoid(v0, v0, 0.0, a3, 0.0, 0.0, v0 / a3)
-        d1 = (V**2 - v0**2) / (2.0 * A)
-        d3 = V**2 / (2.0 * A)
-        if d1 + d3 <= 1.0:
-            vp = V
-        else:
-            # (vp^2 - v0^2) / 2A + vp^2 / 2A = 1
-            vp = math.sqrt((2.0 * A + v0**2) / 2.0)
-        t1 = (vp - v0) / A
-        s1 = (vp**2 - v0**2) / (2.0 * A)
-        s3 = vp**2 / (2.0 * A)
-        t2 = t1 + max(1.0 - s1 - s3, 0.0) / vp
-        return _Trapezoid(v0, vp, A, A, t1, t2, t2 + vp / A)
-
-    def s(self, t: float) -> tuple[float, float, float]:
-        """(s, sd, sdd) at time t (clamped to [0, duration])."""
-        t = min(max(t, 0.0), self.duration)
-        if t < self.t1:
-            return self.v0 * t + 0.5 * self.a1 * t * t, self.v0 + self.a1 * t, self.a1
-        s1 = self.v0 * self.t1 + 0.5 * self.a1 * self.t1**2
-        if t < self.t2:
-            return s1 + self.vp * (t - self.t1), self.vp, 0.0
-        s2 = s1 + self.vp * (self.t2 - self.t1)
-        tau = t - self.t2
-        if t >= self.duration:
-            return 1.0, 0.0, 0.0
-        return min(s2 + self.vp * tau - 0.5 * self.a3 * tau * tau, 1.0), self.vp - self.a3 * tau, -self.a3
-
-
-@dataclass(frozen=True, eq=False)
-class JointMotion:
-    """A synchronized straight-line joint motion ``q(t) = q_start + s(t) (q_goal - q_start)``.
-
-    ``s`` follows a trapezoidal speed profile, the fastest one with every joint within ``qd_max`` and ``qdd_max``;
-    all joints start and stop together. Build with :meth:`plan`.
-    """
-
-    q_start: FloatArray
-    q_goal: FloatArray
-    profile: _Trapezoid
-
-    @staticmethod
-    def plan(
-        q_start: ArrayLike,
-        q_goal: ArrayLike,
-        qd_max: ArrayLike,
-        qdd_max: ArrayLike,
-        *,
-        qd_start: ArrayLike | None = None,
-    ) -> JointMotion:
-        """Plan from ``q_start`` to ``q_goal`` (rad) within ``qd_max`` (rad/s) and ``qdd_max`` (rad/s^2).
-
-        ``qd_start`` (rad/s): the current joint velocity; its component along the line (non-negative, capped)
-        is the starting path speed, so that re-planning a moving robot does not jump to rest.
-        """
-        q0 = np.array(q_start, dtype=np.float64).reshape(N_JOINTS)
-        q1 = np.array(q_goal, dtype=np.float64).reshape(N_JOINTS)
-        vmax = np.asarray(qd_max, dtype=np.float64).reshape(N_JOINTS)
-        amax = np.asarray(qdd_max, dtype=np.float64).reshape(N_JOINTS)
-        if not (np.all(vmax > 0) and np.all(amax > 0)):
-            raise ConfigError(f"JointMotion: qd_max and qdd_max must be > 0, got {vmax.tolist()}, {amax.tolist()}")
-        D = q1 - q0
-        absD = np.abs(D)
-        if float(np.max(absD)) < 1e-12:
-            return JointMotion(q0, q1, _Trapezoid(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
-        moving = absD > 1e-12
-        # |D_i| sd <= qd_max_i, |D_i| sdd <= qdd_max_i
-        V = float(np.min(vmax[moving] / absD[moving]))
-        A = float(np.min(amax[moving] / absD[moving]))
-        v0 = 0.0
-        if qd_start is not None:
-            qd = np.asarray(qd_start, dtype=np.float64).reshape(N_JOINTS)
-            v0 = float(qd @ D / (D @ D))
-        return JointMotion(q0, q1, _Trapezoid.plan(V, A, v0))
-
-    @property
-    def duration(self) -> float:
-        """Duration of the motion, s."""
-        return self.profile.duration
-
-    def progress(self, t: float) -> float:
-        """The path parameter s(t) in [0, 1]."""
-        if self.profile.duration == 0.0:
-            return 1.0
-        return self.profile.s(t)[0]
-
-    def position(self, t: float) -> FloatArray:
-        """Joint angles at time t (s since the start), rad; clamped to the ends outside [0, duration]."""
-        return self.q_start + self.progress(t) * (self.q_goal - self.q_start)
-
-    def velocity(self, t: float) -> FloatArray:
-        """Joint velocities at time t, rad/s (zero outside [0, duration])."""
-        if self.profile.duration == 0.0 or t >= self.profile.duration or t < 0.0:
-            return np.zeros(N_JOINTS)
-        return self.profile.s(t)[1] * (self.q_goal - self.q_start)
-
-    def acceleration(self, t: float) -> FloatArray:
-        """Joint accelerations at time t, rad/s^2 (piecewise constant)."""
-        if self.profile.duration == 0.0 or t >= self.profile.duration or t < 0.0:
-            return np.zeros(N_JOINTS)
-        return self.profile.s(t)[2] * (self.q_goal - self.q_start)
-
-
-# -- the efficiency controller ---------------------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
@@ -402,8 +120,8 @@ class EfficiencyCommand:
 
 
 @dataclass
-class _Phase:
-    """A phase: a motion to ``q_goal`` (if given), else a hold for ``hold`` s (None: until an event)."""
+class _PhasePlan:
+    """A planned phase: a motion to ``q_goal`` (if given), else a hold for ``hold`` s (None: until an event)."""
 
     name: Phase
     q_goal: FloatArray | None = None
@@ -415,7 +133,7 @@ class _Phase:
 @dataclass
 class _Running:
     action: RobotAction | None
-    phases: list[_Phase]
+    phases: list[_PhasePlan]
     index: int = 0
     motion: JointMotion | None = None
     t0: float = 0.0
@@ -479,17 +197,17 @@ class EfficiencyController:
             )
         return res
 
-    def _tuck(self, closed: bool) -> _Phase:
+    def _tuck(self, closed: bool) -> _PhasePlan:
         """Through the rest configuration: the tools and the handover point lie on either side of the base, and
         a straight joint-space line between them swings the stretched arm past the front of the base, toward the
         person; tucked at rest, the arm turns over its own side of the table instead."""
-        return _Phase(Phase.TUCK, self.q_rest.copy(), gripper_closed=closed, target=self.tcp(self.q_rest))
+        return _PhasePlan(Phase.TUCK, self.q_rest.copy(), gripper_closed=closed, target=self.tcp(self.q_rest))
 
-    def _plan_phases(self, action: RobotAction, q: FloatArray) -> list[_Phase]:
+    def _plan_phases(self, action: RobotAction, q: FloatArray) -> list[_PhasePlan]:
         c = self.config
         up = np.array([0.0, 0.0, c.approach_height])
         if action.motion in WAIT_MOTIONS:
-            return [_Phase(Phase.HOLD, hold=c.wait_time)]
+            return [_PhasePlan(Phase.HOLD, hold=c.wait_time)]
         if action.object not in self.scene.objects:
             raise ConfigError(
                 f"EfficiencyController: action {action.name!r} names object {action.object!r}, which the scene "
@@ -504,30 +222,30 @@ class EfficiencyController:
             lead = [self._tuck(closed=False)] if float(np.max(np.abs(q - self.q_rest))) > 1e-3 else []
             fetch = [
                 *lead,
-                _Phase(Phase.APPROACH, q_above, target=p_tool + up),
-                _Phase(Phase.DESCEND, q_grasp, target=p_tool.copy()),
-                _Phase(Phase.GRASP, hold=c.grasp_time, gripper_closed=True),
-                _Phase(Phase.LIFT, q_above, gripper_closed=True, target=p_tool + up),
+                _PhasePlan(Phase.APPROACH, q_above, target=p_tool + up),
+                _PhasePlan(Phase.DESCEND, q_grasp, target=p_tool.copy()),
+                _PhasePlan(Phase.GRASP, hold=c.grasp_time, gripper_closed=True),
+                _PhasePlan(Phase.LIFT, q_above, gripper_closed=True, target=p_tool + up),
                 self._tuck(closed=True),
             ]
-            back = _Phase(Phase.RETURN, self.q_rest.copy(), target=self.tcp(self.q_rest))
+            back = _PhasePlan(Phase.RETURN, self.q_rest.copy(), target=self.tcp(self.q_rest))
             if c.handover == "place":
                 q_over = self.ik(p_hand + up, q_above, "above the handover point").q
                 q_set = self.ik(p_hand, q_over, "handover point").q
                 return [
                     *fetch,
-                    _Phase(Phase.TRANSPORT, q_over, gripper_closed=True, target=p_hand + up),
-                    _Phase(Phase.SET_DOWN, q_set, gripper_closed=True, target=p_hand.copy()),
-                    _Phase(Phase.RELEASE, hold=c.release_time),
-                    _Phase(Phase.WITHDRAW, q_over, target=p_hand + up),
+                    _PhasePlan(Phase.TRANSPORT, q_over, gripper_closed=True, target=p_hand + up),
+                    _PhasePlan(Phase.SET_DOWN, q_set, gripper_closed=True, target=p_hand.copy()),
+                    _PhasePlan(Phase.RELEASE, hold=c.release_time),
+                    _PhasePlan(Phase.WITHDRAW, q_over, target=p_hand + up),
                     back,
                 ]
             q_hand = self.ik(p_hand, q_above, "handover point").q
             return [
                 *fetch,
-                _Phase(Phase.TRANSPORT, q_hand, gripper_closed=True, target=p_hand),
-                _Phase(Phase.WAIT_HANDOVER, hold=None, gripper_closed=True),
-                _Phase(Phase.RELEASE, hold=c.release_time),
+                _PhasePlan(Phase.TRANSPORT, q_hand, gripper_closed=True, target=p_hand),
+                _PhasePlan(Phase.WAIT_HANDOVER, hold=None, gripper_closed=True),
+                _PhasePlan(Phase.RELEASE, hold=c.release_time),
                 back,
             ]
         if action.motion in PUT_BACK_MOTIONS:
@@ -535,11 +253,11 @@ class EfficiencyController:
             q_place = self.ik(p_tool, q_above, f"place of {action.object}").q
             return [
                 self._tuck(closed=True),
-                _Phase(Phase.APPROACH, q_above, gripper_closed=True, target=p_tool + up),
-                _Phase(Phase.DESCEND, q_place, gripper_closed=True, target=p_tool.copy()),
-                _Phase(Phase.RELEASE, hold=c.release_time),
-                _Phase(Phase.LIFT, q_above, target=p_tool + up),
-                _Phase(Phase.RETURN, self.q_rest.copy(), target=self.tcp(self.q_rest)),
+                _PhasePlan(Phase.APPROACH, q_above, gripper_closed=True, target=p_tool + up),
+                _PhasePlan(Phase.DESCEND, q_place, gripper_closed=True, target=p_tool.copy()),
+                _PhasePlan(Phase.RELEASE, hold=c.release_time),
+                _PhasePlan(Phase.LIFT, q_above, target=p_tool + up),
+                _PhasePlan(Phase.RETURN, self.q_rest.copy(), target=self.tcp(self.q_rest)),
             ]
         raise ConfigError(
             f"EfficiencyController: action {action.name!r} has motion {action.motion!r}; allowed: "
@@ -559,12 +277,12 @@ class EfficiencyController:
     def wait(self, duration: float | None = None) -> None:
         """Hold the current configuration for ``duration`` s (``wait_time`` if None)."""
         hold = self.config.wait_time if duration is None else float(duration)
-        self._run = _Running(None, [_Phase(Phase.HOLD, hold=hold)])
+        self._run = _Running(None, [_PhasePlan(Phase.HOLD, hold=hold)])
 
     def rest(self) -> None:
         """Go straight back to the rest configuration, e.g. when an action is dropped before its tool was
         grasped (the robot is then on its side of the table, between rest and the tool area)."""
-        self._run = _Running(None, [_Phase(Phase.RETURN, self.q_rest.copy(), target=self.tcp(self.q_rest))])
+        self._run = _Running(None, [_PhasePlan(Phase.RETURN, self.q_rest.copy(), target=self.tcp(self.q_rest))])
 
     def handed_over(self) -> None:
         """The person has taken the tool: leave ``wait_handover``."""
