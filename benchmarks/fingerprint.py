@@ -41,8 +41,9 @@ def _demo() -> Any:
     from workmate.demo import run_demo
 
     with tempfile.TemporaryDirectory() as out:
-        summary = run_demo(out)
-    return {k: v for k, v in summary.items() if k != "files"} if isinstance(summary, dict) else summary
+        result = run_demo(out)
+    summary = result if isinstance(result, dict) else result.to_json()  # a dict before DemoResult
+    return {k: v for k, v in summary.items() if k != "files"}
 
 
 def _episodes() -> dict[str, Any]:

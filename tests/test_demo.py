@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -19,29 +20,43 @@ def demo(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
     return out, res.stdout
 
 
-def test_demo_writes_its_report_and_says_where(demo: tuple[Path, str]) -> None:
+def test_demo_writes_figures_that_are_images_and_says_where(demo: tuple[Path, str]) -> None:
+    import matplotlib.image
+
     out, stdout = demo
-    for name in ("timeline.png", "posterior.png", "distance.png", "summary.json"):
-        assert (out / name).stat().st_size > 0, name
+    for name in ("timeline.png", "posterior.png", "distance.png"):
+        img = matplotlib.image.imread(out / name)  # fails on a file that is not a PNG
+        assert img.shape[0] > 200 and img.shape[1] > 600 and img.std() > 0.01, name  # drawn, not blank
         assert str(out / name) in stdout
-    assert "proposed" in stdout and "reactive" in stdout and "faster" in stdout
+    assert str(out / "summary.json") in stdout
 
 
-def test_demo_summary_holds_both_episodes(demo: tuple[Path, str]) -> None:
+def test_demo_summary_holds_both_episodes_and_the_proposed_robot_is_faster(demo: tuple[Path, str]) -> None:
     s = json.loads((demo[0] / "summary.json").read_text())
+    assert s["worker"] == {"subject": "S1", "plan": "P2", "seed": [0, 2026]}
     for mode in ("proposed", "reactive"):
         m = s[mode]
         assert m["finished"] and m["deliveries"] == 3 and m["collisions"] == 0
-    assert s["reduction_vs_reactive"] == pytest.approx(
-        1 - s["proposed"]["completion_time"] / s["reactive"]["completion_time"]
-    )
+        assert m["min_distance"] > 0.0 and m["completion_time"] < 240.0
+    p, r = s["proposed"], s["reactive"]
+    assert p["completion_time"] < r["completion_time"] and p["waiting_time"] < r["waiting_time"]
+    assert s["reduction_vs_reactive"] == pytest.approx(1 - p["completion_time"] / r["completion_time"])
+    assert p["pr_accuracy"] > 0.9 and np.isnan(r["pr_accuracy"])  # the reactive robot recognizes nothing
     assert s["decisions"] and all(d["reason"].startswith("proposed:") for d in s["decisions"])
+    times = [d["t"] for d in s["decisions"]]
+    assert times == sorted(times)
+    assert sum("done:" in e["text"] for e in s["events"]) == 3  # each tool set down once
+    assert f"{100 * s['reduction_vs_reactive']:.1f} % faster" in demo[1]
 
 
-def test_demo_mcap_opens_with_the_reader(demo: tuple[Path, str]) -> None:
+def test_demo_mcap_opens_with_the_reader_and_carries_the_robot(demo: tuple[Path, str]) -> None:
     pytest.importorskip("mcap_ros2")
     from workmate.logs import read_mcap
 
     messages = read_mcap(demo[0] / "episode.mcap")
-    topics = {topic for topic, _, _ in messages}
-    assert {"/robot/joint_states", "/human/skeleton", "/plan/posterior", "/episode/decisions"} <= topics
+    topics = [topic for topic, _, _ in messages]
+    assert {"/robot/joint_states", "/human/skeleton", "/plan/posterior", "/episode/decisions", "/tf"} <= set(topics)
+    assert topics.count("/robot_description") == 1
+    s = json.loads((demo[0] / "summary.json").read_text())
+    n_steps = round(s["proposed"]["completion_time"] * 30)
+    assert abs(topics.count("/robot/joint_states") - n_steps) <= 30 * 15  # one per step, to the robot's last

@@ -647,23 +647,23 @@ def demo(
         s = run_demo(out)
     except WorkmateError as exc:
         raise _fail(exc) from None
-    p, r = s["proposed"], s["reactive"]
-    w = s["worker"]
-    typer.echo(f"Desktop assembly, subject {w['subject']} doing {w['plan']} (seed {w['seed']}):")
-    for name, m in (("proposed", p), ("reactive", r)):
+    typer.echo(f"Desktop assembly, subject {s.subject} doing {s.plan} (seed {list(s.seed)}):")
+    for name, run in (("proposed", s.proposed), ("reactive", s.reactive)):
+        m = run.metrics
         typer.echo(
-            f"  {name:<9} done in {m['completion_time']:5.1f} s, waited {m['waiting_time']:4.1f} s for tools, "
-            f"min distance {100 * m['min_distance']:.1f} cm, {m['collisions']} collisions"
+            f"  {name:<9} done in {m.completion_time:5.1f} s, waited {m.waiting_time:4.1f} s for tools, "
+            f"min distance {100 * m.min_distance:.1f} cm, {m.collisions} collisions"
         )
+    p = s.proposed.metrics
     typer.echo(
-        f"  the proposed system is {100 * s['reduction_vs_reactive']:.1f} % faster (paper, over 144 trials: 29.1 %); "
-        f"plan recognition {100 * p['pr_accuracy']:.1f} %, motion classification {100 * p['mc_accuracy']:.1f} %"
+        f"  the proposed system is {100 * s.reduction_vs_reactive:.1f} % faster (paper, over 144 trials: 29.1 %); "
+        f"plan recognition {100 * p.pr_accuracy:.1f} %, motion classification {100 * p.mc_accuracy:.1f} %"
     )
-    for key, name in s["files"].items():
-        if name is None:
+    for key, path in s.files.items():
+        if path is None:
             err.print(f"  {key}: skipped (install the ros extra: pip install 'workmate[ros]')", highlight=False)
         else:
-            typer.echo(f"  {key}: {out / name}")
+            typer.echo(f"  {key}: {path}")
     typer.echo(f"  summary: {out / 'summary.json'}")
 
 

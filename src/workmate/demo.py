@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -25,8 +25,40 @@ from workmate.episode import Episode, EpisodeConfig, EpisodeResult
 SUBJECT, PLAN, SEED = 0, 1, (0, 2026)
 
 
-def run_demo(out: str | Path, subject: int = SUBJECT, plan: int = PLAN) -> dict[str, Any]:
-    """Run both episodes, write the report into ``out`` and return the summary (also in ``summary.json``)."""
+@dataclass(frozen=True)
+class DemoResult:
+    """The demo's outcome: the worker (``subject``, ``plan`` names, ``seed``), both episodes' results, the
+    report's files (name -> path; ``mcap`` is None without the ``ros`` extra) and :attr:`reduction_vs_reactive`."""
+
+    subject: str
+    plan: str
+    seed: tuple[int, ...]
+    proposed: EpisodeResult
+    reactive: EpisodeResult
+    files: dict[str, Path | None]
+
+    @property
+    def reduction_vs_reactive(self) -> float:
+        """How much shorter the proposed episode is than the reactive one (a fraction of the reactive's time)."""
+        p, r = self.proposed.metrics.completion_time, self.reactive.metrics.completion_time
+        return (r - p) / r
+
+    def to_json(self) -> dict[str, Any]:
+        """What ``summary.json`` holds: both episodes' metrics, the proposed one's decisions and events."""
+        log = self.proposed.log
+        return {
+            "worker": {"subject": self.subject, "plan": self.plan, "seed": list(self.seed)},
+            "proposed": asdict(self.proposed.metrics),
+            "reactive": asdict(self.reactive.metrics),
+            "reduction_vs_reactive": self.reduction_vs_reactive,
+            "decisions": log.to_json()["decisions"],
+            "events": [{"t": t, "text": e} for t, e in log.events],
+            "files": {k: None if v is None else v.name for k, v in self.files.items()},
+        }
+
+
+def run_demo(out: str | Path, subject: int = SUBJECT, plan: int = PLAN) -> DemoResult:
+    """Run both episodes, write the report into ``out`` and return the result (its summary is ``summary.json``)."""
     from workmate.scene import load_scene
     from workmate.sim import SUBJECTS
     from workmate.task import load_task
@@ -41,31 +73,19 @@ def run_demo(out: str | Path, subject: int = SUBJECT, plan: int = PLAN) -> dict[
     for mode in ("proposed", "reactive"):
         ep = Episode(task, scene, worker, plan, SEED, EpisodeConfig(mode=mode))
         runs[mode] = ep.run(mcap=mcap if mode == "proposed" else None)
-    threshold = EpisodeConfig().threshold
-    d_min = EpisodeConfig().safety.d_min
-    _timeline(runs, folder / "timeline.png")
-    _posterior(runs["proposed"], threshold, folder / "posterior.png")
-    _distance(runs, d_min, folder / "distance.png")
-    p, r = runs["proposed"].metrics, runs["reactive"].metrics
-    summary: dict[str, Any] = {
-        "worker": {"subject": worker.name, "plan": task.plans[plan].name, "seed": list(SEED)},
-        "proposed": asdict(p),
-        "reactive": asdict(r),
-        "reduction_vs_reactive": (r.completion_time - p.completion_time) / r.completion_time,
-        "decisions": [
-            {"t": d.t, "buffer": list(d.buffer), "execute": d.execute, "recover": d.recover, "reason": d.reason}
-            for d in runs["proposed"].log.decisions
-        ],
-        "events": [{"t": t, "text": e} for t, e in runs["proposed"].log.events],
-        "files": {
-            "timeline": "timeline.png",
-            "posterior": "posterior.png",
-            "distance": "distance.png",
-            "mcap": "episode.mcap" if has_mcap else None,
-        },
+    config = EpisodeConfig()
+    files: dict[str, Path | None] = {
+        "timeline": folder / "timeline.png",
+        "posterior": folder / "posterior.png",
+        "distance": folder / "distance.png",
+        "mcap": mcap,
     }
-    (folder / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    return summary
+    _timeline(runs, folder / "timeline.png")
+    _posterior(runs["proposed"], config.threshold, folder / "posterior.png")
+    _distance(runs, config.safety.d_min, folder / "distance.png")
+    result = DemoResult(worker.name, task.plans[plan].name, SEED, runs["proposed"], runs["reactive"], files)
+    (folder / "summary.json").write_text(json.dumps(result.to_json(), indent=2) + "\n")
+    return result
 
 
 def _plt() -> Any:
