@@ -72,85 +72,133 @@ MOTIONS = ("fetching", "receiving", "screwing", "taping", "cutting")
 #: of one manual action (assumed).
 DURATION_SIGMA = 0.15
 
-# -- body and hand geometry (assumed Kinect V2 proportions for a person of 1.42 m shoulder height; scaled with
-#    the subject's shoulder height) ------------------------------------------------------------------------
-_REF_SHOULDER_HEIGHT = 1.42
-_TORSO = 0.50  # spine_base (pelvis) to spine_shoulder, along the spine
-_SPINE_MID = 0.55  # spine_mid, as a share of the torso from spine_base
-_NECK = 0.07  # neck above spine_shoulder
-_HEAD = 0.21  # head centre above spine_shoulder
-_SHOULDER_DROP = 0.02  # shoulder joints below spine_shoulder
-_HALF_SHOULDERS = 0.18  # half the distance between the Kinect shoulder joints (biacromial breadth ~0.36-0.41 m)
-_PALM = 0.45  # hand_right (palm centre) from the wrist, share of hand length
-_FINGER = 0.55  # hand_tip from hand_right, share of hand length (so an open hand spans its hand length)
-_THUMB = 0.60  # thumb tip from the wrist, share of hand length (~0.11 m for a 0.19 m hand)
-_WRIST_FLEX = 0.30  # rad, the hand tilted toward the palm from the forearm axis (relaxed wrist)
-_FINGER_FLEX = (0.15, 1.35)  # rad, finger flexion at grip 0 and 1
-_THUMB_ABDUCTION = (0.80, 0.30)  # rad, thumb from the hand axis at grip 0 and 1
+# -- the model's fixed parameters, one record per family (the same for every subject; a subject's own body and
+#    style are its Subject fields) -------------------------------------------------------------------------
 
-# -- posture -----------------------------------------------------------------------------------------------
-_LEAN_REST = 0.08  # rad, slight forward lean standing at a bench (assumed)
-_STOOP = 1.0  # rad per metre of shoulder height above _STOOP_FREE over the table: tall workers stoop (assumed)
-_STOOP_FREE = 0.45  # m
-_LEAN_MAX = 0.50  # rad (29 deg), the most the worker leans over the table for a far reach (assumed)
-_LEAN_GAIN = 2.0  # lean = gain x excess / torso: twice what would move the shoulder by the excess, as the
-#                   target lies mostly below the shoulder and comes nearer by only part of its move (assumed)
-_COMFORT = 0.85  # the worker starts leaning when the shoulder-wrist distance exceeds this share of the arm
-_TWIST_SHARE = 0.5  # the trunk turns about half-way toward the hand's horizontal direction (assumed)
-_TWIST_MAX = 0.35  # rad (20 deg), the most it turns
-_POSTURE_TIME = 0.3  # s, the trunk follows the hand's path smoothed over this time (not each stroke)
-_REACH_MAX = 0.995  # the wrist is kept within this share of the arm's length (keeps the elbow slightly bent)
-_SWAY_STD = 0.006  # m, postural sway of the trunk in quiet standing, about 0.5-1 cm (assumed)
-_SWAY_TIME = 1.0  # s, correlation time of the sway (0.1-0.3 Hz)
-_TREMOR_TIME = 0.06  # s, correlation time of the hand noise (bandwidth about 3 Hz)
-_LEFT_REST_UP = 0.05  # m, the resting left wrist above the table top (forearm on the table)
-_LEFT_REST_SIDE = 0.24  # m, the resting left wrist left of the base
-_LEFT_REST_FORWARD = (0.18, 0.30)  # m, its range forward of the base
-_LEFT_NOISE = 0.008  # m, slow motion of the resting left hand
-_LEFT_SWIVEL = 0.30  # rad, left elbow out
 
-# -- where the wrist goes relative to a target, in the body frame (forward, right, up), metres; assumed, the
-#    fetch and receive offsets chosen so that the palm (hand_right) lands within ~2 cm of the object ----------
-_OFF_FETCH = (-0.04, -0.035, 0.07)  # closing over a part from the worker's side: the palm on top of it
-_OFF_RECEIVE = (-0.04, 0.06, 0.03)  # taking a presented tool: the wrist behind and right of it, the palm on it
-_OFF_WORK = (-0.06, 0.04, 0.12)  # holding a received tool above the working area
-_OFF_SCREW = (-0.04, 0.0, 0.14)  # a screwdriver's length (~0.14 m, tip to hand) above the screw
-_OFF_TAPE = (-0.03, 0.0, 0.05)  # centre of the wrapping circle, at the cable bundle
-_OFF_CUT = (-0.06, 0.0, 0.06)  # scissors held forward, the blades a few cm ahead of the hand, at the tape
-_OFF_REST = (-0.08, 0.08, 0.06)  # the right hand resting at the working area at the start
-_SCREW_HOLES = 0.0715 / 2  # half the hole spacing of an 80 mm case fan (71.5 mm)
+@dataclass(frozen=True)
+class BodyProportions:
+    """Body and hand geometry: assumed Kinect V2 proportions for a person of ``ref_shoulder_height``; scaled with
+    the subject's shoulder height (lengths in m, angles in rad, shares of the subject's hand length)."""
 
-# -- hand variables per phase: (roll rad, grip 0..1, swivel offset rad); assumed -----------------------------
-_HAND_REST = (0.0, 0.30, 0.0)
-_HAND_REACH = (0.15, 0.10, 0.0)  # palm down, open
-_HAND_PART = (0.15, 0.70, 0.0)  # holding a part
-_HAND_OFFER = (1.00, 0.20, 0.05)  # hand turned to take a presented tool
-_HAND_TOOL = (1.00, 0.85, 0.05)  # holding a tool
-_HAND_SCREW = (0.40, 0.85, 0.25)  # screwdriver grip, elbow raised
-_HAND_TAPE = (0.30, 0.65, 0.15)  # holding the tape roll
-_HAND_CUT = (1.20, 0.50, 0.05)  # scissors upright, half open
+    ref_shoulder_height: float = 1.42
+    torso: float = 0.50  # spine_base (pelvis) to spine_shoulder, along the spine
+    spine_mid: float = 0.55  # spine_mid, as a share of the torso from spine_base
+    neck: float = 0.07  # neck above spine_shoulder
+    head: float = 0.21  # head centre above spine_shoulder
+    shoulder_drop: float = 0.02  # shoulder joints below spine_shoulder
+    # half the distance between the Kinect shoulder joints (biacromial breadth ~0.36-0.41 m)
+    half_shoulders: float = 0.18
+    palm: float = 0.45  # hand_right (palm centre) from the wrist, share of hand length
+    finger: float = 0.55  # hand_tip from hand_right, share of hand length (so an open hand spans its hand length)
+    thumb: float = 0.60  # thumb tip from the wrist, share of hand length (~0.11 m for a 0.19 m hand)
+    wrist_flex: float = 0.30  # rad, the hand tilted toward the palm from the forearm axis (relaxed wrist)
+    finger_flex: tuple[float, float] = (0.15, 1.35)  # rad, finger flexion at grip 0 and 1
+    thumb_abduction: tuple[float, float] = (0.80, 0.30)  # rad, thumb from the hand axis at grip 0 and 1
 
-# -- stroke patterns (at duration_factor 1; frequencies scale with 1/sqrt(duration_factor)) -------------------
-_SCREW_HZ = 1.75  # wrist turning, 1.5-2 Hz
-_SCREW_ROLL = 0.60  # rad, roll amplitude (+-34 deg of the forearm's ~150 deg pronation-supination range)
-_SCREW_PUSH = 0.004  # m, axial push with each turn
-_SCREW_REGRIP = 0.06  # grip change with each turn
-_TAPE_HZ = 1.0  # wrapping strokes, about 1 Hz
-_TAPE_RADIUS = 0.045  # m, wrapping circle about a bundle of a few cm
-_TAPE_ROLL = 0.35  # rad, the hand turning with the wrap
-_TAPE_ALONG = 0.05  # m, progress along the bundle
-_CUT_HZ = 3.0  # scissor strokes, about 3 Hz
-_CUT_GRIP = 0.18  # grip amplitude of a stroke (about +-2 cm at the fingertip, a scissor stroke)
-_CUT_SHAKE = 0.003  # m, hand translation with each stroke
-_CUT_ALONG = 0.03  # m, progress into the cut
 
-# -- phase shares ------------------------------------------------------------------------------------------
-_FETCH_PHASES = (0.42, 0.13, 0.45)  # reach, grasp, return (card task: take 1.5 s, bring back 1.2 s)
-_RECEIVE_PHASES = (0.41, 0.15, 0.44)
-_SCREW_APPROACH = 0.12
-_SCREW_MOVE = 0.35  # moving between holes, as a share of one screw's turning time
-_TAPE_APPROACH = 0.15
-_CUT_APPROACH = 0.20
+@dataclass(frozen=True)
+class Posture:
+    """The trunk's lean and turn, the resting left arm, postural sway and hand noise (m, rad, s)."""
+
+    lean_rest: float = 0.08  # rad, slight forward lean standing at a bench (assumed)
+    stoop: float = 1.0  # rad per metre of shoulder height above stoop_free over the table: tall workers stoop (assumed)
+    stoop_free: float = 0.45  # m
+    lean_max: float = 0.50  # rad (29 deg), the most the worker leans over the table for a far reach (assumed)
+    # lean = gain x excess / torso: twice what would move the shoulder by the excess, as the target lies mostly
+    # below the shoulder and comes nearer by only part of its move (assumed)
+    lean_gain: float = 2.0
+    comfort: float = 0.85  # the worker starts leaning when the shoulder-wrist distance exceeds this share of the arm
+    twist_share: float = 0.5  # the trunk turns about half-way toward the hand's horizontal direction (assumed)
+    twist_max: float = 0.35  # rad (20 deg), the most it turns
+    smoothing_time: float = 0.3  # s, the trunk follows the hand's path smoothed over this time (not each stroke)
+    reach_max: float = 0.995  # the wrist is kept within this share of the arm's length (keeps the elbow slightly bent)
+    sway_std: float = 0.006  # m, postural sway of the trunk in quiet standing, about 0.5-1 cm (assumed)
+    sway_time: float = 1.0  # s, correlation time of the sway (0.1-0.3 Hz)
+    tremor_time: float = 0.06  # s, correlation time of the hand noise (bandwidth about 3 Hz)
+    left_rest_up: float = 0.05  # m, the resting left wrist above the table top (forearm on the table)
+    left_rest_side: float = 0.24  # m, the resting left wrist left of the base
+    left_rest_forward: tuple[float, float] = (0.18, 0.30)  # m, its range forward of the base
+    left_noise: float = 0.008  # m, slow motion of the resting left hand
+    left_swivel: float = 0.30  # rad, left elbow out
+
+
+@dataclass(frozen=True)
+class WristTargets:
+    """Where the wrist goes relative to a target, in the body frame (forward, right, up), m; assumed, the fetch
+    and receive offsets chosen so that the palm (hand_right) lands within ~2 cm of the object."""
+
+    # closing over a part from the worker's side: the palm on top of it
+    fetch: tuple[float, float, float] = (-0.04, -0.035, 0.07)
+    # taking a presented tool: the wrist behind and right of it, the palm on it
+    receive: tuple[float, float, float] = (-0.04, 0.06, 0.03)
+    work: tuple[float, float, float] = (-0.06, 0.04, 0.12)  # holding a received tool above the working area
+    # a screwdriver's length (~0.14 m, tip to hand) above the screw
+    screw: tuple[float, float, float] = (-0.04, 0.0, 0.14)
+    tape: tuple[float, float, float] = (-0.03, 0.0, 0.05)  # centre of the wrapping circle, at the cable bundle
+    # scissors held forward, the blades a few cm ahead of the hand, at the tape
+    cut: tuple[float, float, float] = (-0.06, 0.0, 0.06)
+    rest: tuple[float, float, float] = (-0.08, 0.08, 0.06)  # the right hand resting at the working area at the start
+    screw_half_spacing: float = 0.0715 / 2  # half the hole spacing of an 80 mm case fan (71.5 mm)
+
+
+#: A hand pose: (roll rad, grip 0..1, swivel offset rad).
+HandPose = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class HandPoses:
+    """The hand variables of each phase of a motion (assumed)."""
+
+    rest: HandPose = (0.0, 0.30, 0.0)
+    reach: HandPose = (0.15, 0.10, 0.0)  # palm down, open
+    part: HandPose = (0.15, 0.70, 0.0)  # holding a part
+    offer: HandPose = (1.00, 0.20, 0.05)  # hand turned to take a presented tool
+    tool: HandPose = (1.00, 0.85, 0.05)  # holding a tool
+    screw: HandPose = (0.40, 0.85, 0.25)  # screwdriver grip, elbow raised
+    tape: HandPose = (0.30, 0.65, 0.15)  # holding the tape roll
+    cut: HandPose = (1.20, 0.50, 0.05)  # scissors upright, half open
+
+
+@dataclass(frozen=True)
+class StrokePatterns:
+    """The strokes of screwing, taping and cutting at duration_factor 1 (frequencies scale with
+    1/sqrt(duration_factor))."""
+
+    screw_hz: float = 1.75  # wrist turning, 1.5-2 Hz
+    screw_roll: float = 0.60  # rad, roll amplitude (+-34 deg of the forearm's ~150 deg pronation-supination range)
+    screw_push: float = 0.004  # m, axial push with each turn
+    screw_regrip: float = 0.06  # grip change with each turn
+    tape_hz: float = 1.0  # wrapping strokes, about 1 Hz
+    tape_radius: float = 0.045  # m, wrapping circle about a bundle of a few cm
+    tape_roll: float = 0.35  # rad, the hand turning with the wrap
+    tape_along: float = 0.05  # m, progress along the bundle
+    cut_hz: float = 3.0  # scissor strokes, about 3 Hz
+    cut_grip: float = 0.18  # grip amplitude of a stroke (about +-2 cm at the fingertip, a scissor stroke)
+    cut_shake: float = 0.003  # m, hand translation with each stroke
+    cut_along: float = 0.03  # m, progress into the cut
+
+
+@dataclass(frozen=True)
+class PhaseShares:
+    """How a step's duration is shared between its phases."""
+
+    # reach, grasp, return (card task: take 1.5 s, bring back 1.2 s)
+    fetch: tuple[float, float, float] = (0.42, 0.13, 0.45)
+    receive: tuple[float, float, float] = (0.41, 0.15, 0.44)
+    screw_approach: float = 0.12
+    screw_move: float = 0.35  # moving between holes, as a share of one screw's turning time
+    tape_approach: float = 0.15
+    cut_approach: float = 0.20
+
+
+#: The parameters every simulated worker shares.
+BODY = BodyProportions()
+POSTURE = Posture()
+TARGETS = WristTargets()
+HANDS = HandPoses()
+STROKES = StrokePatterns()
+SHARES = PhaseShares()
 
 
 # -- subjects ----------------------------------------------------------------------------------------------
@@ -447,7 +495,7 @@ class _Worker:
         return np.array([*wrist, roll, grip, self.subject.elbow_swivel + swivel])
 
     def rest(self) -> FloatArray:
-        return self.q(self.scene.working_area + self.body(_OFF_REST), _HAND_REST)
+        return self.q(self.scene.working_area + self.body(TARGETS.rest), HANDS.rest)
 
     def lognormal(self, sigma: float) -> float:
         return float(np.exp(sigma * self.rng.standard_normal()))
@@ -502,13 +550,13 @@ class _Worker:
 
     def fetching(self, action: Action, t0: float, q0: FloatArray) -> _Built:
         T = self.duration(action)
-        t_reach, t_grasp, t_return = (share * T for share in _FETCH_PHASES)
+        t_reach, t_grasp, t_return = (share * T for share in SHARES.fetch)
         obj = action.object
-        g = self.where[obj] + self.body(_OFF_FETCH) + self.jitter(0.008)
-        q_g = self.q(g, _HAND_REACH)
-        q_held = self.q(g, _HAND_PART)
+        g = self.where[obj] + self.body(TARGETS.fetch) + self.jitter(0.008)
+        q_g = self.q(g, HANDS.reach)
+        q_held = self.q(g, HANDS.part)
         place = self.scene.placement(obj) + self.jitter(0.010)
-        q_place = self.q(place + self.body(_OFF_FETCH), _HAND_PART)
+        q_place = self.q(place + self.body(TARGETS.fetch), HANDS.part)
         pieces = [
             _move(q0, q_g, t_reach, self.bump(q0[:3], g), self.kappa()),
             _move(q_g, q_held, t_grasp),
@@ -520,13 +568,13 @@ class _Worker:
 
     def receiving(self, action: Action, t0: float, q0: FloatArray) -> _Built:
         T = self.duration(action)
-        t_reach, t_grasp, t_return = (share * T for share in _RECEIVE_PHASES)
+        t_reach, t_grasp, t_return = (share * T for share in SHARES.receive)
         tool = action.object
-        h = self.scene.handover + self.body(_OFF_RECEIVE) + self.jitter(0.008)
-        q_h = self.q(h, _HAND_OFFER)
-        q_held = self.q(h, _HAND_TOOL)
-        w = self.scene.working_area + self.body(_OFF_WORK) + self.jitter(0.010)
-        q_w = self.q(w, _HAND_TOOL)
+        h = self.scene.handover + self.body(TARGETS.receive) + self.jitter(0.008)
+        q_h = self.q(h, HANDS.offer)
+        q_held = self.q(h, HANDS.tool)
+        w = self.scene.working_area + self.body(TARGETS.work) + self.jitter(0.010)
+        q_w = self.q(w, HANDS.tool)
         arrival = t0 + t_reach
         t_ready = float(self.ready(tool, arrival))
         if not math.isfinite(t_ready):
@@ -544,7 +592,7 @@ class _Worker:
             waiting = (arrival, arrival + wait) if wait > 0 else None
         pieces += [_move(q_h, q_held, t_grasp), _move(q_held, q_w, t_return, self.bump(h, w), self.kappa())]
         grasp = max(arrival, t_ready) + t_grasp
-        self.where[tool] = w - self.body(_OFF_WORK)
+        self.where[tool] = w - self.body(TARGETS.work)
         timing = StepTiming(t0, t0 + T + wait, arrival=arrival, ready=t_ready, grasp=grasp)
         return _Built(
             t0,
@@ -559,15 +607,18 @@ class _Worker:
     def screwing(self, action: Action, t0: float, q0: FloatArray) -> _Built:
         s, rng = self.subject, self.rng
         T = self.duration(action)
-        t_app = _SCREW_APPROACH * T
-        t_turn = (T - t_app) / (4 + 3 * _SCREW_MOVE)
-        t_mv = _SCREW_MOVE * t_turn
-        centre = self.where[action.object] + self.body(_OFF_SCREW)
+        t_app = SHARES.screw_approach * T
+        t_turn = (T - t_app) / (4 + 3 * SHARES.screw_move)
+        t_mv = SHARES.screw_move * t_turn
+        centre = self.where[action.object] + self.body(TARGETS.screw)
         corners = [(-1, -1), (1, 1), (1, -1), (-1, 1)]  # diagonal order, as screws are tightened
         k0 = int(rng.integers(4))
-        holes = [centre + self.body((a * _SCREW_HOLES, b * _SCREW_HOLES, 0.0)) for a, b in corners[k0:] + corners[:k0]]
-        freq = _SCREW_HZ * self.stroke * self.lognormal(0.05)
-        roll_amp = _SCREW_ROLL * s.amplitude * self.lognormal(0.10)
+        holes = [
+            centre + self.body((a * TARGETS.screw_half_spacing, b * TARGETS.screw_half_spacing, 0.0))
+            for a, b in corners[k0:] + corners[:k0]
+        ]
+        freq = STROKES.screw_hz * self.stroke * self.lognormal(0.05)
+        roll_amp = STROKES.screw_roll * s.amplitude * self.lognormal(0.10)
         axis = self.z
 
         def turn(q_hole: FloatArray, phase: float) -> _Piece:
@@ -575,14 +626,14 @@ class _Worker:
                 w = _window(tau, t_turn, 0.15)
                 ph = 2 * np.pi * freq * tau + phase
                 q = np.broadcast_to(q_hole, (tau.shape[0], _NQ)).copy()
-                q[:, :3] -= (w * _SCREW_PUSH * s.amplitude * np.sin(ph))[:, None] * axis
+                q[:, :3] -= (w * STROKES.screw_push * s.amplitude * np.sin(ph))[:, None] * axis
                 q[:, 3] += w * roll_amp * np.sin(ph)
-                q[:, 4] -= w * _SCREW_REGRIP * s.amplitude * np.cos(ph)
+                q[:, 4] -= w * STROKES.screw_regrip * s.amplitude * np.cos(ph)
                 return q
 
             return t_turn, f
 
-        qs = [self.q(p, _HAND_SCREW) for p in holes]
+        qs = [self.q(p, HANDS.screw) for p in holes]
         pieces = [_move(q0, qs[0], t_app, self.bump(q0[:3], holes[0]), self.kappa())]
         for k, qk in enumerate(qs):
             pieces.append(turn(qk, float(rng.uniform(-0.3, 0.3))))
@@ -595,23 +646,23 @@ class _Worker:
     def taping(self, action: Action, t0: float, q0: FloatArray) -> _Built:
         s = self.subject
         T = self.duration(action)
-        t_app = _TAPE_APPROACH * T
+        t_app = SHARES.tape_approach * T
         t_wrap = T - t_app
-        c = self.where[action.object] + self.body(_OFF_TAPE)
-        freq = _TAPE_HZ * self.stroke * self.lognormal(0.05)
-        radius = _TAPE_RADIUS * s.amplitude * self.lognormal(0.10)
+        c = self.where[action.object] + self.body(TARGETS.tape)
+        freq = STROKES.tape_hz * self.stroke * self.lognormal(0.05)
+        radius = STROKES.tape_radius * s.amplitude * self.lognormal(0.10)
         sense = 1.0 if self.rng.random() < 0.5 else -1.0  # wrapping direction
         along = self.r  # the bundle runs left-right in front of the worker (assumed)
-        q_c = self.q(c, _HAND_TAPE)
+        q_c = self.q(c, HANDS.tape)
         f_, z_ = self.f, self.z
 
         def wrap(tau: FloatArray) -> FloatArray:
             env = _window(tau, t_wrap, 0.4)
             th = sense * 2 * np.pi * freq * tau
             q = np.broadcast_to(q_c, (tau.shape[0], _NQ)).copy()
-            q[:, :3] += (_TAPE_ALONG * _mj(tau / t_wrap))[:, None] * along
+            q[:, :3] += (STROKES.tape_along * _mj(tau / t_wrap))[:, None] * along
             q[:, :3] += (radius * env)[:, None] * (np.sin(th)[:, None] * f_ + np.cos(th)[:, None] * z_)
-            q[:, 3] += env * _TAPE_ROLL * s.amplitude * np.sin(th)
+            q[:, 3] += env * STROKES.tape_roll * s.amplitude * np.sin(th)
             q[:, 5] += env * 0.10 * np.cos(th)
             return q
 
@@ -621,19 +672,20 @@ class _Worker:
     def cutting(self, action: Action, t0: float, q0: FloatArray) -> _Built:
         s = self.subject
         T = self.duration(action)
-        t_app = _CUT_APPROACH * T
+        t_app = SHARES.cut_approach * T
         t_cut = T - t_app
-        c = self.where[action.object] + self.body(_OFF_CUT)
-        freq = _CUT_HZ * self.stroke * self.lognormal(0.05)
-        grip_amp = _CUT_GRIP * s.amplitude * self.lognormal(0.10)
-        q_c = self.q(c, _HAND_CUT)
+        c = self.where[action.object] + self.body(TARGETS.cut)
+        freq = STROKES.cut_hz * self.stroke * self.lognormal(0.05)
+        grip_amp = STROKES.cut_grip * s.amplitude * self.lognormal(0.10)
+        q_c = self.q(c, HANDS.cut)
         f_ = self.f
 
         def strokes(tau: FloatArray) -> FloatArray:
             env = _window(tau, t_cut, 0.15)
             ph = 2 * np.pi * freq * tau
             q = np.broadcast_to(q_c, (tau.shape[0], _NQ)).copy()
-            q[:, :3] += (_CUT_ALONG * _mj(tau / t_cut) + env * _CUT_SHAKE * s.amplitude * np.sin(ph))[:, None] * f_
+            shift = STROKES.cut_along * _mj(tau / t_cut) + env * STROKES.cut_shake * s.amplitude * np.sin(ph)
+            q[:, :3] += shift[:, None] * f_
             q[:, 4] += env * grip_amp * np.sin(ph)
             q[:, 3] += env * 0.05 * np.sin(ph)
             return q
@@ -755,12 +807,12 @@ def simulate_worker(
     #    the skeleton
     dt = 1.0 / rate_hz
     n_noise = max(n, int(math.floor(noise_duration * rate_hz + 1e-9)) + 1) if noise_duration is not None else n
-    state[:, :3] += subject.noise * _smooth_noise(gen, n_noise, 3, _TREMOR_TIME / dt)[:n]
+    state[:, :3] += subject.noise * _smooth_noise(gen, n_noise, 3, POSTURE.tremor_time / dt)[:n]
     state[:, 3] += 0.04 * _smooth_noise(gen, n_noise, 1, 0.1 / dt)[:n, 0]
     state[:, 4] += 0.02 * _smooth_noise(gen, n_noise, 1, 0.1 / dt)[:n, 0]
     state[:, 5] += 0.06 * _smooth_noise(gen, n_noise, 1, 0.5 / dt)[:n, 0]
-    sway = _SWAY_STD * _smooth_noise(gen, n_noise, 2, _SWAY_TIME / dt)[:n]
-    left = _LEFT_NOISE * _smooth_noise(gen, n_noise, 3, 0.8 / dt)[:n]
+    sway = POSTURE.sway_std * _smooth_noise(gen, n_noise, 2, POSTURE.sway_time / dt)[:n]
+    left = POSTURE.left_noise * _smooth_noise(gen, n_noise, 3, 0.8 / dt)[:n]
     joints = _skeleton(state, sway, left, subject, scene, dt)
     xyz = np.stack([joints[name] for name in JOINTS], axis=1)
 
@@ -837,7 +889,7 @@ def _reachable(S: FloatArray, W: FloatArray, a: float, b: float) -> FloatArray:
     """W moved along the shoulder-wrist line into the arm's workspace (|a - b| + 2 cm .. 99.5 % of a + b)."""
     v = W - S
     d = np.linalg.norm(v, axis=-1, keepdims=True)
-    lo, hi = abs(a - b) + 0.02, _REACH_MAX * (a + b)
+    lo, hi = abs(a - b) + 0.02, POSTURE.reach_max * (a + b)
     W_ok: FloatArray = S + v / np.maximum(d, 1e-12) * np.clip(d, lo, hi)
     return W_ok
 
@@ -850,42 +902,42 @@ def _skeleton(
     roll, grip, swivel = state[:, 3], np.clip(state[:, 4], 0.0, 1.0), state[:, 5]
     z = np.array([0.0, 0.0, 1.0])
     f, r = scene.human_facing, scene.human_right
-    scale = s.shoulder_height / _REF_SHOULDER_HEIGHT
-    torso = _TORSO * scale
-    shoulder_up = torso - _SHOULDER_DROP * scale
+    scale = s.shoulder_height / BODY.ref_shoulder_height
+    torso = BODY.torso * scale
+    shoulder_up = torso - BODY.shoulder_drop * scale
     hip = scene.human_base + z * (s.shoulder_height - shoulder_up)
     H = np.broadcast_to(hip, (n, 3)).copy()
     H[:, :2] += sway[:, 0:1] * f[:2] + sway[:, 1:2] * r[:2]
 
     # posture: the trunk turns about the vertical toward the hand, and leans forward about the hips, a rest
     # lean (more for a worker tall for the bench) plus more when the reach gets long
-    W_slow = gaussian_filter1d(W, _POSTURE_TIME / dt, axis=0, mode="nearest")  # posture follows the slow path
+    W_slow = gaussian_filter1d(W, POSTURE.smoothing_time / dt, axis=0, mode="nearest")  # posture follows the slow path
     rel = W_slow - H
-    psi = _TWIST_MAX * np.tanh(_TWIST_SHARE * np.arctan2(-(rel @ r), rel @ f) / _TWIST_MAX)
+    psi = POSTURE.twist_max * np.tanh(POSTURE.twist_share * np.arctan2(-(rel @ r), rel @ f) / POSTURE.twist_max)
     zs = np.broadcast_to(z, (n, 3))
     ks = np.broadcast_to(np.cross(z, f), (n, 3))
-    stoop = _LEAN_REST + _STOOP * max(0.0, s.shoulder_height - scene.table.height - _STOOP_FREE)
+    stoop = POSTURE.lean_rest + POSTURE.stoop * max(0.0, s.shoulder_height - scene.table.height - POSTURE.stoop_free)
 
     def posture(offset: FloatArray, lean: FloatArray) -> FloatArray:
         return H + _rotate(_rotate(np.broadcast_to(offset, (n, 3)), zs, psi), ks, lean)
 
-    o_sr = z * shoulder_up + r * _HALF_SHOULDERS * scale
+    o_sr = z * shoulder_up + r * BODY.half_shoulders * scale
     D0 = np.linalg.norm(W_slow - posture(o_sr, np.full(n, stoop)), axis=-1)
-    excess = np.logaddexp(0.0, 60.0 * (D0 - _COMFORT * s.arm_length)) / 60.0  # softplus, smooth over ~2 cm
-    angle = stoop + _LEAN_MAX * np.tanh(_LEAN_GAIN * excess / (torso * _LEAN_MAX))
+    excess = np.logaddexp(0.0, 60.0 * (D0 - POSTURE.comfort * s.arm_length)) / 60.0  # softplus, smooth over ~2 cm
+    angle = stoop + POSTURE.lean_max * np.tanh(POSTURE.lean_gain * excess / (torso * POSTURE.lean_max))
 
     def body(offset: FloatArray) -> FloatArray:
         return posture(offset, angle)
 
     out: dict[str, FloatArray] = {
         "spine_base": H,
-        "spine_mid": body(z * _SPINE_MID * torso),
+        "spine_mid": body(z * BODY.spine_mid * torso),
         "spine_shoulder": body(z * torso),
-        "neck": body(z * (torso + _NECK * scale)),
-        "head": body(z * (torso + _HEAD * scale) + f * 0.03 * scale),
+        "neck": body(z * (torso + BODY.neck * scale)),
+        "head": body(z * (torso + BODY.head * scale) + f * 0.03 * scale),
     }
     S = body(o_sr)
-    SL = body(z * shoulder_up - r * _HALF_SHOULDERS * scale)
+    SL = body(z * shoulder_up - r * BODY.half_shoulders * scale)
 
     # right arm and hand
     W = _reachable(S, W, s.upper_arm, s.forearm)
@@ -901,17 +953,17 @@ def _skeleton(
     )
 
     # left arm resting on the table
-    # (as far forward as 85 % of the arm allows from the stooped shoulder, within _LEFT_REST_FORWARD of the base)
-    o_sl = z * shoulder_up - r * _HALF_SHOULDERS * scale
+    # (as far forward as 85 % of the arm allows from the stooped shoulder, within POSTURE.left_rest_forward of the base)
+    o_sl = z * shoulder_up - r * BODY.half_shoulders * scale
     SL0 = hip + _rotate(o_sl[None], np.cross(z, f)[None], np.array([stoop]))[0]
-    rest_z = scene.table.height + _LEFT_REST_UP
-    lateral = _LEFT_REST_SIDE - _HALF_SHOULDERS * scale
+    rest_z = scene.table.height + POSTURE.left_rest_up
+    lateral = POSTURE.left_rest_side - BODY.half_shoulders * scale
     reach2 = (0.85 * s.arm_length) ** 2 - (SL0[2] - rest_z) ** 2 - lateral**2
-    forward = float(np.clip(np.sqrt(max(reach2, 0.0)) + (SL0 - scene.human_base) @ f, *_LEFT_REST_FORWARD))
-    rest = scene.human_base + forward * f - _LEFT_REST_SIDE * r
+    forward = float(np.clip(np.sqrt(max(reach2, 0.0)) + (SL0 - scene.human_base) @ f, *POSTURE.left_rest_forward))
+    rest = scene.human_base + forward * f - POSTURE.left_rest_side * r
     rest[2] = rest_z
     WL = _reachable(SL, rest + left_noise, s.upper_arm, s.forearm)
-    EL = _elbow(SL, WL, s.upper_arm, s.forearm, np.full(n, _LEFT_SWIVEL), -1.0, f)
+    EL = _elbow(SL, WL, s.upper_arm, s.forearm, np.full(n, POSTURE.left_swivel), -1.0, f)
     left = _hand(EL, WL, np.zeros(n), np.full(n, 0.3), s.hand_length, f)
     out.update(shoulder_left=SL, elbow_left=EL, wrist_left=WL, hand_left=left["hand"])
     missing = [j for j in JOINTS if j not in out]
@@ -935,12 +987,12 @@ def _hand(
     c, sn = np.cos(roll)[:, None], np.sin(roll)[:, None]
     nrm = c * n0 + sn * s0
     side = c * s0 - sn * n0
-    cb, sb = math.cos(_WRIST_FLEX), math.sin(_WRIST_FLEX)
+    cb, sb = math.cos(BODY.wrist_flex), math.sin(BODY.wrist_flex)
     d_h = cb * e1 + sb * nrm  # the hand's axis
     n_h = cb * nrm - sb * e1  # the palm normal of the flexed hand (perpendicular to d_h)
-    palm = W + _PALM * length * d_h
-    phi = (_FINGER_FLEX[0] + (_FINGER_FLEX[1] - _FINGER_FLEX[0]) * grip)[:, None]
-    tip = palm + _FINGER * length * (np.cos(phi) * d_h + np.sin(phi) * n_h)
-    alpha = (_THUMB_ABDUCTION[0] + (_THUMB_ABDUCTION[1] - _THUMB_ABDUCTION[0]) * grip)[:, None]
-    thumb = W + _THUMB * length * (np.cos(alpha) * d_h + np.sin(alpha) * side)
+    palm = W + BODY.palm * length * d_h
+    phi = (BODY.finger_flex[0] + (BODY.finger_flex[1] - BODY.finger_flex[0]) * grip)[:, None]
+    tip = palm + BODY.finger * length * (np.cos(phi) * d_h + np.sin(phi) * n_h)
+    alpha = (BODY.thumb_abduction[0] + (BODY.thumb_abduction[1] - BODY.thumb_abduction[0]) * grip)[:, None]
+    thumb = W + BODY.thumb * length * (np.cos(alpha) * d_h + np.sin(alpha) * side)
     return {"hand": palm, "tip": tip, "thumb": thumb}
