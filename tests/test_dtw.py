@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from workmate.errors import ConfigError
+from workmate.errors import ArrayInputError, ConfigError
 from workmate.recognition.dtw import IncrementalOpenEndDTW, open_end_dtw
 
 PATTERNS = ("asymmetric", "symmetric2")
@@ -109,14 +109,14 @@ def test_asymmetric_distance_is_the_share_of_mismatched_frames() -> None:
 def test_bad_inputs_are_rejected_clearly() -> None:
     with pytest.raises(ConfigError, match="allowed: asymmetric, symmetric2"):
         open_end_dtw(np.zeros((2, 2)), "symmetric1")
-    with pytest.raises(ValueError, match="shape"):
+    with pytest.raises(ArrayInputError, match="shape"):
         open_end_dtw(np.zeros(3))
-    with pytest.raises(ValueError, match="NaN"):
+    with pytest.raises(ArrayInputError, match="NaN"):
         open_end_dtw(np.array([[0.0, np.nan]]))
     inc = IncrementalOpenEndDTW((2, 4))
-    with pytest.raises(ValueError, match=r"shape \(2, 4\)"):
+    with pytest.raises(ArrayInputError, match=r"shape \(2, 4\)"):
         inc.step(np.zeros(4))
-    with pytest.raises(ValueError, match="NaN"):
+    with pytest.raises(ArrayInputError, match="NaN"):
         inc.step(np.full((2, 4), np.nan))
     assert inc.n == 0  # a rejected row leaves the state untouched
 

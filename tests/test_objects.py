@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from workmate.errors import ConfigError, UnknownActionError
+from workmate.errors import ArrayInputError, ConfigError, UnknownActionError
 from workmate.recognition.objects import (
     ObjectFilter,
     ObjectFilterConfig,
@@ -68,7 +68,7 @@ def test_bayes_update_falls_back_to_the_prior(likelihood: list[float]) -> None:
 def test_bayes_update_disjoint_supports_keep_the_prior_and_bad_prior_is_uniform() -> None:
     np.testing.assert_allclose(bayes_update([1.0, 0.0], [0.0, 1.0]), [1.0, 0.0])
     np.testing.assert_allclose(bayes_update([0.0, 0.0], [1.0, 3.0]), [0.25, 0.75])
-    with pytest.raises(ValueError, match="same non-zero length"):
+    with pytest.raises(ArrayInputError, match="same non-zero length"):
         bayes_update([0.5, 0.5], [1.0, 1.0, 1.0])
 
 
@@ -263,11 +263,11 @@ def test_bad_inputs_raise() -> None:
     f = ObjectFilter(DESKTOP)
     with pytest.raises(UnknownActionError, match="allowed motions"):
         f.step("hammering", None, None, {})
-    with pytest.raises(ValueError, match=r"shape \(5,\)"):
+    with pytest.raises(ArrayInputError, match=r"shape \(5,\)"):
         f.step(np.ones(4), None, None, {})
-    with pytest.raises(ValueError, match="wrist must have shape"):
+    with pytest.raises(ArrayInputError, match="wrist must have shape"):
         f.step("taping", [0.0, 0.0], None, {})
-    with pytest.raises(ValueError, match="position of 'cables'"):
+    with pytest.raises(ArrayInputError, match="position of 'cables'"):
         f.step("taping", None, None, {"cables": [0.0]})
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import struct
 from pathlib import Path
 
 import numpy as np
@@ -11,7 +12,7 @@ from typer.testing import CliRunner
 
 from workmate.cli import app
 from workmate.experiments import prediction as pr
-from workmate.prediction import NetworkPredictor, RLSConfig, load_trajectory_model
+from workmate.prediction import NetworkPredictor, RLSConfig, load_trajectory_model, run_predictor
 from workmate.prediction.modelfile import default_trajectory_model
 from workmate.sim.trials import training_subjects
 
@@ -35,12 +36,37 @@ def test_rls_choice_and_evaluation_on_a_small_set() -> None:
     assert set(res.predictors) == set(pr.PREDICTORS)
     for p in res.predictors.values():
         assert 0 < p.ade_05s <= p.ade_1s + 1e-9  # errors grow with the horizon
-        assert 0 <= p.coverage <= 1 and p.predictions > 0
     assert res.predictors["network"].ade_1s < res.predictors["constant_velocity"].ade_1s
-    assert res.adaptation_gain == pytest.approx(
-        1 - res.predictors["network_rls"].ade_1s / res.predictors["network"].ade_1s
-    )
     assert all(np.all(np.diff(r) >= 0) for r in res.radius.values())  # the radius grows with the horizon
+    # the adapted and the frozen network, run here by hand and scored with numpy: evaluate compares the network
+    # with the chosen RLS setting against the same network without adaptation
+    ade = {}
+    for name, predictor in (("network", NetworkPredictor(model)), ("network_rls", NetworkPredictor(model, rls))):
+        preds, truths = [], []
+        for episode in episodes[1:]:
+            predictor.clear_history()  # one predictor over the group; the adapter keeps what it learned
+            p, t = run_predictor(predictor, episode, stride=3)
+            preds += p
+            truths += t
+        assert len(preds) == res.predictors[name].predictions
+        err = np.linalg.norm(np.stack([q.positions for q in preds]) - np.stack(truths), axis=-1)  # (n, H, J)
+        ade[name] = float(np.nanmean(err))  # the 10 steps of 0.1 s: the 1 s ADE
+        assert res.predictors[name].ade_1s == pytest.approx(ade[name], rel=1e-12)
+    assert ade["network_rls"] != ade["network"]  # the adapter did adapt
+    assert res.adaptation_gain == pytest.approx(1 - ade["network_rls"] / ade["network"], rel=1e-9)
+
+
+def test_radius_covers_95_percent_of_its_own_calibration_data() -> None:
+    """Each radius is the per-step 95 % quantile of the calibration errors: on that same data, every predictor's
+    coverage is at least 95 % (less at most one sample's share); on another person it is merely reported."""
+    cfg = pr.PredictionConfig(eval_trials_per_subject=1)
+    model = default_trajectory_model()
+    (episode,) = pr._episodes(cfg, training_subjects(1, np.random.default_rng(6), "X"), 1, 9)
+    res = pr.evaluate(model, [episode], [[episode]], RLSConfig(lam=0.999, F0=0.01), stride=3)
+    n_joints = len(NetworkPredictor(model).joints)
+    for name, p in res.predictors.items():
+        n = p.predictions * n_joints  # errors per horizon step, over which each step's quantile is taken
+        assert 0.95 - 1 / n <= p.coverage < 1.0, (name, p.coverage)
 
 
 def test_cli_prediction_json_and_report(tmp_path: Path) -> None:
@@ -54,7 +80,9 @@ def test_cli_prediction_json_and_report(tmp_path: Path) -> None:
         assert {"ade_1s", "fde_1s"} <= set(sim["predictors"][name])
     assert "adaptation_gain" in sim
     assert "skipped" in doc["card_task"]
-    assert (tmp_path / "prediction.png").stat().st_size > 10_000
+    png = (tmp_path / "prediction.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000  # a real figure, not an empty canvas
+    assert struct.unpack(">II", png[16:24]) == (1100, 770)  # the IHDR chunk: 10 x 7 in at 110 dpi
     saved = json.loads((tmp_path / "prediction.json").read_text())
     assert saved["results"] == doc
 

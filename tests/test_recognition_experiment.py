@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 from workmate.cli import app
 from workmate.experiments import card_task as ct
 from workmate.experiments import recognition as rc
-from workmate.perception.card_task import find_card_task_data
+from workmate.perception.card_task import find_card_task_data, load_card_task
 from workmate.perception.files import Recording, save_recording
 from workmate.recognition.motion import default_motion_model, load_motion_model
 from workmate.scene import load_scene
@@ -43,8 +43,15 @@ def test_recognition_experiment_smoke_and_json() -> None:
     res = rc.run_recognition(rc.RecognitionConfig(subjects=("S3",), trials_per_subject=1))
     doc = res.to_json()
     (s,) = doc["subjects"]
+    (t,) = doc["trials"]
+    assert t["subject"] == "S3" and t["frames"] > 600  # a trial of ~30 s at 30 Hz, nearly every frame accepted
     for key in ("mc_accuracy", "pr_accuracy", "action_accuracy", "corrected_action_accuracy"):
-        assert 0.0 <= s[key] <= 1.0
+        assert s[key] == t[key]  # one trial: the subject's mean is that trial's share
+        hits = t[key] * t["frames"]
+        assert hits == pytest.approx(round(hits), abs=1e-6), key  # a share of the accepted frames
+    assert s["mc_accuracy_std"] == 0.0 and s["pr_accuracy_std"] == 0.0
+    # the action is right only where its motion is right
+    assert t["action_accuracy"] <= t["mc_accuracy"]
     assert s["mc_accuracy"] > 0.7 and s["pr_accuracy"] > 0.7
     assert s["paper_mc_accuracy"] == pytest.approx(0.814)
     assert "pearson_mc_pr" in doc and len(doc["trials"]) == 1
@@ -107,9 +114,21 @@ def test_card_task_experiment_smoke() -> None:
     r = ct.run_card_task(ct.CardTaskConfig(epochs=2, chains_per_plan=1))
     doc = r.to_json()
     assert doc["observed"] == [0.3, 0.5, 1.0]
-    assert len(doc["accuracy"]) == 3 and all(0 <= a <= 1 for a in doc["accuracy"])
-    assert 0 <= doc["pr_accuracy"] <= 1 and doc["chains"] == 6
+    n_test = 121  # actor B's clips
+    assert len(doc["accuracy"]) == 3
+    for a in doc["accuracy"]:
+        assert a * n_test == pytest.approx(round(a * n_test), abs=1e-9)  # a share of the test clips
+    assert doc["chains"] == 6
     assert doc["object_clips"] == 59  # actor B's take clips
+    for a in doc["object_accuracy"]:
+        assert a * 59 == pytest.approx(round(a * 59), abs=1e-9)
+    # accuracy is the support-weighted recall of the per-class table (an independent identity: a table with
+    # precision and recall swapped, or counted over another split, breaks it)
+    test = load_card_task(None).splits["test"]
+    support = np.bincount([c.action_id for c in test], minlength=len(doc["classes"]))
+    assert support.sum() == n_test
+    for a, table in zip(doc["accuracy"], doc["per_class"], strict=True):
+        assert float(np.dot(table["recall"], support)) / n_test == pytest.approx(a, abs=1e-12)
     assert len(doc["per_class"][0]["f05"]) == 12
 
 

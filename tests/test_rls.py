@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from workmate.errors import ConfigError
+from workmate.errors import ArrayInputError, ConfigError
 from workmate.prediction import RLSAdapter, RLSConfig, RLSStats, rls_step
 
 
@@ -258,9 +258,9 @@ def test_absurd_targets_are_rejected_and_plausible_ones_applied() -> None:
 
 def test_shapes_are_checked() -> None:
     rls = RLSAdapter(np.zeros((4, 2)))
-    with pytest.raises(ValueError, match=r"phi must have shape \(4,\)"):
+    with pytest.raises(ArrayInputError, match=r"phi must have shape \(4,\)"):
         rls.predict(np.zeros(3))
-    with pytest.raises(ValueError, match=r"y must have shape \(2,\)"):
+    with pytest.raises(ArrayInputError, match=r"y must have shape \(2,\)"):
         rls.update(np.zeros(4), np.zeros((2, 1)))
 
 

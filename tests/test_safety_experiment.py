@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-import math
+import json
+import struct
 
 import numpy as np
 import pytest
@@ -28,17 +29,39 @@ def _trial(setup: tuple, **kw: bool) -> tuple:
     return S.run_trial(task, scene, SUBJECTS[1], 1, (3, 1, 0), radius=np.full(10, 0.05), kinect=KinectConfig(), **kw)
 
 
-def test_json_shape_and_finite(tiny: S.SafetyResult, tmp_path) -> None:
+def test_summary_is_the_trials_own_numbers(tiny: S.SafetyResult) -> None:
+    """One trial per condition: the summary is that trial's numbers, its spread 0; a collision is a contact."""
     js = tiny.to_json()
-    for worker in ("normal", "aggressive"):
-        for cond in ("tp_on", "tp_off"):
+    assert len(tiny.trials) == 4
+    for worker, aggressive in (("normal", False), ("aggressive", True)):
+        for cond, on in (("tp_on", True), ("tp_off", False)):
+            (r,) = [r for r in tiny.trials if r.aggressive == aggressive and r.prediction == on]
             s = js[worker][cond]
             assert s["trials"] == 1
-            assert 0 <= s["collisions"] <= 1
-            assert math.isfinite(s["min_distance_mean"]) and math.isfinite(s["min_distance_std"])
-    assert (S.write_report(tiny, tmp_path)).exists()
-    assert (tmp_path / "safety_distance.png").stat().st_size > 0
-    assert "tp_on" in S.format_table(tiny)
+            assert s["collisions"] == int(r.collision)
+            assert r.collision == (r.min_distance <= 0.0)  # collision: some capsule pair at distance <= 0
+            assert s["min_distance_mean"] == r.min_distance and s["min_distance_std"] == 0.0
+            assert s["projected_time_mean"] == r.projected_time and s["stopped_time_mean"] == r.stopped_time
+            assert 0.0 <= r.stopped_time <= r.duration  # times the controller acted lie within the trial
+            assert (r.lunge_start is not None) == aggressive
+    # H1's claim for a normal worker: no contact, with or without prediction
+    assert js["normal"]["tp_on"]["collisions"] == js["normal"]["tp_off"]["collisions"] == 0
+    assert js["prediction_radius"] == [0.05] * 10 and js["config"]["trials"] == 1
+
+
+def test_report_files(tiny: S.SafetyResult, tmp_path) -> None:
+    path = S.write_report(tiny, tmp_path)
+    saved = json.loads(path.read_text())
+    assert saved["normal"] == tiny.to_json()["normal"] and saved["aggressive"] == tiny.to_json()["aggressive"]
+    assert [t["subject"] for t in saved["trials"]] == [r.subject for r in tiny.trials]
+    png = (tmp_path / "safety_distance.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    width, height = struct.unpack(">II", png[16:24])  # the IHDR chunk
+    assert (width, height) == (840, 420)  # 7 x 3.5 in at 120 dpi
+    table = S.format_table(tiny)
+    n = tiny.summary["normal"]["tp_on"]
+    assert f"{n.min_distance_mean:>7.3f} ± {0.0:<5.3f}" in table
+    assert table.count("tp_on") == 2 and table.count("tp_off") == 2
 
 
 def test_normal_trial_no_collision(setup: tuple) -> None:

@@ -1,34 +1,27 @@
-"""Simulation: the scene file, simulated workers (paper Section VI.A-B), the Kinect V2 model."""
+"""Simulated human workers (paper Section VI.A-B). The scene is tested in test_scene.py, the Kinect model in
+test_sensor.py."""
 
 from __future__ import annotations
 
 import dataclasses
 import functools
 from importlib import resources
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 import yaml
 
-from workmate.errors import ConfigError, WorkmateError
-from workmate.perception.frame import FINGER_JOINTS, JOINTS, PoseFrame
-from workmate.scene import BUILTIN_SCENES, Scene, SceneFileError, load_scene, scene_from_dict
-from workmate.sim import SUBJECTS, KinectConfig, Subject, WorkerTrial, sense, simulate_worker, subject_by_name
+from workmate.errors import ConfigError
+from workmate.perception.frame import JOINTS, PoseFrame
+from workmate.scene import SceneFileError, load_scene
+from workmate.sim import SUBJECTS, Subject, WorkerTrial, simulate_worker, subject_by_name
 from workmate.task import Plan, Task, load_task, task_from_dict
 
 TASK = load_task("desktop_assembly")
 SCENE = load_scene("desktop_cell")
 P1, P6 = TASK.plans[0], TASK.plans[5]
 S1 = SUBJECTS[0]
-
-
-def _builtin_scene_dict() -> dict[str, Any]:
-    text = resources.files("workmate.scene").joinpath("builtin", "desktop_cell.yaml").read_text(encoding="utf-8")
-    data = yaml.safe_load(text)
-    assert isinstance(data, dict)
-    return data
 
 
 def _task_dict() -> dict[str, Any]:
@@ -54,155 +47,6 @@ def _dominant_hz(x: np.ndarray, rate: float) -> float:
     freqs = np.fft.rfftfreq(len(x), 1.0 / rate)
     spec[freqs < 0.4] = 0.0  # ignore the slow drift
     return float(freqs[int(np.argmax(spec))])
-
-
-# -- scene -----------------------------------------------------------------------------------------------
-
-
-def test_builtin_scene_covers_the_desktop_task() -> None:
-    assert BUILTIN_SCENES == ("desktop_cell",)
-    assert SCENE.name == "desktop_cell"
-    SCENE.check_task(TASK)  # no error
-    assert SCENE.missing_objects(TASK) == ()
-    pos = SCENE.object_positions
-    assert set(pos) == set(TASK.objects)
-    for name, p in pos.items():
-        assert p.shape == (3,)
-        assert SCENE.table.contains_xy(p), name
-        assert p[2] >= SCENE.table.height
-    # the layout the paper describes: parts on the worker's side, tools near the robot
-    base = SCENE.robot_base
-    for tool in ("screwdriver_a", "screwdriver_b", "scissors"):
-        assert SCENE.objects[tool].area == "tools"
-        assert np.hypot(*(pos[tool] - base)[:2]) < np.hypot(*(pos[tool] - SCENE.human_base)[:2])
-    for part in ("cpu_fan", "system_fan"):
-        assert SCENE.objects[part].area == "parts"
-        assert np.hypot(*(pos[part] - base)[:2]) > np.hypot(*(pos[part] - SCENE.human_base)[:2])
-    assert SCENE.robot_reach == pytest.approx(0.911)
-    assert np.allclose(SCENE.human_facing, [0, 1, 0]) and np.allclose(SCENE.human_right, [1, 0, 0])
-
-
-def test_object_positions_are_copies() -> None:
-    pos = SCENE.object_positions
-    pos["cpu_fan"][:] = 99.0
-    assert SCENE.object_positions["cpu_fan"][0] != 99.0
-    with pytest.raises(ValueError):
-        SCENE.objects["cpu_fan"].position[0] = 1.0  # read-only
-
-
-def test_check_task_names_the_missing_objects() -> None:
-    card = load_task("card_task")
-    with pytest.raises(SceneFileError) as e:
-        SCENE.check_task(card)
-    msg = str(e.value)
-    assert "<builtin:desktop_cell>" in msg and "card" in msg and "glue_stick" in msg and "card_task" in msg
-    assert "cpu_fan" in msg  # what it does place
-    assert isinstance(e.value, WorkmateError) and isinstance(e.value, ValueError)
-    assert SCENE.missing_objects(card)[0] == "card"
-
-
-def test_load_scene_from_a_path(tmp_path: Path) -> None:
-    data = _builtin_scene_dict()
-    data["name"] = "moved"
-    data["objects"]["cpu_fan"]["position"] = [0.30, 0.12, 0.935]
-    path = tmp_path / "cell.yaml"
-    path.write_text(yaml.safe_dump(data), encoding="utf-8")
-    scene = load_scene(path)
-    assert scene.name == "moved" and scene.source == str(path)
-    assert np.allclose(scene.object_positions["cpu_fan"], [0.30, 0.12, 0.935])
-    assert np.allclose(scene.placement("cpu_fan"), SCENE.placement("cpu_fan"))
-
-
-def _set(path: str, value: Any) -> Any:
-    def mutate(d: dict[str, Any]) -> None:
-        *keys, last = path.split(".")
-        for k in keys:
-            d = d[k]
-        if value is _DELETE:
-            del d[last]
-        else:
-            d[last] = value
-
-    return mutate
-
-
-_DELETE = object()
-
-BAD_SCENES = [
-    # (mutation, field named in the message, words of the message)
-    (_set("tabel", {"height": 0.9}), "tabel", ["unknown field", "allowed fields", "table"]),
-    (_set("objects.cpu_fan.postion", [0, 0.1, 0.9]), "objects.cpu_fan.postion", ["unknown field", "position"]),
-    (_set("handover", _DELETE), "handover", ["required field", "missing"]),
-    (_set("objects.cpu_fan.position", [0.1, 0.2]), "objects.cpu_fan.position", ["3 numbers"]),
-    (_set("table.x", [0.1, 0.2, 0.3]), "table.x", ["2 numbers"]),
-    (_set("objects.cpu_fan.area", "shelf"), "objects.cpu_fan.area", ["shelf", "parts, tools, work"]),
-    (_set("table.height", "high"), "table.height", ["number"]),
-    (_set("objects.cpu_fan.position", [2.0, 0.1, 0.935]), "objects.cpu_fan.position", ["off the table", "x in"]),
-    (_set("objects.cpu_fan.place", [0.0, 0.2, 0.5]), "objects.cpu_fan.place", ["below the table top"]),
-    (_set("objects.scissors.position", [-0.60, 0.0, 0.905]), "objects.scissors.position", ["reach", "0.911"]),
-    (_set("handover", [0.0, 0.3, 0.8]), "handover", ["above the table top"]),
-    (_set("human.base", [0.0, 0.4, 0.0]), "human.base", ["under the table"]),
-    (_set("human.facing", [0.0, 0.0]), "human.facing", ["non-zero"]),
-    (_set("robot.reach", -1.0), "robot.reach", ["positive"]),
-    (_set("table.y", [0.8, 0.0]), "table.y", ["min < max"]),
-    (_set("objects", {}), "objects", ["no objects"]),
-]
-
-
-@pytest.mark.parametrize(("mutate", "fld", "words"), BAD_SCENES, ids=[b[1] + ":" + b[2][0] for b in BAD_SCENES])
-def test_scene_file_errors_name_file_field_and_choices(tmp_path: Path, mutate: Any, fld: str, words: list[str]) -> None:
-    data = _builtin_scene_dict()
-    mutate(data)
-    path = tmp_path / "bad.yaml"
-    path.write_text(yaml.safe_dump(data), encoding="utf-8")
-    with pytest.raises(SceneFileError) as e:
-        load_scene(path)
-    assert e.value.source == str(path)
-    assert e.value.field == fld, str(e.value)
-    for w in words:
-        assert w in str(e.value), str(e.value)
-
-
-def test_scene_file_errors_for_unreadable_files(tmp_path: Path) -> None:
-    with pytest.raises(SceneFileError, match="no such scene file.*desktop_cell"):
-        load_scene(tmp_path / "absent.yaml")
-    bad = tmp_path / "bad.yaml"
-    bad.write_text("name: [unclosed\n", encoding="utf-8")
-    with pytest.raises(SceneFileError, match=r"\(yaml\).*not valid YAML") as e:
-        load_scene(bad)
-    assert str(bad) in str(e.value)
-    bad.write_text("name: a\nname: b\n", encoding="utf-8")
-    with pytest.raises(SceneFileError, match="duplicate key 'name'"):
-        load_scene(bad)
-    bad.write_bytes(b"name: \xff\xfe\n")
-    with pytest.raises(SceneFileError, match="not UTF-8"):
-        load_scene(bad)
-    bad.write_text("- a list\n", encoding="utf-8")
-    with pytest.raises(SceneFileError, match="expected a mapping"):
-        load_scene(bad)
-
-
-def test_scene_checks_hold_for_scenes_built_in_python() -> None:
-    data = _builtin_scene_dict()
-    scene_from_dict(data)  # fine
-    with pytest.raises(SceneFileError, match="differs from the object's name"):
-        Scene(
-            name="x",
-            table=SCENE.table,
-            working_area=SCENE.working_area,
-            handover=SCENE.handover,
-            robot_base=SCENE.robot_base,
-            robot_reach=SCENE.robot_reach,
-            human_base=SCENE.human_base,
-            human_facing=np.array([0.0, 1.0]),
-            objects={"a": dataclasses.replace(SCENE.objects["cpu_fan"])},
-        )
-    with pytest.raises(SceneFileError, match=r"desktop_cell>: robot\.base: expected 3 numbers"):
-        dataclasses.replace(SCENE, robot_base=np.zeros(2))
-    with pytest.raises(SceneFileError, match=r"objects\.x\.position: expected 3 numbers"):
-        dataclasses.replace(SCENE.objects["cpu_fan"], name="x", position=[1.0])
-    turned = dataclasses.replace(SCENE, human_facing=np.array([2.0, 0.0]), human_base=np.array([-0.8, 0.4, 0.0]))
-    assert np.allclose(turned.human_facing, [1, 0, 0]) and np.allclose(turned.human_right, [0, -1, 0])
 
 
 # -- subjects --------------------------------------------------------------------------------------------
@@ -488,98 +332,3 @@ def test_simulate_worker_rejects_bad_input() -> None:
     plan: Plan = gluing.plans[4]  # starts with taping the cables
     with pytest.raises(ConfigError, match="gluing.*allowed motions: fetching"):
         simulate_worker(gluing, plan, SCENE, S1, 0)
-
-
-# -- sensor ----------------------------------------------------------------------------------------------
-
-NO_LOSS = KinectConfig(frame_drop_prob=0.0, finger_dropout_prob=0.0)
-
-
-def test_sensor_rate_latency_and_labels() -> None:
-    tr = _trial("S1", 0)
-    sensed = sense(tr, None, 1)
-    cfg = KinectConfig()
-    assert sensed.config == cfg and cfg.rate_hz == 30.0 and cfg.latency_s == 0.06
-    assert sensed.t[0] == 0.0 and np.allclose(np.diff(sensed.t), 1 / 30) and sensed.t[-1] <= tr.t[-1]
-    assert tr.t[-1] - sensed.t[-1] < 1 / 30
-    assert np.allclose(sensed.arrival_t - sensed.t, 0.06)
-    # 120 Hz trial, 30 Hz sensor: every fourth sample
-    i = np.arange(len(sensed)) * 4
-    assert np.array_equal(sensed.true_xyz, tr.xyz[i])
-    assert np.array_equal(sensed.step, tr.step[i]) and np.array_equal(sensed.motion, tr.motion[i])
-    assert np.array_equal(sensed.object, tr.object[i]) and np.array_equal(sensed.action, tr.action[i])
-    assert np.array_equal(sensed.waiting, tr.waiting[i])
-    assert all(np.array_equal(sensed.object_positions[k], v[i]) for k, v in tr.object_positions.items())
-
-
-def test_sensor_interpolates_between_samples() -> None:
-    tr = simulate_worker(TASK, P1, SCENE, S1, 5, rate_hz=100.0)
-    sensed = sense(tr, NO_LOSS, 0)
-    j = JOINTS.index("wrist_right")
-    for axis in range(3):
-        assert np.allclose(sensed.true_xyz[:, j, axis], np.interp(sensed.t, tr.t, tr.xyz[:, j, axis]), atol=1e-12)
-    k = np.searchsorted(tr.t, sensed.t + 1e-9, side="right") - 1
-    assert np.array_equal(sensed.step, tr.step[k])
-
-
-def test_sensor_noise_level() -> None:
-    tr = _trial("S1", 0)
-    cfg = dataclasses.replace(NO_LOSS, noise_std=0.012, finger_noise_std=0.03)
-    sensed = sense(tr, cfg, 2)
-    assert sensed.valid.all()
-    err = sensed.xyz - sensed.true_xyz
-    finger = np.array([j in FINGER_JOINTS for j in JOINTS])
-    assert np.std(err[:, ~finger]) == pytest.approx(0.012, rel=0.03)
-    assert np.std(err[:, finger]) == pytest.approx(0.03, rel=0.05)
-    assert abs(np.mean(err)) < 0.001
-    quiet = sense(tr, dataclasses.replace(cfg, noise_std=0.0, finger_noise_std=0.0), 2)
-    assert np.array_equal(quiet.xyz, quiet.true_xyz)
-
-
-def test_sensor_drop_rates() -> None:
-    tr = _trial("S1", 0)
-    cfg = KinectConfig(frame_drop_prob=0.2, finger_dropout_prob=0.3, joint_dropout_prob=0.1)
-    sensed = sense(tr, cfg, 3)
-    n = len(sensed)
-    assert sensed.dropped.mean() == pytest.approx(0.2, abs=4 * np.sqrt(0.2 * 0.8 / n))
-    assert not sensed.valid[sensed.dropped].any() and np.isnan(sensed.xyz[sensed.dropped]).all()
-    kept = sensed.valid[~sensed.dropped]
-    finger = np.array([j in FINGER_JOINTS for j in JOINTS])
-    m_f, m_o = kept[:, finger].size, kept[:, ~finger].size
-    assert 1 - kept[:, finger].mean() == pytest.approx(0.3, abs=4 * np.sqrt(0.3 * 0.7 / m_f))
-    assert 1 - kept[:, ~finger].mean() == pytest.approx(0.1, abs=4 * np.sqrt(0.1 * 0.9 / m_o))
-    assert np.array_equal(np.isnan(sensed.xyz).any(axis=2), ~sensed.valid)
-    frames = list(sensed.frames())
-    assert len(frames) == n - sensed.dropped.sum()
-    assert len(list(sensed.frames(include_dropped=True))) == n
-    k = int(np.flatnonzero(~sensed.dropped)[0])
-    f = sensed.pose_frame(k)
-    assert f.t == sensed.t[k] and np.array_equal(f.valid, sensed.valid[k])
-    default = sense(tr, None, 3)
-    assert 0 < default.dropped.mean() < 0.05  # the default: a small frame-drop rate
-
-
-def test_sensor_is_deterministic() -> None:
-    tr = _trial("S4", 2)
-    a = sense(tr, None, 9)
-    b = sense(tr, None, np.random.default_rng(9))
-    c = sense(tr, None, 10)
-    assert a.xyz.tobytes() == b.xyz.tobytes() and np.array_equal(a.valid, b.valid)
-    assert np.array_equal(a.dropped, b.dropped)
-    assert not np.array_equal(a.xyz, c.xyz, equal_nan=True)
-
-
-@pytest.mark.parametrize(
-    "kwargs",
-    [
-        {"rate_hz": 0.0},
-        {"noise_std": -0.01},
-        {"latency_s": float("inf")},
-        {"frame_drop_prob": 1.0},
-        {"finger_dropout_prob": -0.1},
-        {"joint_dropout_prob": True},
-    ],
-)
-def test_kinect_config_validation(kwargs: dict[str, Any]) -> None:
-    with pytest.raises(ConfigError, match=next(iter(kwargs))):
-        KinectConfig(**kwargs)

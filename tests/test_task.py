@@ -17,7 +17,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from taskdocs import MINI_TASK_DOC
-from workmate.errors import TaskFileError, UnknownActionError, WorkmateError
+from workmate.errors import ReferencePositionError, TaskFileError, UnknownActionError, WorkmateError
 from workmate.task import (
     BUILTIN_TASKS,
     Action,
@@ -393,8 +393,10 @@ def test_robot_actions_from(desktop: Task) -> None:
 
 @pytest.mark.parametrize("j", [-1, 9, 100])
 def test_robot_actions_from_outside_the_plan(desktop: Task, j: int) -> None:
-    with pytest.raises(IndexError, match="P1"):
+    with pytest.raises(ReferencePositionError, match=rf"position {j} is outside plan P1; allowed: 0\.\.8"):
         desktop.plans[0].robot_actions_from(j)
+    with pytest.raises(IndexError, match="P1"):  # still an IndexError for callers that catch the builtin
+        desktop.plans[0].next_human_action(j)
 
 
 def test_next_robot_action(desktop: Task) -> None:

@@ -39,3 +39,14 @@ class ConfigError(WorkmateError, ValueError):
 
 class DataNotFoundError(WorkmateError, FileNotFoundError):
     """A data file (recording, third-party data set, model) is not where it was looked for."""
+
+
+class ArrayInputError(WorkmateError, ValueError):
+    """An array given to a function or a step has the wrong shape, or holds values it does not take (NaN).
+
+    The message names the argument, the shape (or value) given and the shape expected.
+    """
+
+
+class ReferencePositionError(WorkmateError, IndexError):
+    """A reference position ``j`` is outside the plan it indexes (the message gives the plan and the range)."""

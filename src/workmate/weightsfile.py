@@ -15,8 +15,12 @@ from typing import Any
 
 import numpy as np
 
+from workmate.errors import ConfigError
+
 METADATA_KEY = "metadata"
-_READ_ERRORS = (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile)
+#: What reading an untrusted archive may raise. MemoryError: an array header may declare any shape (a forged one,
+#: terabytes), and numpy allocates the array before it finds the data missing.
+_READ_ERRORS = (OSError, ValueError, EOFError, KeyError, MemoryError, zipfile.BadZipFile)
 
 
 def frozen_float64(key: str, value: Any, error: Callable[[str], Exception]) -> np.ndarray[Any, Any]:
@@ -30,9 +34,20 @@ def frozen_float64(key: str, value: Any, error: Callable[[str], Exception]) -> n
 
 
 def save_weights(path: str | Path, arrays: Mapping[str, Any], metadata: Mapping[str, Any]) -> None:
-    """Write ``arrays`` (as float64) and ``metadata`` (as a JSON string) to exactly ``path``."""
+    """Write ``arrays`` (as float64) and ``metadata`` (as a JSON string) to exactly ``path``.
+
+    Raises :class:`~workmate.errors.ConfigError` for metadata JSON cannot hold (NaN, infinity, other objects)
+    before anything is written.
+    """
     out: dict[str, Any] = {key: np.asarray(a, dtype=np.float64) for key, a in arrays.items()}
-    out[METADATA_KEY] = np.array(json.dumps(dict(metadata), allow_nan=False))
+    try:
+        text = json.dumps(dict(metadata), allow_nan=False)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(
+            f"{path}: metadata not representable as JSON ({exc}); allowed: str, int, finite float, bool, None, "
+            "and lists and str-keyed dicts of them"
+        ) from None
+    out[METADATA_KEY] = np.array(text)
     with Path(path).open("wb") as f:
         np.savez(f, **out)
 
@@ -100,6 +115,8 @@ def _metadata(
         meta = json.loads(str(arr[()]))
     except ValueError as exc:
         raise error(f"key {METADATA_KEY!r}: not valid JSON ({exc})") from exc
+    except RecursionError:
+        raise error(f"key {METADATA_KEY!r}: JSON nested too deeply to read; metadata is a few levels deep") from None
     if not isinstance(meta, dict):
         raise error(f"key {METADATA_KEY!r}: a JSON {type(meta).__name__} given, an object expected")
     if meta.get("format") != file_format or meta.get("version") != version:

@@ -2,7 +2,9 @@
 
 Parsing is ``yaml.safe_load``'s, plus a check for duplicate mapping keys (which plain YAML silently drops: the
 last one would win); problems raise the caller's :class:`~workmate.errors.FileFormatError` subclass naming the
-file, with YAML's line and column.
+file, with YAML's line and column. Two more guards for untrusted files: a document whose aliases would expand it
+past :data:`MAX_NODES` nodes ("billion laughs": a few lines that become gigabytes once an error message or a
+validator walks them) is rejected before it is built, and so is one nested too deeply for Python's recursion.
 """
 
 from __future__ import annotations
@@ -14,6 +16,10 @@ from typing import Any
 import yaml
 
 from workmate.errors import FileFormatError
+
+#: Largest document accepted, in YAML nodes (scalars, sequences, mappings) with every alias expanded. The built-in
+#: task and scene files have a few hundred.
+MAX_NODES = 100_000
 
 
 class _UniqueKeyLoader(yaml.SafeLoader):
@@ -33,6 +39,45 @@ def _construct_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: b
 
 
 _UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+
+
+def _children(node: yaml.Node) -> list[yaml.Node]:
+    if isinstance(node, yaml.SequenceNode):
+        return list(node.value)
+    if isinstance(node, yaml.MappingNode):
+        return [n for pair in node.value for n in pair]
+    return []
+
+
+def expanded_size(root: yaml.Node, limit: int = MAX_NODES) -> int:
+    """Number of nodes of the document under ``root`` with every alias expanded, counted up to just past ``limit``.
+
+    An alias is the same node object as its anchor, so a shared subtree counts once per use; a recursive alias
+    (a node inside itself) counts once. Iterative: the depth of the document does not matter.
+    """
+    size: dict[int, int] = {}
+    on_path: set[int] = set()
+    stack: list[tuple[yaml.Node, bool]] = [(root, False)]
+    while stack:
+        node, children_done = stack.pop()
+        key = id(node)
+        if children_done:
+            on_path.discard(key)
+            total = 1
+            for child in _children(node):
+                total += size.get(id(child), 1)  # 1: a recursive alias back to a node on the path
+                if total > limit:
+                    break
+            size[key] = min(total, limit + 1)
+            if total > limit:
+                return limit + 1
+            continue
+        if key in size or key in on_path:
+            continue
+        on_path.add(key)
+        stack.append((node, True))
+        stack.extend((child, False) for child in _children(node) if id(child) not in size)
+    return size[id(root)]
 
 
 def read_yaml(
@@ -61,8 +106,20 @@ def read_yaml(
     loader = _UniqueKeyLoader(text)
     loader.name = source  # error marks name the file, not "<unicode string>"
     try:
-        return loader.get_single_data(), source
+        node = loader.get_single_node()
+        if node is None:  # an empty document
+            return None, source
+        if expanded_size(node) > MAX_NODES:
+            raise error(
+                source,
+                "(yaml)",
+                f"the document expands (with its aliases) to more than {MAX_NODES:,} nodes; "
+                f"a {kind} file has a few hundred",
+            )
+        return loader.construct_document(node), source
     except yaml.YAMLError as exc:
         raise error(source, "(yaml)", f"not valid YAML: {exc}") from None
+    except RecursionError:
+        raise error(source, "(yaml)", f"nested too deeply to read; a {kind} file is a few levels deep") from None
     finally:
         loader.dispose()

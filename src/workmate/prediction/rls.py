@@ -66,7 +66,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import numpy.typing as npt
 
-from workmate.errors import ConfigError
+from workmate.errors import ArrayInputError, ConfigError
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -276,5 +276,7 @@ class RLSAdapter:
         a = np.asarray(v, dtype=np.float64)
         n = self._theta0.shape[axis]
         if a.shape != (n,):
-            raise ValueError(f"{name} must have shape ({n},) for theta of shape {self._theta0.shape}, got {a.shape}")
+            raise ArrayInputError(
+                f"{name} must have shape ({n},) for theta of shape {self._theta0.shape}, got {a.shape}"
+            )
         return a

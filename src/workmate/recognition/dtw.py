@@ -30,7 +30,7 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from workmate.errors import ConfigError
+from workmate.errors import ArrayInputError, ConfigError
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -71,10 +71,10 @@ def open_end_dtw(local_cost: npt.ArrayLike, step_pattern: StepPattern | str = "a
     """
     c = np.asarray(local_cost, dtype=np.float64)
     if c.ndim < 2 or c.shape[-1] < 1 or c.shape[-2] < 1:
-        raise ValueError(f"local cost matrix must have shape (..., n >= 1, N >= 1), got {c.shape}")
+        raise ArrayInputError(f"local cost matrix must have shape (..., n >= 1, N >= 1), got {c.shape}")
     inc = IncrementalOpenEndDTW(c.shape[:-2] + c.shape[-1:], step_pattern)
     if np.isnan(c).any():
-        raise ValueError("local cost matrix contains NaN")
+        raise ArrayInputError("local cost matrix contains NaN; costs must be numbers (inf allowed, for padding)")
     for i in range(c.shape[-2]):
         match = inc.step_trusted(np.ascontiguousarray(c[..., i, :]))
     return match
@@ -91,7 +91,7 @@ class IncrementalOpenEndDTW:
 
     def __init__(self, shape: tuple[int, ...], step_pattern: StepPattern | str = "asymmetric") -> None:
         if len(shape) < 1 or shape[-1] < 1:
-            raise ValueError(f"shape must end with the reference length N >= 1, got {shape}")
+            raise ArrayInputError(f"shape must end with the reference length N >= 1, got {shape}")
         self.shape = tuple(shape)
         self.pattern = StepPattern.parse(step_pattern)
         self._lead = self.shape[:-1]
@@ -118,9 +118,9 @@ class IncrementalOpenEndDTW:
         """Add one query element given its local costs ``d`` of shape ``(..., N)`` against the references."""
         d_arr = np.asarray(d, dtype=np.float64)
         if d_arr.shape != self.shape:
-            raise ValueError(f"local cost row must have shape {self.shape}, got {d_arr.shape}")
+            raise ArrayInputError(f"local cost row must have shape {self.shape}, got {d_arr.shape}")
         if np.isnan(d_arr).any():
-            raise ValueError("local cost row contains NaN")
+            raise ArrayInputError("local cost row contains NaN; costs must be numbers (inf allowed, for padding)")
         return self.step_trusted(d_arr)
 
     def step_trusted(self, d: FloatArray) -> OpenEndMatch:

@@ -46,7 +46,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from workmate.errors import ConfigError, UnknownActionError
+from workmate.errors import ArrayInputError, ConfigError, UnknownActionError
 from workmate.task.model import Task
 
 FloatArray = npt.NDArray[np.float64]
@@ -162,7 +162,9 @@ def bayes_update(prior: npt.ArrayLike, likelihood: npt.ArrayLike) -> FloatArray:
     p_in = np.asarray(prior, dtype=np.float64)
     lik = np.asarray(likelihood, dtype=np.float64)
     if p_in.ndim != 1 or p_in.shape != lik.shape or p_in.size == 0:
-        raise ValueError(f"prior and likelihood must be 1-D of the same non-zero length, got {p_in.shape}, {lik.shape}")
+        raise ArrayInputError(
+            f"prior and likelihood must be 1-D of the same non-zero length, got shapes {p_in.shape} and {lik.shape}"
+        )
     p = _normalized(p_in)
     if p is None:
         p = np.full(lik.size, 1.0 / lik.size)
@@ -262,12 +264,12 @@ def boltzmann_likelihood(values: FloatArray, beta: float, observed: BoolArray) -
 
 
 def _vector3(x: npt.ArrayLike | None, what: str) -> FloatArray | None:
-    """A finite (3,) vector, None for None or non-finite; ValueError for another shape."""
+    """A finite (3,) vector, None for None or non-finite; ArrayInputError for another shape."""
     if x is None:
         return None
     v = np.asarray(x, dtype=np.float64)
     if v.shape != (3,):
-        raise ValueError(f"{what} must have shape (3,), got {v.shape}")
+        raise ArrayInputError(f"{what} must have shape (3,) (x, y, z in metres), got {v.shape}")
     return v if bool(np.all(np.isfinite(v))) else None
 
 
@@ -316,7 +318,10 @@ class ObjectFilter:
             return one_hot
         q = np.asarray(motion_posterior, dtype=np.float64)
         if q.shape != (n_m,):
-            raise ValueError(f"motion posterior must have shape ({n_m},) for the task's motions, got {q.shape}")
+            raise ArrayInputError(
+                f"motion posterior must have shape ({n_m},), one entry per motion of task {self.task.name!r} "
+                f"({', '.join(self.task.motions)}), or be a motion name; got shape {q.shape}"
+            )
         return _normalized(q)
 
     def step(

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from functools import cached_property
 from typing import TYPE_CHECKING
 
-from workmate.errors import TaskFileError, UnknownActionError
+from workmate.errors import ReferencePositionError, TaskFileError, UnknownActionError
 
 if TYPE_CHECKING:
     from workmate.task.plans import PlanLibrary
@@ -98,7 +98,9 @@ class Plan:
         ``done`` lists robot actions already completed; they are left out.
         """
         if not 0 <= j < len(self.steps):
-            raise IndexError(f"reference position {j} is outside plan {self.name} (0..{len(self.steps) - 1})")
+            raise ReferencePositionError(
+                f"reference position {j!r} is outside plan {self.name}; allowed: 0..{len(self.steps) - 1}"
+            )
         skip = set(done)
         return tuple(s.needs for s in self.steps[j:] if s.needs is not None and s.needs not in skip)
 
@@ -110,7 +112,9 @@ class Plan:
     def next_human_action(self, j: int) -> str | None:
         """The first reference action after ``j`` that differs from the one at ``j`` (None at the end)."""
         if not 0 <= j < len(self.steps):
-            raise IndexError(f"reference position {j} is outside plan {self.name} (0..{len(self.steps) - 1})")
+            raise ReferencePositionError(
+                f"reference position {j!r} is outside plan {self.name}; allowed: 0..{len(self.steps) - 1}"
+            )
         current = self.steps[j].action
         for s in self.steps[j + 1 :]:
             if s.action != current:
