@@ -107,7 +107,7 @@ def test_the_package_re_exports_the_error_hierarchy() -> None:
 
 #: Files whose bare builtin raises are known and owned by work in progress (issue 11); shrink this set, never grow
 #: it: control/robot.py (shape and link checks) and control/safety.py (the step's shape and dt checks).
-_PENDING = {"control/robot.py", "control/safety.py"}
+_PENDING: set[str] = set()
 _BUILTIN_EXCEPTIONS = {name for name, v in vars(builtins).items() if isinstance(v, type) and issubclass(v, Exception)}
 _INTERNAL = {"AssertionError", "NotImplementedError", "StopIteration", "SystemExit", "KeyboardInterrupt"}
 

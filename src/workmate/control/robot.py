@@ -37,7 +37,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from workmate.control.geometry import CapsuleArray
-from workmate.errors import ConfigError
+from workmate.errors import ArrayInputError, ConfigError
 
 FloatArray = NDArray[np.float64]
 
@@ -222,16 +222,16 @@ class RobotModel:
     def _q(self, q: ArrayLike) -> FloatArray:
         q_ = np.asarray(q, dtype=np.float64)
         if q_.shape != (N_JOINTS,):
-            raise ValueError(f"q: shape {q_.shape}, expected ({N_JOINTS},)")
+            raise ArrayInputError(f"q: shape {q_.shape}, expected ({N_JOINTS},)")
         return q_
 
     def _link(self, link: int | str) -> int:
         if isinstance(link, str):
             if link not in self.link_names:
-                raise ValueError(f"unknown link {link!r}; links are {self.link_names}")
+                raise ConfigError(f"unknown link {link!r}; links are {self.link_names}")
             return self.link_names.index(link)
         if not 0 <= int(link) <= N_JOINTS:
-            raise ValueError(f"link index {link} outside 0..{N_JOINTS}")
+            raise ConfigError(f"link index {link} outside 0..{N_JOINTS}")
         return int(link)
 
     def dh_frames(self, q: ArrayLike) -> FloatArray:
@@ -263,7 +263,7 @@ class RobotModel:
         """World positions (m) of points given in the frame of ``link`` (index 0..6 or name), shape (..., 3)."""
         p_link = np.asarray(local_points, dtype=np.float64)
         if p_link.shape[-1:] != (3,):
-            raise ValueError(f"local_points: shape {p_link.shape}, expected (..., 3)")
+            raise ArrayInputError(f"local_points: shape {p_link.shape}, expected (..., 3)")
         T = self.fk(q)[self._link(link)]
         # p_world = R p_link + t
         return np.asarray(p_link @ T[:3, :3].T + T[:3, 3], dtype=np.float64)
@@ -283,7 +283,7 @@ class RobotModel:
         k = self._link(link)
         p_link = np.asarray(local_point, dtype=np.float64)
         if p_link.shape[-1:] != (3,) or p_link.ndim > 2:
-            raise ValueError(f"local_point: shape {p_link.shape}, expected (3,) or (N, 3)")
+            raise ArrayInputError(f"local_point: shape {p_link.shape}, expected (3,) or (N, 3)")
         T_dh = self.dh_frames(q)
         T_k = T_dh[k] @ self.T_dh_link[k - 1] if k > 0 else T_dh[0]
         p_world = p_link @ T_k[:3, :3].T + T_k[:3, 3]  # (..., 3)
@@ -301,7 +301,7 @@ class RobotModel:
         P = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         k = np.asarray(links, dtype=np.intp).reshape(-1)
         if k.shape[0] != P.shape[0] or np.any((k < 0) | (k > N_JOINTS)):
-            raise ValueError(f"links: {k.shape[0]} indices in 0..{N_JOINTS} expected, one per point")
+            raise ArrayInputError(f"links: {k.shape[0]} indices in 0..{N_JOINTS} expected, one per point")
         z = T_dh[:N_JOINTS, :3, 2] * self.joint_sign[:, None]
         o = T_dh[:N_JOINTS, :3, 3]
         J = np.cross(z[None], P[:, None, :] - o[None])  # (N, 6, 3)
@@ -323,7 +323,7 @@ class RobotModel:
         """
         qd_ = np.asarray(qd, dtype=np.float64)
         if qd_.shape != (N_JOINTS,):
-            raise ValueError(f"qd: shape {qd_.shape}, expected ({N_JOINTS},)")
+            raise ArrayInputError(f"qd: shape {qd_.shape}, expected ({N_JOINTS},)")
         cap = self.qd_cap
         if preserve_direction:
             # scale = min(1, min_i cap_i / |qd_i|)

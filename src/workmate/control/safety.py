@@ -74,7 +74,7 @@ from workmate.control.geometry import (
     stack_capsules,
 )
 from workmate.control.robot import N_JOINTS, RobotModel, ToolCapsule, robot_capsules
-from workmate.errors import ConfigError
+from workmate.errors import ArrayInputError, ConfigError
 from workmate.prediction.predictors import Prediction
 
 FloatArray = npt.NDArray[np.float64]
@@ -320,9 +320,9 @@ class SafetyController:
         q_ = np.asarray(q, dtype=np.float64)
         ur = np.asarray(u_ref, dtype=np.float64)
         if q_.shape != (N_JOINTS,) or ur.shape != (N_JOINTS,):
-            raise ValueError(f"q and u_ref must have shape ({N_JOINTS},), got {q_.shape}, {ur.shape}")
+            raise ArrayInputError(f"q and u_ref must have shape ({N_JOINTS},), got {q_.shape}, {ur.shape}")
         if not (dt > 0 and math.isfinite(dt)):
-            raise ValueError(f"dt must be > 0 s, got {dt!r}")
+            raise ConfigError(f"dt must be > 0 s, got {dt!r}")
         if not np.all(np.isfinite(ur)):
             ur = np.zeros(N_JOINTS)
         H = _as_caps(humans)
