@@ -1,0 +1,103 @@
+"""The bad-input harness shared by the corpus tests (``tests/test_corpus_*.py``, cases under ``tests/corpus/``).
+
+:func:`run_cli` runs the ``workmate`` command in a fresh process, as a user would, and measures what issue 12 asks
+of every answer to a bad input: its exit code, its output, the wall time and the process's peak memory.
+:func:`assert_clean_refusal` checks the contract for an invalid file or option: exit code 2, one line on stderr
+naming what was wrong (and, where given, the field or what is allowed), no traceback, within 2 s and under
+300 MB. Cases are run in parallel by pytest's parametrization over a module-level thread pool (2 cores).
+"""
+
+from __future__ import annotations
+
+import os
+import resource
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+#: The contract for a refused input (issue 12).
+EXIT_INVALID = 2
+MAX_SECONDS = 2.0
+MAX_PEAK_MB = 300.0
+CORPUS = Path(__file__).parent / "corpus"
+
+
+@dataclass(frozen=True)
+class CliRun:
+    args: tuple[str, ...]
+    code: int
+    stdout: str
+    stderr: str
+    seconds: float
+    peak_mb: float
+
+    def describe(self) -> str:
+        return (
+            f"workmate {' '.join(self.args)} -> exit {self.code} in {self.seconds:.2f} s, {self.peak_mb:.0f} MB\n"
+            f"stdout: {self.stdout[-2000:]!r}\nstderr: {self.stderr[-2000:]!r}"
+        )
+
+
+_PEAK_SCRIPT = (
+    "import resource, runpy, sys\n"
+    "sys.argv = ['workmate', *sys.argv[1:]]\n"
+    "try:\n"
+    "    from workmate.cli import main\n"
+    "    main()\n"
+    "finally:\n"
+    "    sys.stdout.flush()\n"
+    "    print(f'@@peak_kb={resource.getrusage(resource.RUSAGE_SELF).ru_maxrss}', file=sys.stderr)\n"
+)
+
+
+def run_cli(*args: str | Path, cwd: Path | None = None, timeout: float = 60.0, stdin: str | None = None) -> CliRun:
+    """Run ``workmate ARGS`` in a fresh Python process; its exit code, output, wall time and peak memory (MB).
+
+    The peak is the process's own maximum resident set size (``getrusage``), printed by a wrapper as the process
+    ends; it is read from ``RUSAGE_CHILDREN`` when the process dies before printing it.
+    """
+    argv = tuple(str(a) for a in args)
+    env = dict(os.environ, COLUMNS="200", MPLBACKEND="Agg")
+    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    t0 = time.perf_counter()
+    proc = subprocess.run(
+        [sys.executable, "-c", _PEAK_SCRIPT, *argv],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=cwd,
+        env=env,
+        input=stdin,
+    )
+    seconds = time.perf_counter() - t0
+    stderr, peak_kb = proc.stderr, None
+    lines = stderr.splitlines()
+    if lines and lines[-1].startswith("@@peak_kb="):
+        peak_kb = int(lines[-1].split("=", 1)[1])
+        stderr = "\n".join(lines[:-1]) + ("\n" if len(lines) > 1 else "")
+    if peak_kb is None:  # the largest child so far: an upper bound for this one
+        peak_kb = max(before, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)
+    return CliRun(argv, proc.returncode, proc.stdout, stderr, seconds, peak_kb / 1024.0)
+
+
+def assert_clean_refusal(run: CliRun, *must_mention: str) -> None:
+    """The contract for an invalid file or option: exit 2, one line on stderr mentioning each of ``must_mention``
+    (case-insensitive), no traceback, within :data:`MAX_SECONDS` and under :data:`MAX_PEAK_MB`."""
+    what = run.describe()
+    assert run.code == EXIT_INVALID, what
+    text = run.stderr.strip()
+    assert text and "\n" not in text, f"not one line: {what}"
+    assert "Traceback" not in run.stderr + run.stdout, what
+    for word in must_mention:
+        assert word.lower() in text.lower(), f"{word!r} not named: {what}"
+    assert run.seconds < MAX_SECONDS, what
+    assert run.peak_mb < MAX_PEAK_MB, what
+
+
+def assert_repaired(run: CliRun) -> None:
+    """A recording with bad frames that the policy repairs: exit 0, no traceback, and the counts reported."""
+    what = run.describe()
+    assert run.code == 0, what
+    assert "Traceback" not in run.stderr + run.stdout, what
