@@ -46,7 +46,7 @@ def recorded(setup: tuple, tmp_path_factory: pytest.TempPathFactory) -> tuple[Ep
 def test_a_recorded_episode_replays_the_robot_exactly(setup: tuple, recorded: tuple[Episode, Path]) -> None:
     task, scene = setup
     ep, path = recorded
-    system = CollaborativeSystem(task, scene, EpisodeConfig().system, radius=RADIUS)
+    system = CollaborativeSystem(task, scene, EpisodeConfig(), radius=RADIUS)
     res = replay(system, load_recording(path))
     assert res.finished and res.deliveries == tuple(ep.system.done) and len(res.deliveries) == 3
     n = min(len(res.log.u), len(ep.log.u))

@@ -48,18 +48,18 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
-from workmate.control import EfficiencyConfig, EfficiencyController, SafetyParams, ToolCapsule, robot_capsules
+from workmate.control import EfficiencyController, robot_capsules
 from workmate.control.geometry import capsule_distance_matrix, human_capsule_array
 from workmate.control.robot import RobotModel
 from workmate.errors import ConfigError
 from workmate.perception.files import Recording
 from workmate.perception.frame import PoseFrame
-from workmate.planning import DEFAULT_THRESHOLD, Belief, PlannerConfig, PlannerMode
+from workmate.planning import Belief
 from workmate.scene import Scene
 from workmate.sim import KinectConfig, OnlineWorker
 from workmate.sim.trials import calibrated_radius
 from workmate.sim.worker import Subject
-from workmate.system import MODES, ArrivedFrame, CollaborativeSystem, SystemConfig, SystemLog, robot_for
+from workmate.system import ArrivedFrame, CollaborativeSystem, SystemConfig, SystemLog, robot_for
 from workmate.task.model import Task
 
 if TYPE_CHECKING:
@@ -73,51 +73,23 @@ TAKEN_AWAY = 0.05
 
 
 @dataclass(frozen=True)
-class EpisodeConfig:
-    """Settings of one :class:`Episode` (SI units).
-
-    ``mode``: the planner's (reactive, oracle, proposed); ``prediction``: trajectory prediction on or off;
-    ``threshold``: Algorithm 1's. ``control_hz``: the loop's rate, the Kinect's 30 Hz.
-    ``receive_clearance`` (m): how far the TCP must be from the handover point before the person reaches for a
-    tool set down there (ASSUMED: people keep clear of a moving industrial arm). ``stale_after`` (s): a frame older
-    than this (by arrival) makes perception stale for the safety controller. ``patience`` (s): how long the
-    person waits for a tool before fetching it themselves. The system's settings are :attr:`system`.
+class EpisodeConfig(SystemConfig):
+    """Settings of one :class:`Episode` (SI units): the collaborative system's (:class:`~workmate.system.SystemConfig`:
+    ``mode``, ``prediction``, ``threshold``, ``control_hz`` (the Kinect's 30 Hz here), ``receive_clearance``,
+    ``stale_after``, the controllers' settings) and the simulated world's: ``time_limit`` (s), ``patience`` (s, how
+    long the person waits for a tool before fetching it themselves) and the ``kinect`` model.
     """
 
-    mode: PlannerMode = "proposed"
-    prediction: bool = True
-    threshold: float = DEFAULT_THRESHOLD
     time_limit: float = 240.0
-    control_hz: float = 30.0
-    receive_clearance: float = 0.3
-    stale_after: float = 0.2
     patience: float = 60.0
-    efficiency: EfficiencyConfig = field(default_factory=lambda: EfficiencyConfig(handover="place"))
-    safety: SafetyParams = field(default_factory=lambda: SafetyParams(tool=ToolCapsule()))
     kinect: KinectConfig = field(default_factory=KinectConfig)
 
     def __post_init__(self) -> None:
-        if self.mode not in MODES:
-            raise ConfigError(f"EpisodeConfig.mode: {self.mode!r} given; allowed: {', '.join(MODES)}")
-        for name in ("time_limit", "control_hz", "receive_clearance", "stale_after", "patience"):
+        super().__post_init__()
+        for name in ("time_limit", "patience"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
                 raise ConfigError(f"EpisodeConfig.{name}: {v!r} given, a finite number > 0 expected")
-        PlannerConfig(self.mode, self.threshold)  # checks the threshold
-
-    @property
-    def system(self) -> SystemConfig:
-        """The collaborative system's part of these settings."""
-        return SystemConfig(
-            mode=self.mode,
-            prediction=self.prediction,
-            threshold=self.threshold,
-            control_hz=self.control_hz,
-            receive_clearance=self.receive_clearance,
-            stale_after=self.stale_after,
-            efficiency=self.efficiency,
-            safety=self.safety,
-        )
 
 
 @dataclass
@@ -239,7 +211,7 @@ class Episode:
         self.system = CollaborativeSystem(
             task,
             scene,
-            cfg.system,
+            cfg,
             model=self.model,
             motion_model=motion_model,
             trajectory_model=trajectory_model,

@@ -127,12 +127,13 @@ class SystemConfig:
     recognizer: RecognizerConfig | None = None
 
     def __post_init__(self) -> None:
+        what = type(self).__name__  # or a subclass's (EpisodeConfig)
         if self.mode not in MODES:
-            raise ConfigError(f"SystemConfig.mode: {self.mode!r} given; allowed: {', '.join(MODES)}")
+            raise ConfigError(f"{what}.mode: {self.mode!r} given; allowed: {', '.join(MODES)}")
         for name in ("control_hz", "receive_clearance", "stale_after", "switch_margin", "switch_after"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
-                raise ConfigError(f"SystemConfig.{name}: {v!r} given, a finite number > 0 expected")
+                raise ConfigError(f"{what}.{name}: {v!r} given, a finite number > 0 expected")
         PlannerConfig(self.mode, self.threshold)  # checks the threshold
 
 
