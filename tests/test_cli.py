@@ -1,9 +1,10 @@
-"""The ``workmate task show`` command."""
+"""The ``workmate`` command: ``task show``, one-line errors, and the output-path rules (:mod:`workmate.outputs`)."""
 
 from __future__ import annotations
 
 import copy
 import json
+import os
 import re
 from pathlib import Path
 from typing import Any
@@ -222,3 +223,160 @@ def test_error_message_keeps_brackets(in_tmp: Path) -> None:
     result = invoke("task", "show", "bad.yaml")
     assert result.exit_code == 2
     assert "expected a pair [before, after]" in flat(result.stderr)
+
+
+# ---- issue 12: one-line errors, options and output paths checked first, the markup of `task show` ----
+
+
+def test_show_prints_no_markup_tags() -> None:
+    out = invoke("task", "show", "desktop_assembly").stdout
+    assert "[bold]" not in out and "[/bold]" not in out
+    assert out.splitlines()[0] == "desktop_assembly  (<builtin:desktop_assembly>)"
+
+
+def test_one_line_joins_escapes_and_caps() -> None:
+    from workmate.cli import MESSAGE_MAX, _one_line
+
+    yaml_error = 'while parsing a flow sequence\n  in "t.yaml", line 1, column 7\nexpected "]"\n'
+    assert _one_line(yaml_error) == 'while parsing a flow sequence in "t.yaml", line 1, column 7 expected "]"'
+    assert _one_line("bad\x00name\x1b[31m\u202e") == "bad\\x00name\\x1b[31m\\u202e"
+    long = _one_line("x" * 10_000_000)
+    assert len(long) <= MESSAGE_MAX and long.endswith("(message cut: 10,000,000 characters)")
+    assert _one_line("short") == "short"
+
+
+def test_a_long_error_is_one_line_off_a_terminal(in_tmp: Path) -> None:
+    name = "a_task_file_with_a_rather_long_name_" * 4 + ".yaml"
+    result = invoke("task", "show", name)
+    assert result.exit_code == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and len(lines[0]) > 160 and name in lines[0], result.stderr
+
+
+def test_mirrored_constants_match_their_sources() -> None:
+    """The CLI keeps the subjects' names and the threshold's default in its help without importing the simulator
+    or the planner (a refusal must be fast); they must agree."""
+    from typing import get_args
+
+    from workmate.cli import SUBJECT_NAMES, THRESHOLD_HELP, _planner_modes
+    from workmate.planning import DEFAULT_THRESHOLD, PlannerMode
+    from workmate.sim import SUBJECTS
+
+    assert SUBJECT_NAMES == tuple(s.name for s in SUBJECTS)
+    assert f"{DEFAULT_THRESHOLD:.2f}" in THRESHOLD_HELP
+    assert _planner_modes() == get_args(PlannerMode)
+
+
+def _claim_one(out: Any, force: bool = False, inputs: Any = ()) -> Any:
+    from workmate.outputs import claim
+
+    return claim("demo", [out], force=force, inputs=inputs)
+
+
+def test_output_file_rules(tmp_path: Path) -> None:
+    from workmate.outputs import Output, OutputPathError
+
+    (tmp_path / "old.json").write_text("{}")
+    (tmp_path / "dir").mkdir()
+    ok = _claim_one(Output("--log", tmp_path / "new" / "deeper" / "log.json", "episode log"))
+    assert not (tmp_path / "new").exists()  # checking creates nothing
+    ok.prepare()
+    assert (tmp_path / "new" / "deeper").is_dir()
+    refused = [
+        (Output("--log", tmp_path / "old.json", "episode log"), "exists; pass --force"),
+        (Output("--log", tmp_path / "dir", "episode log"), "is a folder"),
+        (Output("--log", tmp_path / "old.json" / "x.json", "episode log"), "old.json is a file, not a folder"),
+        (Output("--record", tmp_path / "r.csv", "recording", suffixes=(".npz",)), "written as .npz"),
+        (Output("--log", tmp_path / ("y" * 256), "episode log"), "at most 255 bytes"),
+    ]
+    for out, message in refused:
+        with pytest.raises(OutputPathError, match=re.escape(message)) as info:
+            _claim_one(out)
+        assert str(info.value).startswith(out.option), info.value
+    _claim_one(Output("--log", tmp_path / "old.json", "episode log"), force=True)  # --force replaces a file ...
+    with pytest.raises(OutputPathError, match="is a folder"):  # ... never a folder
+        _claim_one(Output("--log", tmp_path / "dir", "episode log"), force=True)
+    _claim_one(Output("--log", Path(os.devnull), "episode log"))  # /dev/null takes anything
+    (tmp_path / "link").symlink_to(tmp_path / "nowhere")
+    with pytest.raises(OutputPathError, match="dangling"):
+        _claim_one(Output("--log", tmp_path / "link", "episode log"))
+
+
+def test_outputs_may_not_collide_with_each_other_or_an_input(tmp_path: Path) -> None:
+    from workmate.outputs import Output, OutputPathError, claim
+
+    a = Output("--mcap", tmp_path / "x", "MCAP log")
+    b = Output("--log", tmp_path / "sub" / ".." / "x", "episode log")
+    with pytest.raises(OutputPathError, match="--mcap and --log name the same file"):
+        claim("episode", [a, None, b])
+    with pytest.raises(OutputPathError, match="is also the input --recording"):
+        claim("train motion", [a], inputs=[("--recording", tmp_path / "x")])
+
+
+def test_report_folder_rules(tmp_path: Path) -> None:
+    from workmate.outputs import Output, OutputPathError
+
+    files = ("summary.json", "timeline.png")
+
+    def report(path: Path, force: bool = False) -> Any:
+        return _claim_one(Output("--out", path, "report folder", files=files), force=force)
+
+    report(tmp_path / "fresh")  # missing: created by prepare()
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "summary.json").write_text('  {"worker": {}}')
+    (tmp_path / "mine" / "timeline.png").write_bytes(b"png")
+    report(tmp_path / "mine")  # a previous report of the same command: refreshed without --force
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "notes.txt").write_text("mine")
+    report(tmp_path / "other")  # a folder holding none of the report's files: added to
+    (tmp_path / "other" / "timeline.png").write_bytes(b"not from workmate")
+    with pytest.raises(OutputPathError, match=r"holds timeline.png .* pass --force"):
+        report(tmp_path / "other")
+    report(tmp_path / "other", force=True)
+    (tmp_path / "other" / "summary.json").write_text("")  # an empty summary is not a report's
+    with pytest.raises(OutputPathError, match="not a previous `workmate demo` report"):
+        report(tmp_path / "other")
+    (tmp_path / "clash" / "timeline.png").mkdir(parents=True)
+    with pytest.raises(OutputPathError, match="is a folder where the report writes a file"):
+        report(tmp_path / "clash", force=True)
+    (tmp_path / "afile").write_text("x")
+    with pytest.raises(OutputPathError, match="is a file; a folder is expected, for summary.json, timeline.png"):
+        report(tmp_path / "afile")
+
+
+def test_claim_tells_what_was_written(tmp_path: Path) -> None:
+    from workmate.outputs import Output, claim
+
+    (tmp_path / "keep.json").write_text("old")
+    c = claim(
+        "episode",
+        [Output("--log", tmp_path / "log.json", "episode log"), Output("--mcap", tmp_path / "keep.json", "MCAP log")],
+        force=True,
+    )
+    c.prepare()
+    assert c.written() == []
+    (tmp_path / "log.json").write_text("{}")
+    assert c.written() == [("episode log", tmp_path / "log.json")]
+    r = claim("demo", [Output("--out", tmp_path / "rep", "report folder", files=("summary.json", "a.png"))])
+    r.prepare()
+    (tmp_path / "rep" / "a.png").write_bytes(b"png")
+    assert r.written() == [("report folder file", tmp_path / "rep" / "a.png")]
+
+
+def test_input_files_are_checked(tmp_path: Path) -> None:
+    from workmate.outputs import InputPathError, check_input
+
+    check_input("--model", None, "motion model")
+    check_input("--data", tmp_path / "none.npz", "recordings", missing_ok=True)
+    with pytest.raises(InputPathError, match=r"--model .*none.npz: no such file \(the motion model\)"):
+        check_input("--model", tmp_path / "none.npz", "motion model")
+    with pytest.raises(InputPathError, match="is a folder; a file is expected"):
+        check_input("--data", tmp_path, "recordings", missing_ok=True)
+
+
+def test_demo_refuses_a_foreign_folder_before_running(tmp_path: Path) -> None:
+    (tmp_path / "timeline.png").write_bytes(b"someone else's")
+    result = invoke("demo", "--out", str(tmp_path))
+    assert result.exit_code == 2 and "--force" in flat(result.stderr)
+    assert (tmp_path / "timeline.png").read_bytes() == b"someone else's"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["timeline.png"]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import math
 import os
 import subprocess
@@ -19,6 +20,7 @@ from hypothesis import strategies as st
 
 pytest.importorskip("mcap_ros2", reason='MCAP logs need the optional extra "ros": pip install "workmate[ros]"')
 
+from mcap.exceptions import McapError  # noqa: E402
 from mcap.reader import make_reader  # noqa: E402
 
 from workmate.errors import ConfigError, WorkmateError  # noqa: E402
@@ -28,6 +30,7 @@ from workmate.logs import (  # noqa: E402
     EpisodeLogError,
     EpisodeMcapWriter,
     read_mcap,
+    recover_mcap,
 )
 
 KINECT_JOINTS = (
@@ -387,3 +390,143 @@ def test_robot_description_rejects_what_is_not_a_urdf(tmp_path: Path, bad: Any, 
         with pytest.raises(EpisodeLogError, match=match):
             w.robot_description(bad)
     assert only(read_mcap(tmp_path / "e.mcap"), "/robot_description") == []
+
+
+# ---- recovery of a truncated MCAP file (workmate log recover) ----
+
+RawMessage = tuple[str, int, bytes, int]  # topic, log time (ns), the message's bytes, sequence
+
+
+def _episode_like(path: Path, n: int = 150) -> None:
+    """A small log with several topics and schemas, in chunks of about 512 bytes."""
+    with EpisodeMcapWriter(path, chunk_size=512) as w:
+        w.robot_description("<robot name='r'><link name='world'/></robot>")
+        for k in range(n):
+            t = 0.05 * k
+            w.joint_state(t, ["j1", "j2"], [0.01 * k, -0.02 * k])
+            w.scalar(t, "/safety/min_distance", 1.0 + k)
+            if k % 10 == 0:
+                w.event(t, f"event {k}")
+
+
+def _standard(path: Path) -> tuple[list[RawMessage], Any]:
+    """Every message by the standard indexed reader (which needs the summary and footer), and the summary."""
+    with path.open("rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        raw = [(c.topic, m.log_time, m.data, m.sequence) for _, c, m in reader.iter_messages(log_time_order=False)]
+    return raw, summary
+
+
+def _complete_chunks(path: Path, cut: int) -> list[RawMessage]:
+    """The oracle: the messages of the chunks of the whole file that end before byte ``cut`` (each chunk read on
+    its own, by the mcap package's record reader, through the whole file's chunk index)."""
+    from mcap.records import Chunk, Message
+    from mcap.stream_reader import breakup_chunk
+
+    _, summary = _standard(path)
+    topics = {c.id: c.topic for c in summary.channels.values()}
+    out: list[RawMessage] = []
+    data = path.read_bytes()
+    for index in summary.chunk_indexes:
+        if index.chunk_start_offset + index.chunk_length > cut:
+            continue
+        start = index.chunk_start_offset + 9  # past the record's opcode (1 byte) and length (8)
+        chunk = Chunk.read(_stream(data[start : index.chunk_start_offset + index.chunk_length]))
+        for r in breakup_chunk(chunk, validate_crc=True):
+            if isinstance(r, Message):
+                out.append((topics[r.channel_id], r.log_time, r.data, r.sequence))
+    return out
+
+
+def _stream(buf: bytes) -> Any:
+    from mcap.data_stream import ReadDataStream
+
+    return ReadDataStream(io.BytesIO(buf))
+
+
+def test_recover_a_truncated_file_into_one_the_standard_reader_opens(tmp_path: Path) -> None:
+    whole = tmp_path / "whole.mcap"
+    _episode_like(whole)
+    data = whole.read_bytes()
+    everything, _ = _standard(whole)
+    # in a chunk early on, in one half-way, in the summary section (after every chunk)
+    for cut, share in ((len(data) // 4, (0.1, 0.4)), (len(data) // 2 + 7, (0.3, 0.7)), (len(data) - 100, (1, 1))):
+        torn = tmp_path / f"torn{cut}.mcap"
+        torn.write_bytes(data[:cut])
+        with pytest.raises(McapError):  # the standard reader needs the footer
+            _standard(torn)
+        rec = recover_mcap(torn, tmp_path / f"rec{cut}.mcap")
+        raw, summary = _standard(tmp_path / f"rec{cut}.mcap")
+        expected = _complete_chunks(whole, cut)
+        assert share[0] <= len(expected) / len(everything) <= share[1]
+        assert sorted(raw) == sorted(expected)  # every message of every whole chunk, bytes and all
+        assert summary.statistics.message_count == rec.messages == len(expected)
+        assert not rec.whole and rec.size == cut and 0 < rec.size - rec.kept_bytes < 2048
+        with pytest.warns(UserWarning, match="no MCAP footer"):
+            found = read_mcap(torn)
+        assert [(tp, t) for tp, t, _ in found] == [(tp, t / 1e9) for tp, t, _, _ in sorted(raw, key=lambda m: m[1])]
+        # the schemas come across: the recovered file decodes
+        assert [m.data for m in only(read_mcap(tmp_path / f"rec{cut}.mcap"), "/safety/min_distance")] == [
+            m.data for m in only(found, "/safety/min_distance")
+        ]
+
+
+@settings(max_examples=30, deadline=None)
+@given(fraction=st.floats(0.0, 1.0))
+def test_recover_any_truncation(fraction: float) -> None:
+    """Wherever the file is cut (in the header, a chunk, an index, the summary, the footer), the recovery is a file
+    the standard reader opens, holding exactly the messages of the chunks that were whole."""
+    with tempfile.TemporaryDirectory() as tmp:
+        whole = Path(tmp) / "whole.mcap"
+        _episode_like(whole, n=40)
+        data = whole.read_bytes()
+        cut = 8 + round(fraction * (len(data) - 8))
+        (Path(tmp) / "torn.mcap").write_bytes(data[:cut])
+        rec = recover_mcap(Path(tmp) / "torn.mcap", Path(tmp) / "rec.mcap")
+        raw, summary = _standard(Path(tmp) / "rec.mcap")
+        assert sorted(raw) == sorted(_complete_chunks(whole, cut))
+        assert summary.statistics.message_count == rec.messages
+
+
+def test_recover_a_whole_file_keeps_everything(tmp_path: Path) -> None:
+    _episode_like(tmp_path / "whole.mcap")
+    rec = recover_mcap(tmp_path / "whole.mcap", tmp_path / "again.mcap")
+    before, s0 = _standard(tmp_path / "whole.mcap")
+    after, s1 = _standard(tmp_path / "again.mcap")
+    assert after == before and rec.whole and rec.kept_bytes == rec.size and "whole" in rec.summary()
+    assert {s.name for s in s1.schemas.values()} == {s.name for s in s0.schemas.values()}
+    assert [s.data for s in s1.schemas.values()] == [s.data for s in s0.schemas.values()]
+    assert rec.topics == ("/robot_description", "/robot/joint_states", "/safety/min_distance", "/episode/decisions")
+
+
+def test_recover_skips_a_corrupt_chunk_and_keeps_the_chunks_after_it(tmp_path: Path) -> None:
+    whole = tmp_path / "whole.mcap"
+    _episode_like(whole)
+    data = bytearray(whole.read_bytes())
+    _, summary = _standard(whole)
+    bad = summary.chunk_indexes[3]
+    data[bad.chunk_start_offset + bad.chunk_length - 5] ^= 0xFF  # inside the chunk's compressed records
+    (tmp_path / "bad.mcap").write_bytes(bytes(data))
+    rec = recover_mcap(tmp_path / "bad.mcap", tmp_path / "rec.mcap")
+    raw, _ = _standard(tmp_path / "rec.mcap")
+    everything, _ = _standard(whole)
+    lost = [m for m in everything if m not in raw]
+    assert rec.bad_chunks == 1 and "1 corrupt chunks dropped" in rec.summary()
+    assert 0 < len(lost) < 40 and len(raw) + len(lost) == len(everything)
+    assert raw[-1] == everything[-1]  # the chunks after the bad one are kept
+
+
+def test_recover_refuses_what_it_cannot_recover(tmp_path: Path) -> None:
+    (tmp_path / "junk.mcap").write_bytes(b"not an mcap file at all")
+    with pytest.raises(EpisodeLogError, match="not an MCAP file"):
+        recover_mcap(tmp_path / "junk.mcap", tmp_path / "out.mcap")
+    _episode_like(tmp_path / "e.mcap", n=5)
+    with pytest.raises(EpisodeLogError, match="is the file being recovered"):
+        recover_mcap(tmp_path / "e.mcap", tmp_path / "e.mcap")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["e.mcap", "junk.mcap"]  # no half-written output
+    only_magic = tmp_path / "magic.mcap"
+    only_magic.write_bytes(b"\x89MCAP0\r\n")
+    rec = recover_mcap(only_magic, tmp_path / "empty.mcap")
+    raw, summary = _standard(tmp_path / "empty.mcap")
+    assert raw == [] and rec.messages == 0 and summary.statistics.message_count == 0

@@ -1,40 +1,188 @@
-"""The ``workmate`` command."""
+"""The ``workmate`` command.
+
+Every command checks its options, its input files and its output locations before it imports anything heavy or
+does any work, and refuses a bad one with exit code 2 and one line on stderr naming the option and what is
+allowed (:func:`_int_in`, :func:`_float_in`, :func:`_choice`, :mod:`workmate.outputs`). Ctrl-C (exit 130) and
+SIGTERM (exit 143) stop a command through its ``finally`` blocks (an MCAP log is finished, ``--log`` written) and
+:func:`main` says what was written.
+"""
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
 import os
+import signal
 import sys
+import unicodedata
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Annotated, Any
+from types import FrameType
+from typing import Annotated, Any, get_args
 
-import numpy as np
 import typer
 from rich.console import Console
 from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+from rich.text import Text
 
 from workmate.errors import ConfigError, WorkmateError
-from workmate.planning import DEFAULT_THRESHOLD
+from workmate.outputs import Claim, Output, check_input, claim
 
 app = typer.Typer(no_args_is_help=True, add_completion=False, help="Human-robot collaboration on assembly tasks.")
 task_app = typer.Typer(no_args_is_help=True, help="Inspect tasks and their plan libraries.")
 #: Default worker processes of the experiments: the machine's cores.
 CORES = os.cpu_count() or 1
 JOBS_HELP = "Worker processes (default: the machine's cores); the result does not depend on it."
+FORCE_HELP = "Replace existing output files (a report folder of the same command is refreshed without it)."
 experiment_app = typer.Typer(no_args_is_help=True, help="Rerun the paper's experiments.")
 train_app = typer.Typer(no_args_is_help=True, help="Train the learned models.")
+log_app = typer.Typer(no_args_is_help=True, help="MCAP episode logs.")
 app.add_typer(task_app, name="task")
 app.add_typer(experiment_app, name="experiment")
 app.add_typer(train_app, name="train")
+app.add_typer(log_app, name="log")
 
-err = Console(stderr=True)
+# soft_wrap: an error is one line however long, on a terminal or not (Rich wraps at 80 columns off a terminal)
+err = Console(stderr=True, soft_wrap=True, highlight=False)
+Force = Annotated[bool, typer.Option("--force", help=FORCE_HELP)]
+#: Not imported here (the planner pulls in the task loader): a refusal must come fast; the tests check the 0.70.
+THRESHOLD_HELP = "Algorithm 1's threshold, in (0, 1] (default: the paper's 0.70)."
+Threshold = Annotated[float | None, typer.Option(help=THRESHOLD_HELP, show_default=False)]
+
+# ---- option bounds (issue 12): what each kind of option allows, named in the refusal ----
+#: Seeds: what numpy, torch and every JSON reader take alike.
+SEED_MAX = 2**32 - 1
+#: Trials, subjects, epochs: far beyond any run that finishes, well short of one that never does.
+TRIALS_MAX, SUBJECTS_MAX, EPOCHS_MAX = 10_000, 1_000, 10_000
+#: Worker processes: more than 4 per core only adds memory (each worker loads the models).
+JOBS_MAX = 4 * CORES
+#: A time-expanded plan reference at most this fine (Hz): the sensor gives 30 frames a second.
+RATE_MAX_HZ = 100.0
+#: Trial durations relative to the task's nominal ones; the posterior's inverse temperature (calibrated: 25..25,600).
+TIME_SCALE_RANGE, BETA_MAX = (0.1, 10.0), 1e6
+#: Mean error-run length (frames); arrival latency (s); the predictor's 95 % radius (m).
+BURST_MAX_FRAMES, LATENCY_MAX_S, RADIUS_MAX_M = 10_000.0, 10.0, 10.0
+#: The longest error message printed (characters): a parser's message can quote megabytes of its input.
+MESSAGE_MAX = 1000
+
+
+def _one_line(text: str, limit: int = MESSAGE_MAX) -> str:
+    """``text`` as one printable line: its lines joined by spaces, control and format characters escaped
+    (``\\x1b``), cut to ``limit`` characters with a note of how much was cut."""
+    head = text[: 4 * limit]
+    line = " ".join(part.strip() for part in head.splitlines() if part.strip())
+    line = "".join(
+        ch if unicodedata.category(ch)[0] != "C" else (f"\\x{ord(ch):02x}" if ord(ch) < 256 else f"\\u{ord(ch):04x}")
+        for ch in line
+    )
+    if len(line) > limit or len(text) > len(head):
+        note = f" ... (message cut: {len(text):,} characters)"
+        line = line[: limit - len(note)].rstrip() + note
+    return line
 
 
 def _fail(exc: Exception) -> typer.Exit:
-    err.print(f"[red]error:[/red] {escape(str(exc))}", highlight=False)
+    err.print(f"[red]error:[/red] {escape(_one_line(str(exc)))}")
     return typer.Exit(code=2)
+
+
+def _int_in(option: str, value: int, lo: int, hi: int, what: str = "") -> None:
+    """Refuse an integer option outside ``lo..hi`` (``what``: a note on what it counts)."""
+    if not lo <= value <= hi:
+        note = f" ({what})" if what else ""
+        raise ConfigError(f"{option} {value}: allowed: an integer from {lo} to {hi:,}{note}")
+
+
+def _float_in(
+    option: str, value: float, lo: float, hi: float, *, open_lo: bool = False, open_hi: bool = False, unit: str = ""
+) -> None:
+    """Refuse a number option that is NaN, infinite or outside the interval (``open_*``: the bound excluded)."""
+    ok = math.isfinite(value) and (lo < value if open_lo else lo <= value) and (value < hi if open_hi else value <= hi)
+    if not ok:
+        interval = f"{'(' if open_lo else '['}{lo:g}, {hi:g}{')' if open_hi else ']'}"
+        raise ConfigError(f"{option} {value!r}: allowed: a finite number in {interval}{' ' + unit if unit else ''}")
+
+
+def _choice(option: str, value: str, allowed: Sequence[str]) -> None:
+    if value not in allowed:
+        raise ConfigError(f"{option} {value!r}: unknown; allowed: {', '.join(allowed)}")
+
+
+def _seed(value: int) -> None:
+    _int_in("--seed", value, 0, SEED_MAX)
+
+
+def _jobs(value: int) -> None:
+    _int_in("--jobs", value, 1, JOBS_MAX, f"worker processes; at most 4 per core, this machine has {CORES}")
+
+
+def _threshold(value: float | None) -> None:
+    if value is not None:
+        _float_in("--threshold", value, 0.0, 1.0, open_lo=True)
+
+
+def _given(**values: Any) -> dict[str, Any]:
+    """The options given (not None), as keyword arguments: a configuration keeps its own default for the rest."""
+    return {k: v for k, v in values.items() if v is not None}
+
+
+#: The simulated subjects' names (``workmate.sim.SUBJECTS``, checked equal in the tests): importing the simulator
+#: to check a name would take most of a refusal's time budget.
+SUBJECT_NAMES: tuple[str, ...] = ("S1", "S2", "S3", "S4", "S5", "S6", "S7", "S8")
+
+
+def _planner_modes() -> tuple[str, ...]:
+    from workmate.planning import PlannerMode
+
+    return get_args(PlannerMode)
+
+
+def _subject_names() -> tuple[str, ...]:
+    return SUBJECT_NAMES
+
+
+def _mcap_extra(path: Path | None) -> None:
+    if path is not None and importlib.util.find_spec("mcap_ros2") is None:
+        raise ConfigError('MCAP logs need the optional extra "ros": pip install "workmate[ros]"')
+
+
+def _out(option: str, path: Path | None, what: str, **kw: Any) -> Output | None:
+    return None if path is None else Output(option, path, what, **kw)
+
+
+#: What each report folder holds; the first file is the report's own JSON (a previous report is refreshed).
+REPORT_FILES: dict[str, tuple[str, ...]] = {
+    "demo": ("summary.json", "timeline.png", "posterior.png", "distance.png", "episode.mcap"),
+    "experiment robustness": ("robustness.json", "robustness.png"),
+    "experiment recognition": ("recognition.json",),
+    "experiment card-task": ("card_task.json",),
+    "experiment prediction": ("prediction.json", "prediction.png"),
+    "experiment safety": ("safety.json", "safety_distance.png"),
+    "experiment efficiency": ("efficiency.json", "efficiency.png"),
+}
+
+#: The outputs the running command claimed (what :func:`main` reports after an interruption).
+_claims: list[Claim] = []
+
+
+def _claim(
+    command: str,
+    outputs: Sequence[Output | None],
+    force: bool = False,
+    inputs: Sequence[tuple[str, Path | None]] = (),
+) -> Claim:
+    """Check the command's outputs (:func:`workmate.outputs.claim`) and remember them for :func:`main`."""
+    done = claim(command, outputs, force=force, inputs=inputs)
+    _claims.clear()
+    _claims.append(done)
+    return done
+
+
+def _report(command: str, out: Path | None, force: bool) -> Claim:
+    """A report folder ``--out`` of ``command`` (see :data:`REPORT_FILES`)."""
+    return _claim(command, [_out("--out", out, "report folder", files=REPORT_FILES[command])], force)
 
 
 @task_app.command("show")
@@ -69,8 +217,8 @@ def task_show(
         }
         typer.echo(json.dumps(doc, indent=2))
         return
-    out = Console(highlight=False, markup=False)
-    out.print(f"[bold]{task.name}[/bold]  ({task.source})")
+    out = Console(highlight=False, markup=False, soft_wrap=True)  # names and sources are printed as given
+    out.print(Text.assemble((task.name, "bold"), f"  ({task.source})"))
     if task.description:
         out.print(task.description)
     out.print(f"motions: {', '.join(task.motions)}")
@@ -117,7 +265,7 @@ def _robustness(cfg: Any, as_json: bool, out: Path | None) -> dict[str, Any]:
         typer.echo(rb.format_table(result))
     if out is not None:
         paths = rb.write_report(result, out)
-        err.print(f"wrote {paths['json']} and {paths['figure']}", highlight=False)
+        err.print(escape(f"wrote {paths['json']} and {paths['figure']}"))
     return doc
 
 
@@ -140,11 +288,27 @@ def experiment_robustness(
     as_json: Annotated[bool, typer.Option("--json", help="Print the results as JSON on stdout.")] = False,
     out: Annotated[Path | None, typer.Option(help="Write robustness.json (config, seed, results) and a PNG.")] = None,
     calibrate: Annotated[bool, typer.Option(help="Rerun the calibration of beta (calibration seed) instead.")] = False,
+    force: Force = False,
 ) -> None:
     """Plan recognition accuracy as motion classification degrades (paper Fig. 4)."""
-    from workmate.experiments import robustness as rb
-
     try:
+        _int_in("--trials", trials, 1, TRIALS_MAX, "trials per plan and delta: trials_per_plan")
+        _seed(seed)
+        for d in delta or ():
+            _float_in("--delta", d, -100.0, 100.0, unit="percentage points")
+        if partial_cost is not None:
+            _float_in("--partial-cost", partial_cost, 0.0, 1.0)
+        _float_in("--burst-frames", burst_frames, 1.0, BURST_MAX_FRAMES, unit="frames")
+        if reference_rate is not None:
+            _float_in("--reference-rate", reference_rate, 0.0, RATE_MAX_HZ, open_lo=True, unit="Hz")
+        _float_in("--time-scale", time_scale, *TIME_SCALE_RANGE)
+        if beta is not None:
+            _float_in("--beta", beta, 0.0, BETA_MAX)
+        if calibrate and out is not None:
+            raise ConfigError(f"--out {out}: --calibrate prints the calibration and writes no report; drop one")
+        _report("experiment robustness", out, force).prepare()
+        from workmate.experiments import robustness as rb
+
         if calibrate:
             cal = rb.calibrate_beta(reference_rate_hz=reference_rate)
             for b, ll, d, w in zip(cal.beta, cal.log_loss, cal.delay_s, cal.wrong_confident, strict=True):
@@ -185,12 +349,21 @@ def experiment_recognition(
     paper_reference: Annotated[bool, typer.Option(help=PAPER_REFERENCE_HELP)] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the results as JSON on stdout.")] = False,
     out: Annotated[Path | None, typer.Option(help="Write recognition.json (config, seed, results).")] = None,
+    force: Force = False,
 ) -> None:
     """Simulated Table I: MC and PR accuracy per subject, action accuracy before and after correction."""
-    from workmate.experiments import recognition as rc
-    from workmate.recognition.recognizer import RecognizerConfig
-
     try:
+        _seed(seed)
+        _int_in("--trials", trials, 1, TRIALS_MAX, "trials per subject")
+        check_input("--model", model, "motion model")
+        _report("experiment recognition", out, force)
+        names = _subject_names()
+        for s in subject or ():
+            _choice("--subject", s, names)
+        from workmate.experiments import recognition as rc
+        from workmate.recognition.recognizer import RecognizerConfig
+
+        _claims[-1].prepare()
         kwargs: dict[str, Any] = {} if not subject else {"subjects": tuple(subject)}
         cfg = rc.RecognitionConfig(
             seed=seed,
@@ -206,7 +379,7 @@ def experiment_recognition(
         raise _fail(exc) from None
     typer.echo(json.dumps(result.to_json(), indent=2) if as_json else rc.format_table(result))
     if out is not None:
-        err.print(f"wrote {rc.write_report(result, out)}", highlight=False)
+        err.print(escape(f"wrote {rc.write_report(result, out)}"))
 
 
 @experiment_app.command("card-task")
@@ -215,22 +388,36 @@ def experiment_card_task(
     data: Annotated[Path | None, typer.Option(help="human_kinect_traj.npz (default: look for shared/data).")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the results as JSON on stdout.")] = False,
     out: Annotated[Path | None, typer.Option(help="Write card_task.json (config, seed, results).")] = None,
+    force: Force = False,
 ) -> None:
     """Real recordings: actor A trains, actor B (a new person) is recognized."""
     from workmate.errors import DataNotFoundError
-    from workmate.experiments import card_task as ct
 
-    cfg = ct.CardTaskConfig(seed=seed, data=None if data is None else str(data))
     try:
+        _seed(seed)
+        check_input("--data", data, "card-task recordings", missing_ok=True)  # missing: the command says it skips
+        _report("experiment card-task", out, force).prepare()
+        from workmate.experiments import card_task as ct
+
+        cfg = ct.CardTaskConfig(seed=seed, data=None if data is None else str(data))
         result = ct.run_card_task(cfg)
     except DataNotFoundError as exc:
-        err.print(f"skipped: the card-task recordings are not available ({escape(str(exc))})", highlight=False)
+        err.print(escape(f"skipped: the card-task recordings are not available ({_one_line(str(exc))})"))
         return
     except WorkmateError as exc:
         raise _fail(exc) from None
     typer.echo(json.dumps(result.to_json(), indent=2) if as_json else ct.format_table(result))
     if out is not None:
-        err.print(f"wrote {ct.write_report(result, cfg, out)}", highlight=False)
+        err.print(escape(f"wrote {ct.write_report(result, cfg, out)}"))
+
+
+def _training_options(seed: int, subjects: int, trials: int, epochs: int, recording: list[Path] | None) -> None:
+    _seed(seed)
+    _int_in("--subjects", subjects, 1, SUBJECTS_MAX, "simulated training subjects")
+    _int_in("--trials", trials, 1, TRIALS_MAX, "trials per training subject")
+    _int_in("--epochs", epochs, 1, EPOCHS_MAX)
+    for p in recording or ():
+        check_input("--recording", p, "recording")
 
 
 @train_app.command("motion")
@@ -247,12 +434,19 @@ def train_motion(
         typer.Option(help="Train on these labelled recordings (.npz/.csv with per-frame motion) instead."),
     ] = None,
     features: Annotated[str, typer.Option(help="Feature set for recordings: full or wrist.")] = "full",
+    force: Force = False,
 ) -> None:
     """Train the LSTM motion classifier (the shipped default: `workmate train motion --seed 0`)."""
-    from workmate.experiments import recognition as rc
-    from workmate.recognition.motion import save_motion_model
-
     try:
+        _training_options(seed, subjects, trials, epochs, recording)
+        from workmate.perception.features import FEATURE_SPECS
+
+        _choice("--features", features, tuple(FEATURE_SPECS))
+        inputs = [("--recording", p) for p in recording or ()]
+        _claim("train motion", [Output("--out", out, "motion model")], force, inputs).prepare()
+        from workmate.experiments import recognition as rc
+        from workmate.recognition.motion import save_motion_model
+
         if recording:
             model = rc.train_motion_from_recordings(recording, features=features, epochs=epochs, seed=seed)
         else:
@@ -278,12 +472,16 @@ def train_trajectory(
         list[Path] | None,
         typer.Option(help="Train on these recordings (.npz/.csv; labels optional) instead; the last validates."),
     ] = None,
+    force: Force = False,
 ) -> None:
     """Train the trajectory transition network (the shipped default: `workmate train trajectory --seed 0`)."""
-    from workmate.experiments import prediction as pr
-    from workmate.prediction.modelfile import save_trajectory_model
-
     try:
+        _training_options(seed, subjects, trials, epochs, recording)
+        inputs = [("--recording", p) for p in recording or ()]
+        _claim("train trajectory", [Output("--out", out, "trajectory model")], force, inputs).prepare()
+        from workmate.experiments import prediction as pr
+        from workmate.prediction.modelfile import save_trajectory_model
+
         if recording:
             model = pr.train_from_recordings(recording, epochs=epochs, seed=seed)
         else:
@@ -303,21 +501,26 @@ def experiment_prediction(
     model: Annotated[Path | None, typer.Option(help="A trajectory model file (default: the shipped one).")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the results as JSON on stdout.")] = False,
     out: Annotated[Path | None, typer.Option(help="Write prediction.json and a PNG of one episode.")] = None,
+    force: Force = False,
 ) -> None:
     """Trajectory prediction 1 s ahead, with and without online adaptation, simulated and real."""
-    from workmate.experiments import prediction as pr
-
-    cfg = pr.PredictionConfig(
-        seed=seed, eval_trials_per_subject=trials, card_task=card_task, model=None if model is None else str(model)
-    )
     try:
+        _seed(seed)
+        _int_in("--trials", trials, 1, TRIALS_MAX, "evaluation trials per simulated subject")
+        check_input("--model", model, "trajectory model")
+        _report("experiment prediction", out, force).prepare()
+        from workmate.experiments import prediction as pr
+
+        cfg = pr.PredictionConfig(
+            seed=seed, eval_trials_per_subject=trials, card_task=card_task, model=None if model is None else str(model)
+        )
         result, figure = pr.run_prediction(cfg)
     except WorkmateError as exc:
         raise _fail(exc) from None
     typer.echo(json.dumps(result.to_json(), indent=2) if as_json else pr.format_table(result))
     if out is not None:
         paths = pr.write_report(result, cfg, figure, out)
-        err.print(f"wrote {paths['json']} and {paths['figure']}", highlight=False)
+        err.print(escape(f"wrote {paths['json']} and {paths['figure']}"))
 
 
 @experiment_app.command("safety")
@@ -330,15 +533,21 @@ def experiment_safety(
     jobs: Annotated[int, typer.Option(help=JOBS_HELP)] = CORES,
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON on stdout.")] = False,
     out: Annotated[Path | None, typer.Option(help="Write safety.json and safety_distance.png here.")] = None,
+    force: Force = False,
 ) -> None:
     """H1: minimum distance and collisions, normal and aggressive workers, trajectory prediction on and off."""
-    from rich.progress import Progress
-
-    from workmate.experiments import safety as sf
-
     try:
+        _int_in("--trials", trials, 0, TRIALS_MAX, "normal-worker trials per condition")
+        _int_in("--aggressive-trials", aggressive_trials, 0, TRIALS_MAX, "aggressive-worker trials per condition")
+        if trials + aggressive_trials == 0:
+            raise ConfigError("--trials 0 and --aggressive-trials 0: nothing to run; allowed: at least one trial")
+        _seed(seed)
+        _jobs(jobs)
+        _report("experiment safety", out, force).prepare()
+        from workmate.experiments import safety as sf
+
         cfg = sf.SafetyConfig(trials=trials, aggressive_trials=aggressive_trials, seed=seed)
-        with Progress(console=err, transient=True) as bar:
+        with _progress() as bar:
             task_id = bar.add_task("safety trials", total=None)
             result = sf.run_safety(cfg, jobs=jobs, progress=lambda d, n: bar.update(task_id, completed=d, total=n))
     except WorkmateError as exc:
@@ -346,14 +555,14 @@ def experiment_safety(
     typer.echo(json.dumps(result.to_json(), indent=2) if as_json else sf.format_table(result))
     if out is not None:
         path = sf.write_report(result, out)
-        err.print(f"wrote {path} and {out / 'safety_distance.png'}", highlight=False)
+        err.print(escape(f"wrote {path} and {out / 'safety_distance.png'}"))
 
 
 @experiment_app.command("efficiency")
 def experiment_efficiency(
     subjects: Annotated[int, typer.Option(help="Subjects, the first n of S1..S8.")] = 8,
     trials: Annotated[int, typer.Option(help="Trials per subject and group (the paper: 3).")] = 3,
-    threshold: Annotated[float, typer.Option(help="Algorithm 1's threshold.")] = DEFAULT_THRESHOLD,
+    threshold: Threshold = None,
     sweep: Annotated[
         str, typer.Option(help="Comma-separated thresholds for the sensitivity run (e.g. 0.5,0.6,0.7,0.8,0.9).")
     ] = "",
@@ -362,26 +571,35 @@ def experiment_efficiency(
     jobs: Annotated[int, typer.Option(help=JOBS_HELP)] = CORES,
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON on stdout.")] = False,
     out: Annotated[Path | None, typer.Option(help="Write efficiency.json and efficiency.png here.")] = None,
+    force: Force = False,
 ) -> None:
     """H2: completion time of the six groups (plan recognition 0/1/2 x trajectory prediction off/on)."""
-    from rich.progress import Progress
-
-    from workmate.experiments import efficiency as ef
-
     try:
+        _int_in("--trials", trials, 1, TRIALS_MAX, "trials per subject and group")
+        _threshold(threshold)
         try:
             ths = tuple(float(x) for x in sweep.split(",") if x.strip())
         except ValueError:
-            raise ConfigError(f"--sweep: {sweep!r} given, comma-separated numbers in (0, 1] expected") from None
+            raise ConfigError(f"--sweep {sweep!r}: allowed: comma-separated numbers in (0, 1]") from None
+        for th in ths:
+            _float_in("--sweep", th, 0.0, 1.0, open_lo=True)
+        _int_in("--sweep-trials", sweep_trials, 1, TRIALS_MAX, "trials per subject at each sweep threshold")
+        _seed(seed)
+        _jobs(jobs)
+        _report("experiment efficiency", out, force)
+        _int_in("--subjects", subjects, 1, len(_subject_names()), "the first n of the simulated subjects")
+        from workmate.experiments import efficiency as ef
+
+        _claims[-1].prepare()
         cfg = ef.EfficiencyExperimentConfig(
             subjects=subjects,
             trials_per_subject=trials,
             seed=seed,
-            threshold=threshold,
             sweep=ths,
             sweep_trials_per_subject=sweep_trials,
+            **_given(threshold=threshold),
         )
-        with Progress(console=err, transient=True) as bar:
+        with _progress() as bar:
             task_id = bar.add_task("episodes", total=None)
             result = ef.run_efficiency(cfg, jobs=jobs, progress=lambda d, n: bar.update(task_id, completed=d, total=n))
     except WorkmateError as exc:
@@ -389,7 +607,7 @@ def experiment_efficiency(
     typer.echo(json.dumps(result.to_json(), indent=2) if as_json else ef.format_table(result))
     if out is not None:
         path = ef.write_report(result, out)
-        err.print(f"wrote {path} and {out / 'efficiency.png'}", highlight=False)
+        err.print(escape(f"wrote {path} and {out / 'efficiency.png'}"))
 
 
 @app.command()
@@ -404,13 +622,16 @@ def recognize(
     as_json: Annotated[bool, typer.Option("--json", help="Print every frame as JSON on stdout.")] = False,
 ) -> None:
     """Recognize a recording frame by frame: motion, object, action, plan, corrected action."""
-    from workmate.perception.files import load_recording
-    from workmate.recognition.motion import default_motion_model, load_motion_model
-    from workmate.recognition.recognizer import Recognizer, RecognizerConfig
-    from workmate.scene.model import load_scene
-    from workmate.task import load_task
-
     try:
+        check_input("RECORDING", recording, "recording")
+        check_input("--model", model, "motion model")
+        _claim("recognize", [])
+        from workmate.perception.files import load_recording
+        from workmate.recognition.motion import default_motion_model, load_motion_model
+        from workmate.recognition.recognizer import Recognizer, RecognizerConfig
+        from workmate.scene.model import load_scene
+        from workmate.task import load_task
+
         t = load_task(task)
         cell = load_scene(scene)
         m = load_motion_model(model) if model else default_motion_model()
@@ -461,7 +682,7 @@ def episode(
     plan: Annotated[str, typer.Option(help="The plan the worker follows (a name from `workmate task show`).")] = "P1",
     mode: Annotated[str, typer.Option(help="Planner: reactive, oracle or proposed.")] = "proposed",
     prediction: Annotated[bool, typer.Option(help="Trajectory prediction on or off.")] = True,
-    threshold: Annotated[float, typer.Option(help="Algorithm 1's threshold.")] = DEFAULT_THRESHOLD,
+    threshold: Threshold = None,
     seed: Annotated[int, typer.Option(help="Seed of the worker and the sensor.")] = 0,
     motion_model: Annotated[Path | None, typer.Option(help="A motion model file (default: the shipped one).")] = None,
     trajectory_model: Annotated[
@@ -474,31 +695,43 @@ def episode(
         typer.Option(help="Save the frames the system received as a recording (.npz) for `workmate run`."),
     ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the metrics as JSON on stdout.")] = False,
+    force: Force = False,
 ) -> None:
     """Run one collaborative episode: a simulated worker, the recognizer, the planner and the robot."""
     from dataclasses import asdict
 
-    from workmate.episode import Episode, EpisodeConfig
-    from workmate.perception.files import save_recording
-    from workmate.prediction.modelfile import load_trajectory_model
-    from workmate.recognition.motion import load_motion_model
-    from workmate.scene import load_scene
-    from workmate.sim import SUBJECTS
-    from workmate.system import MODES
-    from workmate.task import load_task
-
     try:
+        _seed(seed)
+        _threshold(threshold)
+        check_input("--motion-model", motion_model, "motion model")
+        check_input("--trajectory-model", trajectory_model, "trajectory model")
+        _mcap_extra(mcap)
+        outputs = [
+            _out("--mcap", mcap, "MCAP log"),
+            _out("--log", log, "episode log"),
+            _out("--record", record, "recording", suffixes=(".npz",)),
+        ]
+        inputs = [("--motion-model", motion_model), ("--trajectory-model", trajectory_model)]
+        outs = _claim("episode", outputs, force, inputs)
+        _choice("--mode", mode, _planner_modes())
+        from workmate.scene import load_scene
+        from workmate.task import load_task
+
         t = load_task(task)
-        cell = load_scene(scene)
-        by_name = {s.name: s for s in SUBJECTS}
-        if subject not in by_name:
-            raise ConfigError(f"--subject {subject!r}: unknown; allowed: {', '.join(by_name)}")
         plans = {p.name: p.index for p in t.plans}
         if plan not in plans:
             raise ConfigError(f"--plan {plan!r}: task {t.name!r} has no such plan; allowed: {', '.join(plans)}")
-        if mode not in MODES:
-            raise ConfigError(f"--mode {mode!r}: allowed: {', '.join(MODES)}")
-        cfg = EpisodeConfig(mode=mode, prediction=prediction, threshold=threshold)  # type: ignore[arg-type]
+        cell = load_scene(scene)
+        _choice("--subject", subject, _subject_names())
+        from workmate.episode import Episode, EpisodeConfig
+        from workmate.perception.files import save_recording
+        from workmate.prediction.modelfile import load_trajectory_model
+        from workmate.recognition.motion import load_motion_model
+        from workmate.sim import SUBJECTS
+
+        by_name = {s.name: s for s in SUBJECTS}
+        outs.prepare()
+        cfg = EpisodeConfig(mode=mode, prediction=prediction, **_given(threshold=threshold))  # type: ignore[arg-type]
         ep = Episode(
             t,
             cell,
@@ -532,7 +765,7 @@ def episode(
             typer.echo(f"  {d.t:6.1f} s  {d.execute or 'wait':<5} {d.reason}")
     for path, what in ((mcap, "MCAP log"), (log, "episode log"), (record, "recording")):
         if path is not None:
-            err.print(f"wrote {what} {path}", highlight=False)
+            err.print(escape(f"wrote {what} {path}"))
 
 
 @app.command("run")
@@ -551,24 +784,37 @@ def run_recording(
         typer.Option(help="The predictor's 95 % radius (m), at every horizon step (default: the shipped model's)."),
     ] = None,
     prediction: Annotated[bool, typer.Option(help="Trajectory prediction on or off.")] = True,
-    threshold: Annotated[float, typer.Option(help="Algorithm 1's threshold.")] = DEFAULT_THRESHOLD,
+    threshold: Threshold = None,
     latency: Annotated[
         float, typer.Option(help="Seconds from capture to arrival, for a recording without received times.")
     ] = 0.06,
     mcap: Annotated[Path | None, typer.Option(help="Write the run as MCAP (ROS 2 messages, URDF) here.")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the outcome as JSON on stdout.")] = False,
+    force: Force = False,
 ) -> None:
     """Replay a recorded person through the collaborative system against the kinematic robot (no simulated
     person: the recorded one does not react to the robot)."""
-    from workmate.perception.files import load_recording
-    from workmate.prediction.modelfile import load_trajectory_model
-    from workmate.recognition.motion import load_motion_model
-    from workmate.replay import replay
-    from workmate.scene import load_scene
-    from workmate.system import CollaborativeSystem, SystemConfig
-    from workmate.task import load_task
-
     try:
+        _threshold(threshold)
+        _float_in("--latency", latency, 0.0, LATENCY_MAX_S, unit="s")
+        if radius is not None:
+            _float_in("--radius", radius, 0.0, RADIUS_MAX_M, open_lo=True, unit="m")
+        if prediction and trajectory_model is not None and radius is None:
+            raise ConfigError("--trajectory-model needs --radius (m), calibrated on people like yours")
+        check_input("RECORDING", recording, "recording")
+        check_input("--model", model, "motion model")
+        check_input("--trajectory-model", trajectory_model, "trajectory model")
+        _mcap_extra(mcap)
+        inputs = [("RECORDING", recording), ("--model", model), ("--trajectory-model", trajectory_model)]
+        outs = _claim("run", [_out("--mcap", mcap, "MCAP log")], force, inputs)
+        from workmate.perception.files import load_recording
+        from workmate.prediction.modelfile import load_trajectory_model
+        from workmate.recognition.motion import load_motion_model
+        from workmate.replay import replay
+        from workmate.scene import load_scene
+        from workmate.system import CollaborativeSystem, SystemConfig
+        from workmate.task import load_task
+
         t = load_task(task)
         cell = load_scene(scene)
         data = load_recording(recording)
@@ -576,11 +822,9 @@ def run_recording(
         r: Any = None
         if prediction:
             if radius is not None:
-                if not (math.isfinite(radius) and radius > 0):
-                    raise ConfigError(f"--radius {radius!r}: a finite number of metres > 0 expected")
+                import numpy as np
+
                 r = np.full((traj.horizon if traj is not None else _shipped_horizon()), radius)
-            elif traj is not None:
-                raise ConfigError("--trajectory-model needs --radius (m), calibrated on people like yours")
             else:
                 from workmate.sim.trials import calibrated_radius
 
@@ -588,11 +832,12 @@ def run_recording(
         system = CollaborativeSystem(
             t,
             cell,
-            SystemConfig(prediction=prediction, threshold=threshold),
+            SystemConfig(prediction=prediction, **_given(threshold=threshold)),
             motion_model=load_motion_model(model) if model else None,
             trajectory_model=traj,
             radius=r,
         )
+        outs.prepare()
         res = replay(system, data, latency=latency, mcap=mcap)
     except WorkmateError as exc:
         raise _fail(exc) from None
@@ -626,7 +871,7 @@ def run_recording(
         if res.stream is not None:
             typer.echo(f"stream: {res.stream.summary()}")
     if mcap is not None:
-        err.print(f"wrote MCAP log {mcap}", highlight=False)
+        err.print(escape(f"wrote MCAP log {mcap}"))
 
 
 def _shipped_horizon() -> int:
@@ -637,13 +882,17 @@ def _shipped_horizon() -> int:
 
 @app.command()
 def demo(
-    out: Annotated[Path, typer.Option(help="Report folder.")] = Path("reports/demo"),
+    out: Annotated[Path, typer.Option(help="Report folder (a previous demo report there is refreshed).")] = Path(
+        "reports/demo"
+    ),
+    force: Force = False,
 ) -> None:
     """The main job: one desktop-assembly episode with the proposed system, against the reactive robot on the
     same worker; writes a timeline, the plan posterior, the distance over time, the MCAP log and a summary."""
-    from workmate.demo import run_demo
-
     try:
+        _report("demo", out, force).prepare()
+        from workmate.demo import run_demo
+
         s = run_demo(out)
     except WorkmateError as exc:
         raise _fail(exc) from None
@@ -661,15 +910,119 @@ def demo(
     )
     for key, path in s.files.items():
         if path is None:
-            err.print(f"  {key}: skipped (install the ros extra: pip install 'workmate[ros]')", highlight=False)
+            err.print(escape(f"  {key}: skipped (install the ros extra: pip install 'workmate[ros]')"))
         else:
             typer.echo(f"  {key}: {path}")
     typer.echo(f"  summary: {out / 'summary.json'}")
 
 
-def main() -> None:
+@log_app.command("recover")
+def log_recover(
+    source: Annotated[Path, typer.Argument(metavar="IN", help="An MCAP log a killed process left (no footer).")],
+    target: Annotated[Path, typer.Argument(metavar="OUT", help="Where to write the recovered, finished MCAP log.")],
+    as_json: Annotated[bool, typer.Option("--json", help="Print what was recovered as JSON on stdout.")] = False,
+    force: Force = False,
+) -> None:
+    """Rewrite a truncated MCAP log (no summary or footer, perhaps a torn last chunk) into a finished one that the
+    standard MCAP reader opens, keeping every complete message (bytes, times and sequence numbers unchanged)."""
     try:
-        app()
-    except KeyboardInterrupt:
-        err.print("interrupted")
-        sys.exit(130)
+        check_input("IN", source, "MCAP log")
+        if importlib.util.find_spec("mcap") is None:
+            raise ConfigError('MCAP logs need the optional extra "ros": pip install "workmate[ros]"')
+        outs = _claim("log recover", [Output("OUT", target, "recovered MCAP log")], force, [("IN", source)])
+        from workmate.logs import recover_mcap
+
+        outs.prepare()
+        rec = recover_mcap(source, target)
+    except WorkmateError as exc:
+        raise _fail(exc) from None
+    if as_json:
+        from dataclasses import asdict
+
+        typer.echo(json.dumps({"in": str(source), "out": str(target), **asdict(rec)}, indent=2))
+    else:
+        typer.echo(f"{source}: {rec.summary()}")
+    err.print(escape(f"wrote recovered MCAP log {target}"))
+
+
+#: The signals that stop a command like Ctrl-C, by name; the exit code is 128 + the signal's number (130, 143).
+STOP_SIGNALS: dict[int, str] = {signal.SIGINT: "Ctrl-C (SIGINT)", signal.SIGTERM: "SIGTERM"}
+_GROUPS = frozenset({"task", "experiment", "train", "log"})
+_stopped: list[int] = []
+
+
+def _on_signal(signum: int, frame: FrameType | None) -> None:
+    """SIGINT and SIGTERM alike raise KeyboardInterrupt in the main thread, so that every ``finally`` runs (the
+    MCAP log is finished, ``--log`` is written); :func:`main` tells them apart by ``_stopped``. A second signal,
+    while those blocks run, stops the process at once."""
+    if _stopped:
+        os.write(2, f"{STOP_SIGNALS[signum]} again: stopping at once; files being written may be unfinished\n".encode())
+        os._exit(128 + signum)
+    _stopped.append(signum)
+    raise KeyboardInterrupt
+
+
+def _command_words(argv: Sequence[str]) -> str:
+    words: list[str] = []
+    for a in argv:
+        if a.startswith("-") or len(words) == (2 if words and words[0] in _GROUPS else 1):
+            break
+        words.append(a)
+    return " ".join(["workmate", *words])
+
+
+def _written_note(what: str, path: Path) -> str:
+    note = ""
+    if path.suffix.lower() == ".mcap":
+        try:
+            with path.open("rb") as f:
+                f.seek(-8, os.SEEK_END)
+                whole = f.read() == b"\x89MCAP0\r\n"
+        except OSError:
+            whole = False
+        note = " (finished: the standard MCAP reader opens it)" if whole else " (unfinished: `workmate log recover` it)"
+    return f"{what} {path}{note}"
+
+
+def _stop_message(signum: int, argv: Sequence[str]) -> str:
+    written = _claims[-1].written() if _claims else []
+    files = "wrote " + ", ".join(_written_note(w, p) for w, p in written) if written else "nothing was written"
+    return f"interrupted by {STOP_SIGNALS[signum]}: {_command_words(argv)} stopped before it finished; {files}"
+
+
+def _usage_error(exc: Exception) -> int:
+    """A parse error (unknown option, a value of the wrong type, a missing argument) as one line; its exit code."""
+    ctx = getattr(exc, "ctx", None)
+    hint = f" (see `{ctx.command_path} --help`)" if ctx is not None else ""
+    message = exc.format_message() if hasattr(exc, "format_message") else str(exc)
+    err.print(f"[red]error:[/red] {escape(_one_line(message))}{escape(hint)}")
+    return int(getattr(exc, "exit_code", 2))
+
+
+def main() -> None:
+    """The ``workmate`` entry point: parse errors as one line (exit 2); Ctrl-C and SIGTERM stop the command through
+    its ``finally`` blocks, then say what was written (exit 130 and 143)."""
+    for signum in STOP_SIGNALS:
+        signal.signal(signum, _on_signal)
+    argv = sys.argv[1:]
+    code: Any = 0
+    try:
+        code = app(args=argv, prog_name="workmate", standalone_mode=False)
+    except typer.TyperException as exc:
+        if type(exc).__name__ == "NoArgsIsHelpError":  # `workmate task`: the group's help (Rich prints it itself)
+            if exc.format_message().strip():
+                typer.echo(exc.format_message(), err=True)
+            code = 2
+        else:
+            code = _usage_error(exc)
+    except typer.Abort:
+        err.print("error: aborted (end of input)")
+        code = 1
+    except KeyboardInterrupt:  # one that arrived outside the command (typer turns the command's into exit 130)
+        code = 130
+    if _stopped:
+        for signum in STOP_SIGNALS:  # saying what was written is not interrupted in turn
+            signal.signal(signum, signal.SIG_IGN)
+        err.print(escape(_stop_message(_stopped[0], argv)))
+        code = 128 + _stopped[0]
+    sys.exit(code if isinstance(code, int) else 0)
