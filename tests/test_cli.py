@@ -258,13 +258,16 @@ def test_mirrored_constants_match_their_sources() -> None:
     or the planner (a refusal must be fast); they must agree."""
     from typing import get_args
 
-    from workmate.cli import SUBJECT_NAMES, THRESHOLD_HELP, _planner_modes
+    from workmate.cli import MOTION_EPOCHS, SUBJECT_NAMES, THRESHOLD_HELP, TRAJECTORY_EPOCHS, _planner_modes
     from workmate.planning import DEFAULT_THRESHOLD, PlannerMode
+    from workmate.prediction.training import DEFAULT_TRAJECTORY_EPOCHS
+    from workmate.recognition.motion import DEFAULT_MOTION_EPOCHS
     from workmate.sim import SUBJECTS
 
     assert SUBJECT_NAMES == tuple(s.name for s in SUBJECTS)
     assert f"{DEFAULT_THRESHOLD:.2f}" in THRESHOLD_HELP
     assert _planner_modes() == get_args(PlannerMode)
+    assert (MOTION_EPOCHS, TRAJECTORY_EPOCHS) == (DEFAULT_MOTION_EPOCHS, DEFAULT_TRAJECTORY_EPOCHS)
 
 
 def _claim_one(out: Any, force: bool = False, inputs: Any = ()) -> Any:

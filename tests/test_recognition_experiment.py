@@ -95,6 +95,7 @@ def test_cli_recognition_recognize_and_train(tmp_path: Path) -> None:
         [
             "train",
             "motion",
+            "--force",
             "--out",
             str(out),
             "--epochs",

@@ -48,6 +48,9 @@ app.add_typer(log_app, name="log")
 err = Console(stderr=True, soft_wrap=True, highlight=False)
 Force = Annotated[bool, typer.Option("--force", help=FORCE_HELP)]
 #: Not imported here (the planner pulls in the task loader): a refusal must come fast; the tests check the 0.70.
+#: The training commands' default epochs, mirrored from workmate.recognition.motion.DEFAULT_MOTION_EPOCHS and
+#: workmate.prediction.training.DEFAULT_TRAJECTORY_EPOCHS without importing them (torch); a test checks they agree.
+MOTION_EPOCHS, TRAJECTORY_EPOCHS = 30, 60
 THRESHOLD_HELP = "Algorithm 1's threshold, in (0, 1] (default: the paper's 0.70)."
 Threshold = Annotated[float | None, typer.Option(help=THRESHOLD_HELP, show_default=False)]
 
@@ -428,7 +431,9 @@ def train_motion(
     seed: Annotated[int, typer.Option(help="Seed of the simulated subjects, trials and training.")] = 0,
     subjects: Annotated[int, typer.Option(help="Simulated training subjects (none of S1..S8).")] = 16,
     trials: Annotated[int, typer.Option(help="Trials per training subject.")] = 3,
-    epochs: Annotated[int, typer.Option(help="Training epochs (the best on validation subjects is kept).")] = 30,
+    epochs: Annotated[int, typer.Option(help="Training epochs (the best on validation subjects is kept).")] = (
+        MOTION_EPOCHS
+    ),
     recording: Annotated[
         list[Path] | None,
         typer.Option(help="Train on these labelled recordings (.npz/.csv with per-frame motion) instead."),
@@ -467,7 +472,9 @@ def train_trajectory(
     seed: Annotated[int, typer.Option(help="Seed of the simulated subjects, trials and training.")] = 0,
     subjects: Annotated[int, typer.Option(help="Simulated training subjects (none of S1..S8).")] = 12,
     trials: Annotated[int, typer.Option(help="Trials per training subject.")] = 2,
-    epochs: Annotated[int, typer.Option(help="Training epochs (the best on validation subjects is kept).")] = 60,
+    epochs: Annotated[int, typer.Option(help="Training epochs (the best on validation subjects is kept).")] = (
+        TRAJECTORY_EPOCHS
+    ),
     recording: Annotated[
         list[Path] | None,
         typer.Option(help="Train on these recordings (.npz/.csv; labels optional) instead; the last validates."),
