@@ -260,3 +260,72 @@ def test_scene_errors_are_workmate_value_errors() -> None:
     assert str(e.value) == "list.yaml: (top level): expected a mapping of scene fields, got list"
     with pytest.raises(SceneFileError, match=r"objects\.x\.place: expected 3 numbers \(metres\), got 'here'"):
         SceneObject("x", np.zeros(3), "work", place="here")  # type: ignore[arg-type]
+
+
+# -- strict types, bounded values, known names ---------------------------------------------------------------
+
+BOUNDED = [
+    # (mutation, field, words)
+    (_set("table.height", "0.9"), "table.height", ["finite number", "'0.9', a str"]),
+    (_set("table.height", True), "table.height", ["finite number", "True, a bool"]),
+    (_set("robot.reach", "far"), "robot.reach", ["finite number", "'far'"]),
+    (_set("objects.cpu_fan.position", [True, 0.1, 0.935]), "objects.cpu_fan.position", ["element 0", "True"]),
+    (_set("handover", [0.3, "0.48", 1.0]), "handover", ["element 1", "'0.48', a str"]),
+    (_set("name", 7), "name", ["valid string", "7"]),
+    (_set("robot.model", 5), "robot.model", ["valid string"]),
+    (_set("objects.cpu_fan.description", ["a", "b"]), "objects.cpu_fan.description", ["valid string"]),
+    (_set("table.height", 1e308), "table.height", ["no table a person works at", "0.4 to 1.5 m"]),
+    (_set("table.height", 0.1), "table.height", ["0.4 to 1.5 m"]),
+    (_set("table.x", [-100.0, 100.0]), "table.x", ["outside the cell", "[-5, 5] m"]),
+    (_set("human.base", [0.0, -1e8, 0.0]), "human.base", ["outside the cell", "z in [-1, 3] m"]),
+    (_set("handover", [0.3, 0.48, 1e308]), "handover", ["outside the cell"]),
+    (_set("objects.tape.position", [-0.14, 0.10, 50.0]), "objects.tape.position", ["outside the cell"]),
+    (_set("objects.cpu_fan.place", [1e300, 0.2, 0.935]), "objects.cpu_fan.place", ["outside the cell"]),
+    (_set("human.facing", [1e308, 1e308]), "human.facing", ["within [-1000, 1000]"]),
+    (_set("robot.reach", 5.0), "robot.reach", ["beyond the published reach", "fanuc_lrmate200id7l (0.911 m)"]),
+    (_set("robot.model", "ur5e"), "robot.model", ["unknown robot model 'ur5e'", "allowed: fanuc_lrmate200id7l"]),
+    (_set("objects.cpu_fan.area", "x" * 10_000), "objects.cpu_fan.area", ["unknown value", "..."]),
+]
+
+
+@pytest.mark.parametrize(("mutate", "fld", "words"), BOUNDED, ids=[f"{b[1]}:{b[2][0]}" for b in BOUNDED])
+def test_scene_values_are_strict_and_bounded(tmp_path: Path, mutate: Any, fld: str, words: list[str]) -> None:
+    data = _builtin_scene_dict()
+    mutate(data)
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(data), encoding="utf-8")
+    with pytest.raises(SceneFileError) as e:
+        load_scene(path)
+    assert e.value.field == fld, str(e.value)
+    assert len(str(e.value)) < 450 and "\n" not in str(e.value)
+    for w in words:
+        assert w in str(e.value), str(e.value)
+
+
+def test_object_names_are_printable_and_short() -> None:
+    data = _builtin_scene_dict()
+    data["objects"]["x" * 101] = data["objects"].pop("tape")
+    with pytest.raises(SceneFileError, match="at most 100 printable characters") as e:
+        scene_from_dict(data)
+    assert e.value.field == "objects"
+    data = _builtin_scene_dict()
+    data["objects"]["bell\x07"] = data["objects"].pop("tape")
+    with pytest.raises(SceneFileError, match="printable"):
+        scene_from_dict(data)
+
+
+def test_the_builtin_scene_is_within_every_bound() -> None:
+    from workmate.scene.model import CELL_XY, CELL_Z, ROBOT_MODELS, TABLE_HEIGHT
+
+    assert SCENE.robot_model in ROBOT_MODELS and SCENE.robot_reach <= ROBOT_MODELS[SCENE.robot_model]
+    assert TABLE_HEIGHT[0] <= SCENE.table.height <= TABLE_HEIGHT[1]
+    points = [SCENE.working_area, SCENE.handover, SCENE.robot_base, SCENE.human_base, *SCENE.object_positions.values()]
+    for p in points:
+        assert CELL_XY[0] <= p[0] <= CELL_XY[1] and CELL_XY[0] <= p[1] <= CELL_XY[1] and CELL_Z[0] <= p[2] <= CELL_Z[1]
+
+
+def test_a_python_scene_with_a_huge_integer_is_refused() -> None:
+    with pytest.raises(SceneFileError, match=r"robot\.base: expected 3 numbers"):
+        dataclasses.replace(SCENE, robot_base=[10**400, 0, 0])
+    with pytest.raises(SceneFileError, match=r"robot\.reach: must be a number of metres, got '0.9'"):
+        dataclasses.replace(SCENE, robot_reach="0.9")

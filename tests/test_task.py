@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import copy
 import itertools
+import json
 import math
 import random
+import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -17,7 +19,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from taskdocs import MINI_TASK_DOC
-from workmate.errors import ReferencePositionError, TaskFileError, UnknownActionError, WorkmateError
+from workmate.errors import ConfigError, ReferencePositionError, TaskFileError, UnknownActionError, WorkmateError
 from workmate.task import (
     BUILTIN_TASKS,
     Action,
@@ -29,6 +31,13 @@ from workmate.task import (
     count_plans,
     load_task,
     task_from_dict,
+)
+from workmate.task.plans import (
+    ADMISSION_REFERENCE_RATE_HZ,
+    COST_CACHE_BYTES,
+    PlanCount,
+    library_cost,
+    plan_count,
 )
 
 CPU, SYS, TAPE = "install_cpu_fan", "install_system_fan", "tape_cables"
@@ -89,7 +98,9 @@ def card() -> Task:
 # -- helpers ------------------------------------------------------------------------------------------------
 
 
-def unordered_task(n: int, precedence: Sequence[tuple[str, str]] = (), max_plans: int = 100_000) -> Task:
+def unordered_task(
+    n: int, precedence: Sequence[tuple[str, str]] = (), max_plans: int = 100_000, max_reference_cells: int = 2_000_000
+) -> Task:
     """``n`` one-step subtasks s0..s{n-1} (each its own action a_i = (m, o_i)), built in Python."""
     return Task(
         name=f"unordered_{n}",
@@ -99,6 +110,7 @@ def unordered_task(n: int, precedence: Sequence[tuple[str, str]] = (), max_plans
         subtasks=tuple(Subtask(f"s{i}", (Step(f"a{i}"),)) for i in range(n)),
         precedence=tuple(precedence),
         max_plans=max_plans,
+        max_reference_cells=max_reference_cells,
     )
 
 
@@ -288,7 +300,8 @@ def test_seven_unordered_subtasks_give_5040_plans() -> None:
 
 
 def test_count_needs_no_enumeration() -> None:
-    task = unordered_task(12, max_plans=10**9)  # would be far too slow to enumerate
+    # would be far too slow to enumerate, and far past the default reference budget
+    task = unordered_task(12, max_plans=10**9, max_reference_cells=10**10)
     assert count_plans(task) == math.factorial(12)
 
 
@@ -911,3 +924,287 @@ def test_plan_is_a_value() -> None:
     assert plan.name == "P3"
     assert plan.human_actions == ("a", "b")
     assert plan.robot_actions == ("r",)
+
+
+# -- strict types and bounded values ------------------------------------------------------------------------
+
+
+def _set_action(key: str, value: Any) -> Any:
+    return lambda d: d["actions"]["fetch_part"].update({key: value})
+
+
+@pytest.mark.parametrize(
+    ("edit", "fld", "words"),
+    [
+        (lambda d: d.update(max_plans=True), "max_plans", ["valid integer", "True, a bool"]),
+        (lambda d: d.update(max_plans="5000"), "max_plans", ["valid integer", "'5000', a str"]),
+        (lambda d: d.update(max_plans=5000.0), "max_plans", ["valid integer", "5000.0"]),
+        (lambda d: d.update(max_reference_cells=False), "max_reference_cells", ["valid integer", "False, a bool"]),
+        (_set_action("duration", "2.5"), "actions.fetch_part.duration", ["valid number", "'2.5', a str"]),
+        (_set_action("duration", True), "actions.fetch_part.duration", ["valid number", "True, a bool"]),
+        (_set_action("duration", float("nan")), "actions.fetch_part.duration", ["finite number"]),
+        (_set_action("duration", float("inf")), "actions.fetch_part.duration", ["finite number"]),
+        (_set_action("motion", 7), "actions.fetch_part.motion", ["valid string", "7"]),
+        (lambda d: d.update(name=12), "name", ["valid string", "12"]),
+        (lambda d: d.update(motions="fetching"), "motions", ["valid list", "'fetching', a str"]),
+        (lambda d: d.update(objects=["part", "lid", 3]), "objects[2]", ["valid string", "3"]),
+        (lambda d: d["subtasks"]["place_lid"].update(steps=[1.5]), "subtasks.place_lid.steps[0]", ["a step is"]),
+        (lambda d: d.update(precedence=[["mount_part", 2]]), "precedence[0][1]", ["valid string"]),
+        (lambda d: d["actions"].update({5: {"motion": "fetching", "object": "tool"}}), "actions.5", ["key"]),
+    ],
+)
+def test_types_are_strict(tmp_path: Path, edit: Any, fld: str, words: list[str]) -> None:
+    """No conversion: a bool or a string is no number, a number no name (plain pydantic would take them)."""
+    exc = doc_error(tmp_path, edit)
+    assert exc.field == fld, str(exc)
+    for w in words:
+        assert w in str(exc), str(exc)
+
+
+@pytest.mark.parametrize("duration", [1e308, 1e8, 601.0, 0.0, -2.0, 0.005])
+def test_durations_are_bounded_with_the_range_named(tmp_path: Path, duration: float) -> None:
+    exc = doc_error(tmp_path, _set_action("duration", duration))
+    assert exc.field == "actions.fetch_part.duration"
+    assert "[0.01, 600] s" in str(exc) and f"got {duration!r}" in str(exc)
+
+
+def test_durations_at_the_bounds_are_fine(tmp_path: Path) -> None:
+    for d in (0.01, 600, 2.5):
+        doc = copy.deepcopy(VALID_DOC)
+        for a in doc["actions"].values():
+            a["duration"] = d
+        assert load_task(write_doc(tmp_path, doc)).actions["fetch_part"].duration == d
+
+
+def test_a_python_task_is_bounded_too() -> None:
+    with pytest.raises(TaskFileError, match=r"actions\.a\.duration: must be a number of seconds, got '2.5'"):
+        Task("t", ("m",), ("o",), {"a": Action("a", "m", "o", duration="2.5")}, (Subtask("s", (Step("a"),)),))  # type: ignore[arg-type]
+    with pytest.raises(TaskFileError, match=r"max_plans: must be a positive integer, got True"):
+        Task("t", ("m",), ("o",), {"a": Action("a", "m", "o")}, (Subtask("s", (Step("a"),)),), max_plans=True)
+
+
+@pytest.mark.parametrize(
+    ("fld", "value", "allowed"),
+    [
+        ("max_plans", 10**9 + 1, "1 to 1,000,000,000"),
+        ("max_plans", -5, "1 to 1,000,000,000"),
+        ("max_reference_cells", 0, "1 to 100,000,000,000"),
+        ("max_reference_cells", 10**12, "1 to 100,000,000,000"),
+    ],
+)
+def test_limits_are_bounded(tmp_path: Path, fld: str, value: int, allowed: str) -> None:
+    exc = doc_error(tmp_path, lambda d: d.update({fld: value}))
+    assert exc.field == fld and "must be a positive integer" in str(exc) and allowed in str(exc)
+
+
+@pytest.mark.parametrize(
+    ("edit", "fld", "words"),
+    [
+        (lambda d: d.update(name="   "), "name", ["empty or blank"]),
+        (lambda d: d.update(motions=["fetching", "screwing", "x" * 101]), "motions[2]", ["at most 100 characters"]),
+        (lambda d: d.update(objects=["part", "lid", "tool", "tab\there"]), "objects[3]", ["printable", "U+0009"]),
+        (lambda d: d["subtasks"].update({"": {"steps": ["fetch_lid"]}}), "subtasks", ["empty"]),
+    ],
+)
+def test_names_are_printable_and_short(tmp_path: Path, edit: Any, fld: str, words: list[str]) -> None:
+    exc = doc_error(tmp_path, edit)
+    assert exc.field == fld, str(exc)
+    for w in words:
+        assert w in str(exc), str(exc)
+
+
+def test_messages_about_long_lists_stay_short() -> None:
+    n = 5000
+    objects = tuple(f"object_{i}" for i in range(n))
+    with pytest.raises(TaskFileError) as info:
+        Task("t", ("m",), objects, {"a": Action("a", "m", "nowhere")}, (Subtask("s", (Step("a"),)),))
+    msg = str(info.value)
+    assert "unknown object 'nowhere'" in msg and f"and {n - 20:,} more" in msg and len(msg) < 600
+    subtasks = tuple(Subtask(f"s{i}", (Step("a"),)) for i in range(n))
+    cycle = tuple((f"s{i}", f"s{i + 1}") for i in range(n - 1)) + ((f"s{n - 1}", "s0"),)
+    with pytest.raises(TaskFileError) as info:
+        Task("t", ("m",), ("o",), {"a": Action("a", "m", "o")}, subtasks, precedence=cycle)
+    msg = str(info.value)
+    assert info.value.field == "precedence" and f"({n:,} subtasks)" in msg and len(msg) < 300
+
+
+# -- user-sized structures: no recursion, linear time -------------------------------------------------------
+
+
+def chain_doc(n: int, steps_per_subtask: int = 1, duration: float | None = 2.0) -> dict[str, Any]:
+    """``n`` subtasks in one chain, each with its own actions (and a duration when given)."""
+    motions = ["fetching", "screwing", "checking"][:steps_per_subtask]
+    actions: dict[str, Any] = {}
+    for i in range(n):
+        for m in motions:
+            actions[f"{m}_{i}"] = {"motion": m, "object": f"o{i}"} | (
+                {} if duration is None else {"duration": duration}
+            )
+    return {
+        "name": f"chain_{n}",
+        "motions": motions,
+        "objects": [f"o{i}" for i in range(n)],
+        "actions": actions,
+        "subtasks": {f"s{i}": {"steps": [f"{m}_{i}" for m in motions]} for i in range(n)},
+        "precedence": [[f"s{i}", f"s{i + 1}"] for i in range(n - 1)],
+    }
+
+
+def test_a_chain_of_10000_subtasks_loads_from_a_file(tmp_path: Path) -> None:
+    """Past Python's recursion limit: counting, enumerating and costing the plans are iterative."""
+    path = write_text(tmp_path, json.dumps(chain_doc(10_000), indent=1))  # JSON is YAML, and quick to write
+    start = time.perf_counter()
+    task = load_task(path)
+    assert len(task.subtasks) == 10_000 and count_plans(task) == 1
+    (plan,) = task.plans
+    assert plan.subtasks == tuple(f"s{i}" for i in range(10_000))
+    ref = task.library.reference(10.0)
+    assert ref.motion.shape == (1, 200_000)  # 10,000 actions of 2 s at 10 Hz
+    assert time.perf_counter() - start < 5.0
+
+
+def test_a_reversed_chain_and_a_chain_with_branches_enumerate_in_order() -> None:
+    n = 2000
+    reverse = [(f"s{i + 1}", f"s{i}") for i in range(n - 1)]
+    task = unordered_task(n, reverse)
+    assert task.plans[0].subtasks == tuple(f"s{i}" for i in reversed(range(n)))
+    # a chain with two free subtasks hanging off its end: (n - 2) fixed, then the 2 in either order
+    chain = [(f"s{i}", f"s{i + 1}") for i in range(n - 3)] + [(f"s{n - 3}", f"s{n - 2}"), (f"s{n - 3}", f"s{n - 1}")]
+    task = unordered_task(n, chain)
+    assert count_plans(task) == 2 and [p.subtasks[-2:] for p in task.plans] == [
+        (f"s{n - 2}", f"s{n - 1}"),
+        (f"s{n - 1}", f"s{n - 2}"),
+    ]
+
+
+def test_huge_libraries_are_refused_fast_with_short_messages() -> None:
+    start = time.perf_counter()
+    with pytest.raises(TaskFileError) as info:
+        unordered_task(10_000)  # 10,000! plans: a number of 35,660 digits
+    assert "more than 10^30 plans" in str(info.value) and len(str(info.value)) < 300
+    # one group that admits 20! orders: counting stops as soon as the count is past the limit
+    fan = [("s0", f"s{i}") for i in range(1, 21)]
+    with pytest.raises(TaskFileError) as info:
+        unordered_task(21, fan)
+    assert "at least" in str(info.value) and "limit of 100,000" in str(info.value)
+    assert time.perf_counter() - start < 2.0
+
+
+def test_plan_count_with_a_limit_is_exact_below_it() -> None:
+    task = unordered_task(6, [("s0", "s1"), ("s1", "s2"), ("s3", "s2")])
+    exact = count_plans(task)
+    assert plan_count(task, limit=10**6) == PlanCount(exact, True)
+    assert plan_count(task, limit=exact) == PlanCount(exact, True)
+    low = plan_count(task, limit=3)
+    assert low.value > 3 and low.value <= exact  # past the limit: a lower bound
+    assert count_plans(task) == len(brute_force_orders(6, [(0, 1), (1, 2), (3, 2)]))
+
+
+# -- what a plan library costs ------------------------------------------------------------------------------
+
+
+def unordered_doc_with_durations(n: int, actions_per_subtask: int = 3, duration: float = 4.0) -> dict[str, Any]:
+    motions = ["fetching", "receiving", "screwing"][:actions_per_subtask]
+    objects = [f"part_{i}" for i in range(n)]
+    return {
+        "name": f"unordered_{n}x{actions_per_subtask}",
+        "motions": motions,
+        "objects": objects,
+        "actions": {f"{m}_{o}": {"motion": m, "object": o, "duration": duration} for o in objects for m in motions},
+        "subtasks": {f"mount_{o}": {"steps": [f"{m}_{o}" for m in motions]} for o in objects},
+        "max_plans": math.factorial(n),
+    }
+
+
+def test_the_admission_rate_is_the_recognizers_default() -> None:
+    from workmate.recognition import plan_inference, recognizer
+
+    assert ADMISSION_REFERENCE_RATE_HZ == recognizer.DEFAULT_REFERENCE_RATE_HZ
+    assert COST_CACHE_BYTES == plan_inference.COST_CACHE_BYTES
+
+
+@pytest.mark.parametrize("rate", [None, 10.0, 30.0])
+def test_the_cost_names_the_reference_that_will_be_built(desktop: Task, card: Task, rate: float | None) -> None:
+    for task in (desktop, card, task_from_dict(unordered_doc_with_durations(4))):
+        cost = library_cost(task, rate)
+        ref = task.library.reference(rate)
+        assert (cost.plans.value, cost.reference_length) == ref.motion.shape
+        assert cost.cells == ref.motion.size and cost.plans.exact
+        assert cost.bytes >= cost.cells * 64  # what the run holds at least: eight 8-byte numbers per cell
+    assert library_cost(desktop, 10.0).reference_length == 348  # 2 x 2.7 + 7.0 + ... at 10 Hz, by hand
+    assert library_cost(desktop, None).cells == 6 * 9
+
+
+def test_the_memory_estimate_holds_for_a_real_run() -> None:
+    """The estimate is within a factor of 1.5 of plan inference's measured peak (tracemalloc) on 720 plans."""
+    import tracemalloc
+
+    from workmate.recognition.plan_inference import PlanInference, PlanInferenceConfig
+
+    task = task_from_dict(unordered_doc_with_durations(6))
+    cost = library_cost(task, 10.0)
+    assert cost.cells == 720 * 720  # 6 subtasks x 3 actions x 4 s at 10 Hz
+    tracemalloc.start()
+    try:
+        pi = PlanInference(task, PlanInferenceConfig(reference_rate_hz=10.0))
+        rng = np.random.default_rng(0)
+        codes = [task.encode(a) for a in task.actions]
+        for k in range(5):
+            p = rng.random(len(task.objects))
+            pi.step_code(codes[k], p / p.sum())  # the closed loop's (expected-cost) step, the larger
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert cost.bytes / 1.5 < peak < cost.bytes * 1.5, (peak, cost)
+
+
+def test_a_library_past_the_budget_is_refused_naming_the_figures(tmp_path: Path) -> None:
+    doc = unordered_doc_with_durations(7)  # 5,040 plans x 84 s of actions at 10 Hz
+    start = time.perf_counter()
+    exc = load_error(write_doc(tmp_path, doc))
+    assert time.perf_counter() - start < 1.0  # estimated, not built
+    msg = str(exc)
+    assert exc.field == "subtasks"
+    for part in (
+        "5,040 plans x 840 reference elements (time-expanded at 10 Hz) = 4.23 M cells",
+        "about 427 MB",  # measured: 415 MB (tracemalloc peak, see task.plans)
+        "ms per frame",
+        "past the budget of 2,000,000 cells (the default)",
+        "raise max_reference_cells in the task file",
+    ):
+        assert part in msg, msg
+    doc["max_reference_cells"] = 5_000_000
+    task = load_task(write_doc(tmp_path, doc))  # the same task with its budget raised
+    assert task.max_reference_cells == 5_000_000 and library_cost(task, 10.0).cells == 4_233_600
+    # without durations the recognizer can only use one element per action: 5,040 x 21, far within
+    for a in doc["actions"].values():
+        del a["duration"]
+    del doc["max_reference_cells"]
+    assert library_cost(load_task(write_doc(tmp_path, doc)), None).cells == 5040 * 21
+
+
+def test_the_benchmarks_generated_tasks_load() -> None:
+    """benchmarks/run.py's 7 x 3 task (5,040 plans, no durations) with its own max_plans."""
+    doc = unordered_doc_with_durations(7)
+    for a in doc["actions"].values():
+        del a["duration"]
+    assert len(task_from_dict(doc).plans) == 5040
+    eight = unordered_doc_with_durations(8, 1, 1.0)  # 40,320 plans x 8 s at 10 Hz: 3.2 M cells
+    with pytest.raises(TaskFileError, match="3.23 M cells"):
+        task_from_dict(eight)
+    assert task_from_dict(eight | {"max_reference_cells": 4_000_000}).max_plans == 40_320
+
+
+def test_a_reference_at_another_rate_is_held_to_the_budget() -> None:
+    task = task_from_dict(unordered_doc_with_durations(6))  # 720 plans: 518,400 cells at 10 Hz
+    with pytest.raises(ConfigError) as info:
+        task.library.reference(60.0)
+    msg = str(info.value)
+    assert "720 plans x 4,320 reference elements (time-expanded at 60 Hz)" in msg and "max_reference_cells" in msg
+    assert task.library.reference(20.0).motion.shape == (720, 1440)
+
+
+@pytest.mark.parametrize("rate", [0.0, -10.0, float("nan"), float("inf"), 1e9, True])
+def test_reference_rates_are_bounded(desktop: Task, rate: float) -> None:
+    with pytest.raises(ConfigError, match="reference rate must be a positive number of Hz up to 1000"):
+        desktop.library.reference(rate)

@@ -24,8 +24,11 @@ tools over), ``work`` (the working area: things worked on in place).
 Checks (file or Python alike, in :class:`Scene`): objects, places and the working area lie on the table top
 (inside its extent, not below its height); the handover point is above the table top; the handover point and
 every tool are within the robot's reach (horizontal distance from the base); the person stands outside the
-table's extent. Every problem raises :class:`SceneFileError` naming the file, the field, what was given and what
-is allowed.
+table's extent. Physical bounds, each with its reason next to it: every point lies in the cell
+(:data:`CELL_XY`, :data:`CELL_Z`), the table's height is one a person works at (:data:`TABLE_HEIGHT`), the robot
+is a model the project knows (:data:`ROBOT_MODELS`) and its reach at most that model's published reach. Types are
+strict (a number is a number: ``height: "0.9"`` and ``height: true`` are refused). Every problem raises
+:class:`SceneFileError` naming the file, the field, what was given and what is allowed.
 """
 
 from __future__ import annotations
@@ -41,7 +44,7 @@ import numpy.typing as npt
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from workmate.errors import SceneFileError
-from workmate.yamlfile import read_yaml
+from workmate.yamlfile import brief, name_list, read_yaml
 
 if TYPE_CHECKING:
     from workmate.task.model import Task
@@ -65,6 +68,24 @@ _POINT_FIELDS = {
 #: Slack (m) for "on the table" checks, so that a position written exactly on an edge passes.
 _EPS = 1e-9
 
+#: Robot models the project has a kinematic model of (:mod:`workmate.control.robot`), and each one's published
+#: maximum reach (m): FANUC LR Mate 200iD/7L data sheet, 911 mm.
+ROBOT_MODELS: dict[str, float] = {"fanuc_lrmate200id7l": 0.911}
+
+#: Where a point of the cell may lie (m, world frame): within 5 m of the origin along x and y (the Kinect V2
+#: that watches the cell sees 0.5-4.5 m deep, so nothing it tracks lies farther), ...
+CELL_XY = (-5.0, 5.0)
+#: ... and from 1 m below the origin (the floor, or a platform the origin is set on) to 3 m above it (above any
+#: standing person's reach, about 2.3 m).
+CELL_Z = (-1.0, 3.0)
+
+#: Height of the table top (m): what a person works at, seated (desks from about 0.6 m) or standing (workbenches
+#: up to about 1.2 m), with slack either way.
+TABLE_HEIGHT = (0.4, 1.5)
+
+#: Longest object (or scene) name.
+MAX_NAME_CHARS = 100
+
 
 # -- the scene ---------------------------------------------------------------------------------------------
 
@@ -73,10 +94,19 @@ def _vec(value: Any, n: int, source: str, fld: str) -> FloatArray:
     """A read-only float vector of length n, or a SceneFileError naming the field."""
     try:
         a = np.array(value, dtype=np.float64).reshape(n)
-    except (TypeError, ValueError):
-        raise SceneFileError(source, fld, f"expected {n} numbers (metres), got {value!r}") from None
+    except (TypeError, ValueError, OverflowError):
+        raise SceneFileError(source, fld, f"expected {n} numbers (metres), got {brief(value)}") from None
     a.flags.writeable = False
     return a
+
+
+def _check_name(scene: Scene, fld: str, name: object) -> None:
+    if not isinstance(name, str) or not name.strip():
+        raise scene._fail(fld, f"a name is a non-empty string, got {brief(name)}")
+    if len(name) > MAX_NAME_CHARS or not name.isprintable():
+        raise scene._fail(
+            fld, f"a name has at most {MAX_NAME_CHARS} printable characters, got {brief(name, 60)} ({len(name):,})"
+        )
 
 
 @dataclass(frozen=True)
@@ -134,11 +164,16 @@ class Scene:
         except (TypeError, ValueError):
             facing = np.zeros(0)
         if facing.shape not in ((2,), (3,)):
-            raise self._fail("human.facing", f"expected a horizontal direction [x, y], got {self.human_facing!r}")
+            raise self._fail("human.facing", f"expected a horizontal direction [x, y], got {brief(self.human_facing)}")
         facing = np.array([facing[0], facing[1], 0.0])
+        if not (np.isfinite(facing).all() and np.abs(facing).max() <= 1e3):
+            # a direction: only its angle matters; bounded so that its length is computed without overflow
+            raise self._fail("human.facing", f"must be finite numbers within [-1000, 1000], got {facing[:2].tolist()}")
         norm = float(np.linalg.norm(facing))
         if not (math.isfinite(norm) and norm > 1e-9):
-            raise self._fail("human.facing", f"must be a non-zero horizontal direction [x, y], got {facing[:2]}")
+            raise self._fail(
+                "human.facing", f"must be a non-zero horizontal direction [x, y], got {facing[:2].tolist()}"
+            )
         object.__setattr__(self, "human_facing", _vec(facing / norm, 3, self.source, "human.facing"))
         object.__setattr__(self, "objects", dict(self.objects))
         self._validate()
@@ -146,6 +181,15 @@ class Scene:
 
     def _fail(self, fld: str, message: str) -> SceneFileError:
         return SceneFileError(self.source, fld, message)
+
+    def _in_cell(self, fld: str, p: FloatArray) -> None:
+        (lo, hi), (zlo, zhi) = CELL_XY, CELL_Z
+        if not (lo <= p[0] <= hi and lo <= p[1] <= hi and zlo <= p[2] <= zhi):
+            raise self._fail(
+                fld,
+                f"{p.tolist()} is outside the cell; allowed: x and y in [{lo:g}, {hi:g}] m, z in [{zlo:g}, {zhi:g}] m "
+                "(what the cell's sensor can see)",
+            )
 
     def _on_table(self, fld: str, p: FloatArray) -> None:
         t = self.table
@@ -162,16 +206,42 @@ class Scene:
         t = self.table
         if not self.name:
             raise self._fail("name", "the scene needs a non-empty name")
+        _check_name(self, "name", self.name)
+        if not isinstance(self.robot_model, str) or self.robot_model not in ROBOT_MODELS:
+            raise self._fail(
+                "robot.model", f"unknown robot model {brief(self.robot_model)}; allowed: {name_list(ROBOT_MODELS)}"
+            )
+        for what, value in (("table.height", t.height), ("robot.reach", self.robot_reach)):
+            if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
+                raise self._fail(what, f"must be a number of metres, got {brief(value)}")
         if not (math.isfinite(t.height) and t.height > 0):
             raise self._fail("table.height", f"must be a positive height in metres, got {t.height}")
+        if not TABLE_HEIGHT[0] <= t.height <= TABLE_HEIGHT[1]:
+            raise self._fail(
+                "table.height",
+                f"{t.height:g} m is no table a person works at; allowed: {TABLE_HEIGHT[0]:g} to {TABLE_HEIGHT[1]:g} m",
+            )
         for axis, (lo, hi) in (("x", t.x), ("y", t.y)):
             if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
                 raise self._fail(f"table.{axis}", f"must be [min, max] with min < max, got [{lo}, {hi}]")
+            if not (CELL_XY[0] <= lo and hi <= CELL_XY[1]):
+                raise self._fail(
+                    f"table.{axis}",
+                    f"[{lo:g}, {hi:g}] reaches outside the cell; allowed: within [{CELL_XY[0]:g}, {CELL_XY[1]:g}] m",
+                )
         for name, fld in _POINT_FIELDS.items():
             if not np.isfinite(getattr(self, name)).all():
                 raise self._fail(fld, f"must be three finite numbers, got {getattr(self, name).tolist()}")
+            self._in_cell(fld, getattr(self, name))
         if not (math.isfinite(self.robot_reach) and self.robot_reach > 0):
             raise self._fail("robot.reach", f"must be a positive distance in metres, got {self.robot_reach}")
+        published = ROBOT_MODELS[self.robot_model]
+        if self.robot_reach > published + _EPS:
+            raise self._fail(
+                "robot.reach",
+                f"{self.robot_reach:g} m is beyond the published reach of {self.robot_model} ({published:g} m); "
+                f"allowed: up to {published:g} m",
+            )
         self._on_table("working_area", self.working_area)
         if not t.contains_xy(self.handover) or self.handover[2] <= t.height:
             raise self._fail(
@@ -190,16 +260,19 @@ class Scene:
         if not self.objects:
             raise self._fail("objects", "the scene places no objects; give at least one")
         for key, o in self.objects.items():
+            _check_name(self, "objects", key)
             if key != o.name:
-                raise self._fail(f"objects.{key}", f"key {key!r} differs from the object's name {o.name!r}")
-            if o.area not in AREAS:
-                raise self._fail(f"objects.{key}.area", f"unknown area {o.area!r}; allowed: {', '.join(AREAS)}")
+                raise self._fail(f"objects.{key}", f"key {key!r} differs from the object's name {brief(o.name)}")
+            if not isinstance(o.area, str) or o.area not in AREAS:
+                raise self._fail(f"objects.{key}.area", f"unknown area {brief(o.area)}; allowed: {', '.join(AREAS)}")
             if not np.isfinite(o.position).all():
                 raise self._fail(f"objects.{key}.position", f"must be finite, got {o.position.tolist()}")
+            self._in_cell(f"objects.{key}.position", o.position)
             self._on_table(f"objects.{key}.position", o.position)
             if o.place is not None:
                 if not np.isfinite(o.place).all():
                     raise self._fail(f"objects.{key}.place", f"must be finite, got {o.place.tolist()}")
+                self._in_cell(f"objects.{key}.place", o.place)
                 self._on_table(f"objects.{key}.place", o.place)
             if o.area == "tools":
                 self._within_reach(f"objects.{key}.position", o.position)
@@ -229,7 +302,9 @@ class Scene:
         """Where the person puts ``name`` down after fetching it: its ``place``, else the working-area centre."""
         o = self.objects.get(name)
         if o is None:
-            raise self._fail("objects", f"the scene has no object {name!r}; it has: {', '.join(self.objects)}")
+            raise self._fail(
+                "objects", f"the scene has no object {brief(name)}; it has: {name_list(self.objects, sort=False)}"
+            )
         return (o.place if o.place is not None else self.working_area).copy()
 
     def missing_objects(self, task: Task) -> tuple[str, ...]:
@@ -242,8 +317,8 @@ class Scene:
         if missing:
             raise self._fail(
                 "objects",
-                f"scene {self.name!r} has no position for {', '.join(missing)} of task {task.name!r}; "
-                f"it places: {', '.join(self.objects)}",
+                f"scene {self.name!r} has no position for {name_list(missing, sort=False)} of task {task.name!r}; "
+                f"it places: {name_list(self.objects, sort=False)}",
             )
 
 
@@ -251,6 +326,7 @@ class Scene:
 
 _Num = Annotated[float, Field(strict=True, allow_inf_nan=False)]
 _Vec3 = tuple[_Num, _Num, _Num]
+_Str = Annotated[str, Field(strict=True)]
 
 
 class _Strict(BaseModel):
@@ -264,7 +340,7 @@ class _TableSpec(_Strict):
 
 
 class _RobotSpec(_Strict):
-    model: str = "fanuc_lrmate200id7l"
+    model: _Str = "fanuc_lrmate200id7l"
     base: _Vec3
     reach: _Num
 
@@ -278,18 +354,18 @@ class _ObjectSpec(_Strict):
     position: _Vec3
     area: Literal["parts", "tools", "work"]
     place: _Vec3 | None = None
-    description: str = ""
+    description: _Str = ""
 
 
 class _SceneSpec(_Strict):
-    name: str
-    description: str = ""
+    name: _Str
+    description: _Str = ""
     table: _TableSpec
     robot: _RobotSpec
     human: _HumanSpec
     working_area: _Vec3
     handover: _Vec3
-    objects: dict[str, _ObjectSpec]
+    objects: dict[_Str, _ObjectSpec]
 
 
 def _model_at(loc: tuple[int | str, ...]) -> type[BaseModel]:
@@ -311,26 +387,44 @@ def _validation_error(source: str, exc: ValidationError) -> SceneFileError:
     errors = sorted(exc.errors(), key=lambda e: e["type"] != "extra_forbidden")
     err = errors[0]
     loc = tuple(err["loc"])
+    is_key = bool(loc) and loc[-1] == "[key]"
+    if is_key:
+        loc = loc[:-1]
     element: int | None = None
     if len(loc) >= 2 and isinstance(loc[-1], int) and str(loc[-2]) in _VECTORS:  # one number of a vector
         element, loc = loc[-1], loc[:-1]
-    where = ".".join(str(p) for p in loc) or "(top level)"
+    where = ".".join(brief(p, 60).strip("'") if not isinstance(p, int) else str(p) for p in loc) or "(top level)"
     last = str(loc[-1]) if loc else ""
     vector = f"expected a list of {_VECTORS.get(last, 3)} numbers (metres)"
-    if err["type"] == "extra_forbidden":
-        message = f"unknown field {last!r}; allowed fields: {', '.join(_model_at(loc).model_fields)}"
+    if is_key:
+        message = f"a name (key) must be a string, got {brief(err.get('input'))}"
+    elif err["type"] == "extra_forbidden":
+        message = f"unknown field {brief(last, 60)}; allowed fields: {', '.join(_model_at(loc).model_fields)}"
     elif err["type"] == "missing" and element is None:
-        message = f"required field {last!r} is missing; allowed fields: {', '.join(_model_at(loc).model_fields)}"
+        message = (
+            f"required field {brief(last, 60)} is missing; allowed fields: {', '.join(_model_at(loc).model_fields)}"
+        )
     elif err["type"] == "missing" or (last in _VECTORS and err["type"] in ("too_short", "too_long", "tuple_type")):
-        message = f"{vector}, got {'fewer' if err['type'] == 'missing' else err.get('input')!r}"
+        message = f"{vector}, got {'fewer' if err['type'] == 'missing' else brief(err.get('input'))}"
     elif element is not None:
-        message = f"{vector}; element {element} is not a finite number (given: {err.get('input')!r})"
+        message = f"{vector}; element {element} is not a finite number (given: {_given(err.get('input'))})"
     elif err["type"] == "literal_error":
-        message = f"unknown value {err.get('input')!r}; allowed: {', '.join(AREAS)}"
+        message = f"unknown value {brief(err.get('input'))}; allowed: {', '.join(AREAS)}"
+    elif err["type"] in ("float_type", "finite_number", "float_parsing"):
+        message = f"expected a finite number (metres), got {_given(err.get('input'))}"
+    elif err["type"] == "model_type":
+        fields = ", ".join(_model_at((*loc, "")).model_fields)
+        message = f"expected a mapping of fields ({fields}), got {_given(err.get('input'))}"
+    elif err["type"] == "dict_type":
+        message = f"expected a mapping of names to entries, got {_given(err.get('input'))}"
     else:
-        message = f"{err['msg']} (given: {err.get('input')!r})"
+        message = f"{err['msg']} (given: {_given(err.get('input'))})"
     more = len(errors) - 1
     return SceneFileError(source, where, message + (f" (and {more} more problem{'s' * (more > 1)})" if more else ""))
+
+
+def _given(value: Any) -> str:
+    return f"{brief(value)}, a {type(value).__name__}" if isinstance(value, bool | str) else brief(value)
 
 
 def scene_from_dict(data: object, source: str = "<dict>") -> Scene:

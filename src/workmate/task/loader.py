@@ -19,33 +19,46 @@ The file format (see ``builtin/desktop_assembly.yaml`` for a complete example)::
     precedence:                              # optional: [before, after] pairs of subtasks
       - [mount_part, other_subtask]
     max_plans: 100000                        # optional limit on the generated plan library
+    max_reference_cells: 2000000             # optional budget of what the library costs the recognizer
 
-Files are read with ``yaml.safe_load`` semantics (plus a check for duplicate keys, which plain YAML silently
-drops). Every problem raises :class:`~workmate.errors.TaskFileError` naming the file and the field.
+Files are read by :func:`workmate.yamlfile.read_yaml` (``yaml.safe_load``'s types, duplicate keys refused, size,
+depth and alias limits). Types are strict: a number is a number (``duration: "2.5"`` and ``duration: true`` are
+refused, not converted), a name a string, a list a list. Every problem raises
+:class:`~workmate.errors.TaskFileError` naming the file and the field.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from workmate.errors import TaskFileError
-from workmate.task.model import DEFAULT_MAX_PLANS, Action, RobotAction, Step, Subtask, Task
-from workmate.yamlfile import read_yaml
+from workmate.task.model import (
+    DEFAULT_MAX_PLANS,
+    DEFAULT_MAX_REFERENCE_CELLS,
+    Action,
+    RobotAction,
+    Step,
+    Subtask,
+    Task,
+)
+from workmate.yamlfile import brief, read_yaml
 
 BUILTIN_TASKS = ("desktop_assembly", "card_task")
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # strict: no conversion (a bool or a string is no number, a number no string); unknown fields are errors
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
 
 
 class _ActionSpec(_Strict):
     motion: str
     object: str
     description: str = ""
-    duration: float | None = None
+    duration: float | None = Field(default=None, allow_inf_nan=False)
 
 
 class _RobotActionSpec(_Strict):
@@ -74,6 +87,7 @@ class _TaskSpec(_Strict):
     subtasks: dict[str, _SubtaskSpec]
     precedence: list[list[str]] = Field(default_factory=list)
     max_plans: int = DEFAULT_MAX_PLANS
+    max_reference_cells: int = DEFAULT_MAX_REFERENCE_CELLS
 
 
 def _model_at(loc: tuple[int | str, ...]) -> type[BaseModel]:
@@ -90,22 +104,55 @@ def _model_at(loc: tuple[int | str, ...]) -> type[BaseModel]:
     return models.get(str(loc[0]), _TaskSpec)
 
 
+def _where(raw: tuple[int | str, ...]) -> tuple[tuple[int | str, ...], bool]:
+    """The field's path without pydantic's own parts (a union's branch, a key marker), and whether the error is
+    about a mapping's key."""
+    loc = list(raw)
+    # a step is `str | _StepSpec`: pydantic adds the branch after subtasks.<name>.steps.<i>
+    if len(loc) > 4 and loc[0] == "subtasks" and loc[2] == "steps" and loc[4] in ("str", "_StepSpec"):
+        del loc[4]
+    is_key = bool(loc) and loc[-1] == "[key]"
+    if is_key:
+        loc.pop()
+    return tuple(p for p in loc if not str(p).startswith("function-")), is_key
+
+
 def _validation_error(source: str, exc: ValidationError) -> TaskFileError:
     """One clear message from pydantic's errors: unknown fields (likely typos) first, with the allowed fields."""
     errors = sorted(exc.errors(), key=lambda e: e["type"] != "extra_forbidden")
     err = errors[0]
-    loc = tuple(p for p in err["loc"] if not str(p).startswith(("function-", "str", "_StepSpec")))
-    where = ".".join(str(p) for p in loc) or "(top level)"
+    loc, is_key = _where(tuple(err["loc"]))
+    # as the task's own checks write it: steps[0], precedence[1][0]; a key (even a number) after a dot
+    where = "".join(
+        f"[{p}]" if isinstance(p, int) and not (is_key and i == len(loc) - 1) else f".{brief(p, 60).strip(chr(39))}"
+        for i, p in enumerate(loc)
+    )
+    where = where.removeprefix(".") or "(top level)"
     if err["type"] == "extra_forbidden":
         allowed = ", ".join(_model_at(loc).model_fields)
-        message = f"unknown field {str(loc[-1])!r}; allowed fields: {allowed}"
+        message = f"unknown field {brief(str(loc[-1]), 60)}; allowed fields: {allowed}"
     elif err["type"] == "missing":
         allowed = ", ".join(_model_at(loc).model_fields)
-        message = f"required field {str(loc[-1])!r} is missing; allowed fields: {allowed}"
+        message = f"required field {brief(str(loc[-1]), 60)} is missing; allowed fields: {allowed}"
+    elif is_key:
+        message = f"a name (key) must be a string, got {brief(err.get('input'))}"
+    elif len(loc) == 4 and loc[0] == "subtasks" and loc[2] == "steps":
+        message = f"a step is an action name or {{action: name, needs: robot action}}, got {brief(err.get('input'))}"
+        errors = [e for e in errors if _where(tuple(e["loc"]))[0] != loc]  # both branches of the union: one problem
+        errors.insert(0, err)
+    elif err["type"] == "model_type":
+        fields = ", ".join(_model_at((*loc, "")).model_fields)
+        message = f"expected a mapping of fields ({fields}), got {_given(err.get('input'))}"
+    elif err["type"] == "dict_type":
+        message = f"expected a mapping of names to entries, got {_given(err.get('input'))}"
     else:
-        message = f"{err['msg']} (given: {err.get('input')!r})"
+        message = f"{err['msg']} (given: {_given(err.get('input'))})"
     more = len(errors) - 1
     return TaskFileError(source, where, message + (f" (and {more} more problem{'s' * (more > 1)})" if more else ""))
+
+
+def _given(value: Any) -> str:
+    return f"{brief(value)}, a {type(value).__name__}" if isinstance(value, bool | str) else brief(value)
 
 
 def task_from_dict(data: object, source: str = "<dict>") -> Task:
@@ -134,6 +181,7 @@ def task_from_dict(data: object, source: str = "<dict>") -> Task:
         subtasks=subtasks,
         precedence=tuple(tuple(p) for p in spec.precedence),  # type: ignore[misc]  # length checked in Task
         max_plans=spec.max_plans,
+        max_reference_cells=spec.max_reference_cells,
         source=source,
     )
 

@@ -7,24 +7,57 @@ constraints order some subtasks before others. A *plan* is one order of all subt
 allows; the plan library (:mod:`workmate.task.plans`) generates every one of them.
 
 Every check lives in :meth:`Task.__post_init__`, so a task built in Python is held to the same rules as a task
-file; errors are :class:`~workmate.errors.TaskFileError` naming the source, the field and what is allowed.
+file; errors are :class:`~workmate.errors.TaskFileError` naming the source, the field and what is allowed. The
+checks cost time linear in the task's size (a chain of 10,000 subtasks is checked in a fraction of a second) and
+their messages show a few names of a long list, never all of them.
+
+Limits (each with its reason next to it): names (:data:`MAX_NAME_CHARS`), nominal durations
+(:data:`MIN_DURATION` .. :data:`MAX_DURATION`), the plan count (``max_plans``, default :data:`DEFAULT_MAX_PLANS`,
+at most :data:`MAX_PLANS_LIMIT`) and what the plan library will cost the recognizer (``max_reference_cells``,
+default :data:`DEFAULT_MAX_REFERENCE_CELLS`; see :func:`workmate.task.plans.library_cost`).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Collection, Iterable, Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import TYPE_CHECKING
 
 from workmate.errors import ReferencePositionError, TaskFileError, UnknownActionError
+from workmate.yamlfile import brief, name_list
 
 if TYPE_CHECKING:
     from workmate.task.plans import PlanLibrary
 
 #: Default limit on the number of plans a task may generate (override per task file with ``max_plans``).
 DEFAULT_MAX_PLANS = 100_000
+
+#: Largest ``max_plans`` accepted: the library is enumerated in memory at 480-780 bytes a plan (measured, see
+#: :mod:`workmate.task.plans`), so 10^9 plans would take most of a terabyte; no machine runs past it.
+MAX_PLANS_LIMIT = 10**9
+
+#: Default budget of the plan library's reference, in cells (plans x reference elements; see
+#: :func:`workmate.task.plans.library_cost`): about 200 MB of plan inference and 30-80 ms per frame on one core
+#: (measured: 76-98 bytes and 16-42 ns per cell), i.e. about one frame period of the 30 Hz sensor, for a
+#: recognizer that keeps up with a live camera. The built-in tasks need a few thousand cells; 6 unordered
+#: subtasks of three 4-s actions (720 plans) at 10 Hz half a million; 7 of them (5,040 plans) 4.2 million, over
+#: it (raise ``max_reference_cells`` in the task file to run such a task slower than live).
+DEFAULT_MAX_REFERENCE_CELLS = 2_000_000
+
+#: Largest ``max_reference_cells`` accepted: 10^11 cells would be about 10 TB of plan inference.
+MAX_REFERENCE_CELLS_LIMIT = 10**11
+
+#: Range of an action's nominal duration (s). Shortest: 10 ms, a third of one frame of the 30 Hz sensor (no
+#: camera sees a shorter action; the shortest measured in the card-task recordings lasts 1.19 s). Longest: 10
+#: minutes: an assembly action (fetching, screwing) lasts seconds, a longer one is a subtask to split into
+#: actions, and at the recognizer's 10 Hz one 600-s action alone is a 6,000-element reference.
+MIN_DURATION = 0.01
+MAX_DURATION = 600.0
+
+#: Longest name (task, motion, object, action, subtask): names appear in every message, log, table and plan.
+MAX_NAME_CHARS = 100
 
 #: Robot motions the controllers know how to execute.
 ROBOT_MOTIONS = ("delivering",)
@@ -140,8 +173,42 @@ def _duplicates(names: Iterable[str]) -> list[str]:
     return dup
 
 
+def _known(name: object, names: Collection[str]) -> bool:
+    """Whether ``name`` is one of ``names`` (a name that is no string, even an unhashable one, never is)."""
+    return isinstance(name, str) and name in names
+
+
 def _choices(names: Iterable[str]) -> str:
-    return ", ".join(sorted(names)) or "(none declared)"
+    return name_list(names)
+
+
+def _name_problem(name: object) -> str | None:
+    """Why ``name`` is no valid name (None when it is one): a non-empty string of printable characters."""
+    if not isinstance(name, str):
+        return f"a name is a string, got {brief(name)} ({type(name).__name__})"
+    if not name.strip():
+        return f"a name must not be empty or blank, got {name!r}"
+    if len(name) > MAX_NAME_CHARS:
+        return f"a name has at most {MAX_NAME_CHARS} characters, got {len(name):,} ({brief(name, 60)})"
+    if not name.isprintable():
+        bad = next(c for c in name if not c.isprintable())
+        return f"a name holds printable characters only, got U+{ord(bad):04X} in {brief(name, 60)}"
+    return None
+
+
+def _path_text(cycle: list[str]) -> str:
+    """A cycle ``a -> b -> ... -> a``; a long one as its first and last few subtasks."""
+    if len(cycle) <= 12:
+        return " -> ".join(brief(c, 60).strip("'") for c in cycle)
+    head = " -> ".join(cycle[:5])
+    tail = " -> ".join(cycle[-5:])
+    return f"{head} -> ... -> {tail} ({len(cycle) - 1:,} subtasks)"
+
+
+def _int_problem(value: object, limit: int) -> str | None:
+    if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= limit:
+        return f"must be a positive integer, got {brief(value)}; allowed: 1 to {limit:,}"
+    return None
 
 
 def find_cycle(nodes: Iterable[str], edges: Iterable[tuple[str, str]]) -> list[str] | None:
@@ -179,7 +246,9 @@ class Task:
     """A collaborative task. Build it from a file with :func:`workmate.task.load_task` or directly.
 
     ``precedence`` holds pairs ``(before, after)`` of subtask names. ``max_plans`` bounds the plan library;
-    a task that would generate more plans is rejected with the count it would have.
+    a task that would generate more plans is rejected with the count it would have. ``max_reference_cells``
+    bounds what the library costs the recognizer (plans x reference elements, at the recognizer's default
+    reference; see :func:`workmate.task.plans.library_cost`); past it the task is rejected naming the figures.
     """
 
     name: str
@@ -192,6 +261,7 @@ class Task:
     description: str = ""
     max_plans: int = DEFAULT_MAX_PLANS
     source: str = "<python>"
+    max_reference_cells: int = DEFAULT_MAX_REFERENCE_CELLS
 
     def __post_init__(self) -> None:
         self._validate()
@@ -199,101 +269,139 @@ class Task:
     def _fail(self, fld: str, message: str) -> TaskFileError:
         return TaskFileError(self.source, fld, message)
 
+    def _name(self, fld: str, name: object, key: bool = False) -> None:
+        """Check a name; ``key``: the name is a key under ``fld``, which the field then shows (cut short)."""
+        if isinstance(name, str) and 0 < len(name) <= MAX_NAME_CHARS and name.isprintable() and not name.isspace():
+            return
+        problem = _name_problem(name)
+        if problem is not None:
+            raise self._fail(f"{fld}.{brief(name, 60)}" if key else fld, problem)
+
     def _validate(self) -> None:
         if not self.name:
             raise self._fail("name", "the task needs a non-empty name")
+        self._name("name", self.name)
         for fld, names in (("motions", self.motions), ("objects", self.objects)):
             if not names:
                 raise self._fail(fld, f"the task declares no {fld}; declare at least one")
+            for i, n in enumerate(names):
+                self._name(f"{fld}[{i}]", n)
             dup = _duplicates(names)
             if dup:
-                raise self._fail(fld, f"duplicate names {dup}; each name may appear once")
+                raise self._fail(fld, f"duplicate names {brief(dup)}; each name may appear once")
+        motions, objects = set(self.motions), set(self.objects)
         if not self.actions:
             raise self._fail("actions", "the task declares no human actions; declare at least one")
         if not self.subtasks:
             raise self._fail("subtasks", "the task has no subtasks (an empty task); declare at least one")
         clash = set(self.actions) & set(self.robot_actions)
         if clash:
-            raise self._fail("robot_actions", f"names {sorted(clash)} are used for both a human and a robot action")
+            raise self._fail(
+                "robot_actions", f"names {brief(sorted(clash))} are used for both a human and a robot action"
+            )
         for key, a in self.actions.items():
+            self._name("actions", key, key=True)
             if key != a.name:
-                raise self._fail(f"actions.{key}", f"key {key!r} differs from the action's name {a.name!r}")
-            if a.motion not in self.motions:
+                raise self._fail(f"actions.{key}", f"key {key!r} differs from the action's name {brief(a.name)}")
+            if not _known(a.motion, motions):
                 raise self._fail(
                     f"actions.{key}.motion",
-                    f"unknown motion {a.motion!r}; allowed motions: {_choices(self.motions)}",
+                    f"unknown motion {brief(a.motion)}; allowed motions: {_choices(self.motions)}",
                 )
-            if a.object not in self.objects:
+            if not _known(a.object, objects):
                 raise self._fail(
                     f"actions.{key}.object",
-                    f"unknown object {a.object!r}; allowed objects: {_choices(self.objects)}",
+                    f"unknown object {brief(a.object)}; allowed objects: {_choices(self.objects)}",
                 )
-            if a.duration is not None and not (math.isfinite(a.duration) and a.duration > 0):
-                raise self._fail(f"actions.{key}.duration", f"must be a positive number of seconds, got {a.duration}")
+            if a.duration is not None:
+                d = a.duration
+                if isinstance(d, bool) or not isinstance(d, int | float):
+                    raise self._fail(
+                        f"actions.{key}.duration", f"must be a number of seconds, got {brief(d)} ({type(d).__name__})"
+                    )
+                if not (math.isfinite(d) and MIN_DURATION <= d <= MAX_DURATION):
+                    raise self._fail(
+                        f"actions.{key}.duration",
+                        f"must be a positive number of seconds in [{MIN_DURATION:g}, {MAX_DURATION:g}] s (a "
+                        f"human action lasts seconds; a longer one is a subtask), got {brief(d)}",
+                    )
         pairs = [(a.motion, a.object) for a in self.actions.values()]
         for mo in _duplicates(f"{m}/{o}" for m, o in pairs):
             same = [a.name for a in self.actions.values() if f"{a.motion}/{a.object}" == mo]
-            raise self._fail("actions", f"actions {same} are the same (motion, object) pair {mo}")
+            raise self._fail("actions", f"actions {brief(same)} are the same (motion, object) pair {brief(mo, 120)}")
         for key, r in self.robot_actions.items():
+            self._name("robot_actions", key, key=True)
             if key != r.name:
-                raise self._fail(f"robot_actions.{key}", f"key {key!r} differs from the name {r.name!r}")
-            if r.motion not in ROBOT_MOTIONS:
+                raise self._fail(f"robot_actions.{key}", f"key {key!r} differs from the name {brief(r.name)}")
+            if not _known(r.motion, ROBOT_MOTIONS):
                 raise self._fail(
                     f"robot_actions.{key}.motion",
-                    f"unknown robot motion {r.motion!r}; allowed: {_choices(ROBOT_MOTIONS)}",
+                    f"unknown robot motion {brief(r.motion)}; allowed: {_choices(ROBOT_MOTIONS)}",
                 )
-            if r.object not in self.objects:
+            if not _known(r.object, objects):
                 raise self._fail(
                     f"robot_actions.{key}.object",
-                    f"unknown object {r.object!r}; allowed objects: {_choices(self.objects)}",
+                    f"unknown object {brief(r.object)}; allowed objects: {_choices(self.objects)}",
                 )
+        for s in self.subtasks:
+            self._name("subtasks", s.name)
         dup = _duplicates(s.name for s in self.subtasks)
         if dup:
-            raise self._fail("subtasks", f"duplicate subtask names {dup}; each name may appear once")
+            raise self._fail("subtasks", f"duplicate subtask names {brief(dup)}; each name may appear once")
         used: set[str] = set()
         for s in self.subtasks:
             if not s.steps:
                 raise self._fail(f"subtasks.{s.name}.steps", "a subtask needs at least one step")
             for i, st in enumerate(s.steps):
-                if st.action not in self.actions:
+                if not _known(st.action, self.actions):
                     raise self._fail(
                         f"subtasks.{s.name}.steps[{i}]",
-                        f"unknown action {st.action!r}; allowed actions: {_choices(self.actions)}",
+                        f"unknown action {brief(st.action)}; allowed actions: {_choices(self.actions)}",
                     )
-                if st.needs is not None and st.needs not in self.robot_actions:
+                if st.needs is not None and not _known(st.needs, self.robot_actions):
                     raise self._fail(
                         f"subtasks.{s.name}.steps[{i}].needs",
-                        f"unknown robot action {st.needs!r}; allowed: {_choices(self.robot_actions)}",
+                        f"unknown robot action {brief(st.needs)}; allowed: {_choices(self.robot_actions)}",
                     )
                 used.add(st.action)
         unused = [a for a in self.actions if a not in used]
         if unused:
-            raise self._fail("actions", f"actions {unused} are used in no subtask; use or remove them")
+            raise self._fail("actions", f"actions {brief(unused)} are used in no subtask; use or remove them")
         subtask_names = [s.name for s in self.subtasks]
+        known = set(subtask_names)
         for i, pair in enumerate(self.precedence):
-            if len(pair) != 2:
-                raise self._fail(f"precedence[{i}]", f"expected a pair [before, after], got {list(pair)}")
+            if isinstance(pair, str) or len(pair) != 2:
+                raise self._fail(f"precedence[{i}]", f"expected a pair [before, after], got {brief(list(pair))}")
             for sub in pair:
-                if sub not in subtask_names:
+                if not _known(sub, known):
                     raise self._fail(
-                        f"precedence[{i}]", f"unknown subtask {sub!r}; allowed subtasks: {_choices(subtask_names)}"
+                        f"precedence[{i}]",
+                        f"unknown subtask {brief(sub)}; allowed subtasks: {_choices(subtask_names)}",
                     )
             if pair[0] == pair[1]:
                 raise self._fail(f"precedence[{i}]", f"subtask {pair[0]!r} cannot precede itself")
         cycle = find_cycle(subtask_names, self.precedence)
         if cycle:
-            raise self._fail("precedence", f"the constraints form a cycle: {' -> '.join(cycle)}")
-        if self.max_plans < 1:
-            raise self._fail("max_plans", f"must be a positive integer, got {self.max_plans}")
-        from workmate.task.plans import count_plans
+            raise self._fail("precedence", f"the constraints form a cycle: {_path_text(cycle)}")
+        for fld, value, limit in (
+            ("max_plans", self.max_plans, MAX_PLANS_LIMIT),
+            ("max_reference_cells", self.max_reference_cells, MAX_REFERENCE_CELLS_LIMIT),
+        ):
+            problem = _int_problem(value, limit)
+            if problem is not None:
+                raise self._fail(fld, problem)
+        from workmate.task.plans import admission_rate, budget_error, library_cost, plan_count
 
-        n_plans = count_plans(self)
-        if n_plans > self.max_plans:
+        n_plans = plan_count(self, self.max_plans)
+        if n_plans.value > self.max_plans:
             raise self._fail(
                 "subtasks",
-                f"this task would generate {n_plans:,} plans, more than the limit of {self.max_plans:,}; "
+                f"this task would generate {n_plans.text()} plans, more than the limit of {self.max_plans:,}; "
                 "add precedence constraints or raise max_plans",
             )
+        problem = budget_error(self, library_cost(self, admission_rate(self), n_plans))
+        if problem is not None:
+            raise self._fail("subtasks", problem)
 
     # -- lookups ---------------------------------------------------------------------------------------
     @cached_property

@@ -1,4 +1,4 @@
-"""The plan library: every order of subtasks the precedence allows (all linear extensions).
+"""The plan library: every order of subtasks the precedence allows (all linear extensions), and what it costs.
 
 Nobody lists plans by hand. A task with ``n`` unordered subtasks gives ``n!`` plans, a chain gives one.
 Plans come in lexicographic order of the subtasks' order in the task, so the desktop assembly's plans are the
@@ -7,7 +7,16 @@ paper's Plan 1 ... Plan 6.
 The count is computed before anything is enumerated (so a task that would be too large is rejected cheaply):
 the subtasks split into independent groups (connected components of the precedence graph), whose orders
 interleave freely, so ``count = multinomial(n; sizes) * prod(count(group))``, and each group is counted by
-dynamic programming over its downward-closed sets.
+dynamic programming over its downward-closed sets, one size at a time. Nothing here recurses: a chain of 10,000
+subtasks is counted, enumerated and costed in well under a second.
+
+What a library costs the recognizer (:func:`library_cost`): plan inference keeps, for every plan and every
+element of its reference, a few arrays (the reference itself, two rows of open-end DTW, the local costs), and
+every frame does a few vectorized passes over them; memory and time per frame both grow with
+``cells = plans x reference length``. A task is admitted only while the reference the recognizer will use by
+default (time-expanded at :data:`ADMISSION_REFERENCE_RATE_HZ` when every action has a duration, else one element
+per action) stays within the task's ``max_reference_cells`` (default :data:`DEFAULT_MAX_REFERENCE_CELLS`), and
+:meth:`PlanLibrary.reference` holds any other rate to the same budget.
 """
 
 from __future__ import annotations
@@ -15,39 +24,62 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
-from functools import cache
 from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
 
 from workmate.errors import ConfigError
-from workmate.task.model import Plan, Step, Task
+from workmate.task.model import DEFAULT_MAX_REFERENCE_CELLS, Plan, Step, Task
 
 IntArray = npt.NDArray[np.int64]
 
+#: The reference rate a task is admitted at: the recognizer's default (``recognition.recognizer.
+#: DEFAULT_REFERENCE_RATE_HZ``, which a test checks is the same; it is not imported, to keep torch out of here).
+ADMISSION_REFERENCE_RATE_HZ = 10.0
 
-def _predecessor_masks(task: Task) -> list[int]:
-    """For each subtask i, a bitmask of the subtasks that must come before it (transitively closed)."""
+#: Highest reference rate (Hz) a time-expanded reference takes: above any pose sensor's frame rate (Kinect V2:
+#: 30 Hz), so a finer reference only repeats elements the query cannot tell apart.
+MAX_REFERENCE_RATE_HZ = 1000.0
+
+#: Cost model of plan inference (``recognition.plan_inference``), measured on this project's 2-core Intel Xeon
+#: (tracemalloc peak and wall time over 20-30 frames; ``n`` unordered subtasks of 1-3 actions, 10 Hz reference):
+#:
+#: =========================  ==========  ===========  ==============  ================  ==============
+#: library                    cells       peak (MiB)   B per cell      ms per frame      ns per cell
+#:                                        arg-max/exp  arg-max/exp     arg-max/expected  arg-max/exp
+#: =========================  ==========  ===========  ==============  ================  ==============
+#: 6 x 3 actions, 720 plans   518,400     38 / 49      76.3 / 98.3     3.6 / 12.9        6.9 / 24.9
+#: 7 x 3 actions, 5,040       4,233,600   308 / 396    75.2 / 97.2     69 / 135          16.3 / 31.8
+#: 8 x 1 action, 40,320       3,225,600   252 / 320    76.0 / 98.0     51 / 133          15.9 / 41.2
+#: 8 x 2 actions, 40,320      12,902,400  952 / -      75.3 / -        217 / -           16.8 / -
+#: =========================  ==========  ===========  ==============  ================  ==============
+#:
+#: (arg-max: the local cost of the most likely object, the paper's; expected: the cost expected under the object
+#: posterior, the closed loop's.) 64 bytes per cell are held for the whole run (the reference's motion, object
+#: and step, the padding mask, two DTW rows, two work rows: eight 8-byte numbers), the rest is one frame's
+#: temporaries; the library's plans take 480-780 bytes each; the recognizer caches local-cost rows while they fit
+#: 64 MB (``plan_inference.COST_CACHE_BYTES``). The estimate takes the expected-cost figures, the larger.
+BYTES_PER_CELL = 100
+BYTES_PER_PLAN = 800
+SECONDS_PER_CELL = 42e-9
+COST_CACHE_BYTES = 64 * 2**20
+
+
+def _graph(task: Task) -> tuple[list[list[int]], list[list[int]]]:
+    """Direct successors and predecessors of every subtask (by index), each edge once."""
     index = {s.name: i for i, s in enumerate(task.subtasks)}
     n = len(index)
-    pred = [0] * n
-    for a, b in task.precedence:
-        pred[index[b]] |= 1 << index[a]
-    changed = True
-    while changed:  # transitive closure; n is small and the loop ends in at most n passes
-        changed = False
-        for i in range(n):
-            closure = pred[i]
-            for j in range(n):
-                if pred[i] >> j & 1:
-                    closure |= pred[j]
-            if closure != pred[i]:
-                pred[i], changed = closure, True
-    return pred
+    succ: list[list[int]] = [[] for _ in range(n)]
+    pred: list[list[int]] = [[] for _ in range(n)]
+    for a, b in dict.fromkeys(task.precedence):
+        succ[index[a]].append(index[b])
+        pred[index[b]].append(index[a])
+    return succ, pred
 
 
-def _components(n: int, pred: list[int]) -> list[list[int]]:
+def _components(n: int, succ: list[list[int]]) -> list[list[int]]:
+    """The subtasks in groups that no precedence connects (union-find over the direct edges)."""
     parent = list(range(n))
 
     def find(x: int) -> int:
@@ -57,58 +89,216 @@ def _components(n: int, pred: list[int]) -> list[list[int]]:
         return x
 
     for i in range(n):
-        for j in range(n):
-            if pred[i] >> j & 1:
-                parent[find(i)] = find(j)
+        for j in succ[i]:
+            parent[find(i)] = find(j)
     groups: dict[int, list[int]] = {}
     for i in range(n):
         groups.setdefault(find(i), []).append(i)
     return list(groups.values())
 
 
-def _count_component(members: list[int], pred: list[int]) -> int:
-    full = 0
-    for i in members:
-        full |= 1 << i
+def _count_component(
+    members: list[int], succ: list[list[int]], pred: list[list[int]], limit: int | None
+) -> tuple[int, bool]:
+    """Linear extensions of one group: counts of the paths to every downward-closed set, one size at a time.
 
-    @cache
-    def count(done: int) -> int:
-        if done == full:
-            return 1
-        return sum(count(done | 1 << i) for i in members if not done >> i & 1 and pred[i] & ~done == 0)
+    Every path of ``L`` choices is the first ``L`` subtasks of at least one plan, so once the paths of one size
+    outnumber ``limit`` so do the plans: counting stops there and returns ``(paths, False)``.
+    """
+    start = tuple(i for i in members if not pred[i])
+    level: dict[int, list[object]] = {0: [1, start]}  # done mask -> [paths to it, available subtasks]
+    for _ in range(len(members)):
+        nxt: dict[int, list[object]] = {}
+        total = 0
+        for done, (paths, avail) in level.items():
+            assert isinstance(paths, int) and isinstance(avail, tuple)
+            for i in avail:
+                after = done | 1 << i
+                entry = nxt.get(after)
+                if entry is None:
+                    new = [s for s in succ[i] if all(after >> p & 1 for p in pred[s])]
+                    nxt[after] = [paths, tuple(sorted([a for a in avail if a != i] + new))]
+                else:
+                    entry[0] = int(entry[0]) + paths  # type: ignore[call-overload]
+                total += paths
+        if limit is not None and total > limit:
+            return total, False
+        level = nxt
+    return sum(int(v[0]) for v in level.values()), True  # type: ignore[call-overload]
 
-    return count(0)
+
+class PlanCount(NamedTuple):
+    """The number of plans, or (``exact`` False) a number known to be below it that is already past a limit."""
+
+    value: int
+    exact: bool
+
+    def text(self) -> str:
+        """``5,040``; ``at least 150,000`` when not exact; a count past 10^30 as a power of ten."""
+        if self.value >= 10**30:
+            if not self.exact:
+                return "more than 10^30"
+            return f"about 10^{len(str(self.value)) - 1:,}" if self.value.bit_length() < 12000 else "over 10^3,600"
+        return f"{self.value:,}" if self.exact else f"at least {self.value:,}"
+
+
+def plan_count(task: Task, limit: int | None = None) -> PlanCount:
+    """The number of plans, computed without enumerating them; with ``limit``, counting stops past it.
+
+    Past the limit the count is exact when it is cheap (independent groups interleave by a multinomial), and
+    otherwise a lower bound above the limit (``exact=False``): a group that admits that many orders is never
+    counted to the end.
+    """
+    n = len(task.subtasks)
+    succ, pred = _graph(task)
+    comps = _components(n, succ)
+    if limit is not None:
+        # log of the interleavings alone: past 10^30 the task is refused without big-number arithmetic
+        log10 = (math.lgamma(n + 1) - sum(math.lgamma(len(c) + 1) for c in comps)) / math.log(10)
+        if log10 > 30 and log10 > math.log10(limit) + 1:
+            return PlanCount(max(limit + 1, 10**30), False)
+    total = math.factorial(n)
+    for comp in comps:
+        total //= math.factorial(len(comp))
+    for comp in comps:
+        if len(comp) > 1:
+            if limit is not None and total > limit:
+                return PlanCount(total, False)  # the remaining groups only multiply it
+            count, exact = _count_component(comp, succ, pred, None if limit is None else limit // total)
+            if not exact:
+                return PlanCount(max(count * total, (limit or 0) + 1), False)
+            total *= count
+    return PlanCount(total, True)
 
 
 def count_plans(task: Task) -> int:
     """The number of plans (linear extensions of the precedence), computed without enumerating them."""
-    n = len(task.subtasks)
-    pred = _predecessor_masks(task)
-    total = math.factorial(n)
-    for comp in _components(n, pred):
-        total //= math.factorial(len(comp))
-        if len(comp) > 1:
-            total *= _count_component(comp, pred)
-    return total
+    return plan_count(task).value
 
 
 def iter_plan_orders(task: Task) -> Iterator[tuple[int, ...]]:
-    """Subtask index orders the precedence allows, in lexicographic order."""
+    """Subtask index orders the precedence allows, in lexicographic order (depth first, without recursion)."""
     n = len(task.subtasks)
-    pred = _predecessor_masks(task)
+    succ, pred = _graph(task)
+    waiting = [len(p) for p in pred]  # predecessors not yet placed
     order: list[int] = []
-
-    def extend(done: int) -> Iterator[tuple[int, ...]]:
+    # one frame per placed position: the subtasks available there (sorted) and how many were tried
+    stack: list[list[object]] = [[tuple(i for i in range(n) if not pred[i]), 0]]
+    while stack:
+        frame = stack[-1]
+        avail, tried = frame
+        assert isinstance(avail, tuple) and isinstance(tried, int)
+        if tried:  # take back the previous choice at this position
+            for s in succ[order.pop()]:
+                waiting[s] += 1
+        if tried == len(avail):
+            stack.pop()
+            continue
+        frame[1] = tried + 1
+        i = avail[tried]
+        order.append(i)
+        new = []
+        for s in succ[i]:
+            waiting[s] -= 1
+            if not waiting[s]:
+                new.append(s)
         if len(order) == n:
             yield tuple(order)
-            return
-        for i in range(n):
-            if not done >> i & 1 and pred[i] & ~done == 0:
-                order.append(i)
-                yield from extend(done | 1 << i)
-                order.pop()
+            continue
+        stack.append([tuple(sorted(avail[:tried] + avail[tried + 1 :] + tuple(new))), 0])
 
-    yield from extend(0)
+
+def reference_length(task: Task, rate_hz: float | None) -> int:
+    """Elements of every plan's reference (all plans have the same): one per step, or time-expanded at a rate.
+
+    Time-expanded: each step repeated ``max(1, round(duration * rate_hz))`` times (see :meth:`PlanLibrary.
+    reference`); raises :class:`ConfigError` when an action has no duration or the rate is out of range.
+    """
+    per_action = _expansion(task, rate_hz)
+    return sum(per_action[st.action] if per_action else 1 for s in task.subtasks for st in s.steps)
+
+
+def _expansion(task: Task, rate_hz: float | None) -> dict[str, int] | None:
+    if rate_hz is None:
+        return None
+    if isinstance(rate_hz, bool) or not (math.isfinite(rate_hz) and 0 < rate_hz <= MAX_REFERENCE_RATE_HZ):
+        raise ConfigError(
+            f"reference rate must be a positive number of Hz up to {MAX_REFERENCE_RATE_HZ:g}, got {rate_hz!r}"
+        )
+    missing = [a.name for a in task.actions.values() if a.duration is None]
+    if missing:
+        raise ConfigError(
+            f"a time-expanded reference needs a nominal duration for every action of task "
+            f"{task.name!r}; actions {missing[:20]}{' ...' if len(missing) > 20 else ''} have none "
+            "(set `duration` in the task file)"
+        )
+    return {a.name: max(1, round(float(a.duration or 0) * rate_hz)) for a in task.actions.values()}
+
+
+class LibraryCost(NamedTuple):
+    """What plan inference over a task's library costs, estimated before anything is built (see the module's
+    cost table): ``plans`` x ``reference_length`` = ``cells``; ``bytes`` the estimated peak memory (bytes) and
+    ``seconds_per_frame`` the estimated time of one frame (s, on the measured CPU)."""
+
+    plans: PlanCount
+    rate_hz: float | None
+    reference_length: int
+    cells: int
+    bytes: int
+    seconds_per_frame: float
+
+    def text(self) -> str:
+        """The figures for a message: plans x length = cells, memory, time per frame."""
+        ref = "one element per action" if self.rate_hz is None else f"time-expanded at {self.rate_hz:g} Hz"
+        return (
+            f"{self.plans.text()} plans x {self.reference_length:,} reference elements ({ref}) = "
+            f"{_si(self.cells)} cells, about {_si(self.bytes, 'B')} and {_duration(self.seconds_per_frame)} per frame"
+        )
+
+
+def _si(x: float, unit: str = "") -> str:
+    for factor, prefix in ((1e12, "T"), (1e9, "G"), (1e6, "M"), (1e3, "k")):
+        if x >= factor:
+            return f"{x / factor:.3g} {prefix}{unit}"
+    return f"{x:.3g} {unit}" if unit else f"{int(x):,}"
+
+
+def _duration(s: float) -> str:
+    ms = 1e3 * s
+    return f"{ms:.2g} ms" if ms < 10 else f"{ms:.0f} ms" if ms < 1000 else f"{s:.3g} s"
+
+
+def library_cost(task: Task, reference_rate_hz: float | None, plans: PlanCount | None = None) -> LibraryCost:
+    """The estimated memory and time per frame of plan inference with a reference rate (None: one element per
+    action), from the task alone (the plans are counted, not enumerated; ``plans`` reuses a count)."""
+    count = plans if plans is not None else plan_count(task)
+    length = reference_length(task, reference_rate_hz)
+    cells = count.value * length
+    n_pairs = len(task.motions) * len(task.objects)
+    cache = n_pairs * cells * 8 if n_pairs * cells * 8 <= COST_CACHE_BYTES else 0
+    total = cells * BYTES_PER_CELL + count.value * BYTES_PER_PLAN + cache
+    return LibraryCost(count, reference_rate_hz, length, cells, total, cells * SECONDS_PER_CELL)
+
+
+def admission_rate(task: Task) -> float | None:
+    """The reference rate a task is admitted at: the recognizer's default when every action has a duration
+    (the recognizer's default reference), else None (one element per action, the only reference it has)."""
+    if all(a.duration is not None for a in task.actions.values()):
+        return ADMISSION_REFERENCE_RATE_HZ
+    return None
+
+
+def budget_error(task: Task, cost: LibraryCost) -> str | None:
+    """The refusal of a library past the task's ``max_reference_cells``, naming the figures; None within it."""
+    if cost.cells <= task.max_reference_cells:
+        return None
+    default = task.max_reference_cells == DEFAULT_MAX_REFERENCE_CELLS
+    return (
+        f"the plan library would need {cost.text()}, past the budget of {task.max_reference_cells:,} cells"
+        f"{' (the default)' if default else ''}; add precedence constraints"
+        f"{', shorten the actions (duration)' if cost.rate_hz is not None else ''} or raise max_reference_cells in "
+        "the task file"
+    )
 
 
 class Reference(NamedTuple):
@@ -162,18 +352,13 @@ class PlanLibrary:
         each action repeated ``max(1, round(duration * rate_hz))`` times from its nominal ``duration``, so that
         skipping an action in the alignment costs in proportion to how long it lasts instead of one frame.
         """
-        if rate_hz is None:
+        per_action = _expansion(self.task, rate_hz)
+        message = budget_error(self.task, library_cost(self.task, rate_hz, PlanCount(len(self.plans), True)))
+        if message is not None:
+            raise ConfigError(f"task {self.task.name!r} ({self.task.source}): {message}")
+        if per_action is None:
             counts = [np.ones(len(p.steps), dtype=np.int64) for p in self.plans]
         else:
-            if not (np.isfinite(rate_hz) and rate_hz > 0):
-                raise ConfigError(f"reference rate must be a positive number of Hz, got {rate_hz}")
-            missing = [a.name for a in self.task.actions.values() if a.duration is None]
-            if missing:
-                raise ConfigError(
-                    f"a time-expanded reference needs a nominal duration for every action of task "
-                    f"{self.task.name!r}; actions {missing} have none (set `duration` in the task file)"
-                )
-            per_action = {a.name: max(1, round(float(a.duration or 0) * rate_hz)) for a in self.task.actions.values()}
             counts = [np.array([per_action[st.action] for st in p.steps], dtype=np.int64) for p in self.plans]
         lengths = np.array([c.sum() for c in counts], dtype=np.int64)
         shape = (len(self.plans), int(lengths.max()))

@@ -1,0 +1,23 @@
+# expect: expands
+a: &a [x, x, x, x, x, x, x, x, x, x]
+b: &b [*a, *a, *a, *a, *a, *a, *a, *a, *a, *a]
+c: &c [*b, *b, *b, *b, *b, *b, *b, *b, *b, *b]
+d: &d [*c, *c, *c, *c, *c, *c, *c, *c, *c, *c]
+e: &e [*d, *d, *d, *d, *d, *d, *d, *d, *d, *d]
+name: mini
+description: [*e, *e, *e]
+motions: [fetching, screwing]
+objects: [part, lid, tool]
+actions:
+  fetch_part: {motion: fetching, object: part, duration: 2.0}
+  screw_part: {motion: screwing, object: part, duration: 5.0}
+  fetch_lid: {motion: fetching, object: lid, duration: 2.0}
+robot_actions:
+  deliver_tool: {motion: delivering, object: tool}
+subtasks:
+  mount_part:
+    steps: [fetch_part, {action: screw_part, needs: deliver_tool}]
+  place_lid:
+    steps: [fetch_lid]
+precedence:
+  - [mount_part, place_lid]

@@ -1,0 +1,12 @@
+# expect: subtasks; no subtasks
+name: mini
+description: a small valid task
+motions: [fetching, screwing]
+objects: [part, lid, tool]
+actions:
+  fetch_part: {motion: fetching, object: part, duration: 2.0}
+  screw_part: {motion: screwing, object: part, duration: 5.0}
+  fetch_lid: {motion: fetching, object: lid, duration: 2.0}
+robot_actions:
+  deliver_tool: {motion: delivering, object: tool}
+subtasks: {}

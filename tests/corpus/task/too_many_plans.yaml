@@ -1,0 +1,23 @@
+# expect: max_plans; 40,320 plans; limit of 1,000
+name: unordered_8
+motions: [fetching]
+objects: [p0, p1, p2, p3, p4, p5, p6, p7]
+actions:
+  fetching_0: {motion: fetching, object: p0}
+  fetching_1: {motion: fetching, object: p1}
+  fetching_2: {motion: fetching, object: p2}
+  fetching_3: {motion: fetching, object: p3}
+  fetching_4: {motion: fetching, object: p4}
+  fetching_5: {motion: fetching, object: p5}
+  fetching_6: {motion: fetching, object: p6}
+  fetching_7: {motion: fetching, object: p7}
+subtasks:
+  s0: {steps: [fetching_0]}
+  s1: {steps: [fetching_1]}
+  s2: {steps: [fetching_2]}
+  s3: {steps: [fetching_3]}
+  s4: {steps: [fetching_4]}
+  s5: {steps: [fetching_5]}
+  s6: {steps: [fetching_6]}
+  s7: {steps: [fetching_7]}
+max_plans: 1000
