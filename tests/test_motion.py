@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import io
 import json
 import warnings
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -375,6 +377,16 @@ def with_meta(change: dict[str, Any]) -> dict[str, Any]:
     return arrays
 
 
+def rewrite_member(path: Path, name: str, data: bytes, compress: int = zipfile.ZIP_STORED) -> None:
+    """Replace one member of an .npz (a forged or hostile one)."""
+    with zipfile.ZipFile(path) as z:
+        members = {n: z.read(n) for n in z.namelist() if n != name}
+    with zipfile.ZipFile(path, "w") as z:
+        for n, d in members.items():
+            z.writestr(n, d)
+        z.writestr(name, data, compress_type=compress)
+
+
 def malformed_cases() -> list[tuple[str, Any, str]]:
     """(id, writer(path), fragment of the message)."""
     base = model_arrays(random_model(0, d=3, H=4, M=2))
@@ -407,6 +419,20 @@ def malformed_cases() -> list[tuple[str, Any, str]]:
         content[i] ^= 0xFF
         path.write_bytes(bytes(content))
 
+    def forged(path: Path) -> None:
+        """W_hh's header declares 10^12 float64 (8 TB); the member holds 16 bytes."""
+        write_npz(path, base)
+        header = io.BytesIO()
+        np.lib.format.write_array_header_1_0(header, {"descr": "<f8", "fortran_order": False, "shape": (10**12,)})
+        rewrite_member(path, "W_hh.npy", header.getvalue() + bytes(16))
+
+    def bomb(path: Path) -> None:
+        """W_hh: 8 MB of zeros that deflate to 8 KB (1,000:1)."""
+        write_npz(path, base)
+        buf = io.BytesIO()
+        np.save(buf, np.zeros(10**6))
+        rewrite_member(path, "W_hh.npy", buf.getvalue(), zipfile.ZIP_DEFLATED)
+
     return [
         ("text file", raw(b"hello, this is not a model\n"), "not an .npz archive"),
         ("empty file", raw(b""), "not an .npz archive"),
@@ -433,6 +459,9 @@ def malformed_cases() -> list[tuple[str, Any, str]]:
         ("too few motions", meta(motions=["a"]), "W_head: shape (2, 4) given, (1, 4) expected"),
         ("info not a dict", meta(info=[1]), "'info' is [1]"),
         ("info value", meta(info={"a": {"b": 1}}), "info: entry 'a'"),
+        ("version true", meta(version=True), "version True given"),
+        ("forged shape", forged, "key 'W_hh': the header declares shape (1000000000000,) of float64"),
+        ("zip bomb", bomb, "that expands to 8,000,128 bytes (7.6 MiB)"),
     ]
 
 

@@ -37,6 +37,7 @@ from workmate.perception import (
     load_recording,
     save_recording,
 )
+from workmate.perception.files import MAX_COORDINATE_M, LoadRepairs, read_npz
 from workmate.task import load_task
 
 ARM = ARM_JOINTS  # shoulder, elbow, wrist, hand (right)
@@ -553,7 +554,7 @@ def _npz(path: Path, **arrays: Any) -> Path:
     return path
 
 
-GOOD: dict[str, Any] = {"t": np.arange(2.0), "joints": np.array(["a", "b"]), "xyz": np.zeros((2, 2, 3))}
+GOOD: dict[str, Any] = {"t": np.arange(2.0), "joints": np.array(["a", "b"]), "xyz": np.full((2, 2, 3), 0.5)}
 
 
 @pytest.mark.parametrize(
@@ -584,21 +585,21 @@ def test_npz_never_unpickles(tmp_path: Path) -> None:
     path = tmp_path / "pickled.npz"
     with path.open("wb") as f:
         np.savez(f, **GOOD, motion=np.array([{"evil": 1}, None], dtype=object))
-    with pytest.raises(FrameError, match="no pickles"):
+    with pytest.raises(FrameError, match="key 'motion': dtype object .* not readable without pickle"):
         load_recording(path)
     junk = tmp_path / "junk.npz"
     junk.write_bytes(b"this is not a zip archive")
-    with pytest.raises(FrameError, match="cannot read as .npz"):
+    with pytest.raises(FrameError, match="not an .npz archive"):
         load_recording(junk)
     single = tmp_path / "single.npz"
     with single.open("wb") as f:
         np.save(f, np.zeros(3))
-    with pytest.raises(FrameError, match="single array"):
+    with pytest.raises(FrameError, match="a single .npy array"):
         load_recording(single)
 
 
 def test_npz_valid_defaults_to_finite(tmp_path: Path) -> None:
-    xyz = np.zeros((2, 2, 3))
+    xyz = np.full((2, 2, 3), 0.5)
     xyz[1, 0, 2] = np.nan
     rec = load_recording(_npz(tmp_path / "r.npz", **{**GOOD, "xyz": xyz}))
     np.testing.assert_array_equal(rec.valid, [[True, True], [False, True]])
@@ -630,6 +631,154 @@ def test_recording_rejects_bad_fields(kwargs: dict[str, Any], words: str) -> Non
     base: dict[str, Any] = {"t": np.zeros(1), "joints": ("a",), "xyz": np.zeros((1, 1, 3)), "valid": [[True]]}
     with pytest.raises(FrameError, match=words):
         Recording(**{**base, **kwargs, "source": "mine"})
+
+
+def test_csv_with_a_byte_order_mark_loads_as_without(tmp_path: Path) -> None:
+    """Spreadsheet exports start with U+FEFF; it was read as part of the first column ("missing column(s) ['t']")."""
+    plain, bom = tmp_path / "plain.csv", tmp_path / "bom.csv"
+    save_recording(_recording(), plain)
+    bom.write_bytes(b"\xef\xbb\xbf" + plain.read_bytes())
+    _assert_same(load_recording(plain), load_recording(bom))
+
+
+@pytest.mark.parametrize("ext", [".npz", ".csv"])
+def test_positions_no_tracker_measures_are_invalid_and_counted(tmp_path: Path, ext: str) -> None:
+    """(0, 0, 0) (OpenPose's "not seen") and a coordinate beyond MAX_COORDINATE_M become invalid NaN, counted; a
+    position with only some coordinates zero, or just inside the bound, is a measurement."""
+    xyz = np.full((4, 3, 3), 0.5)
+    xyz[0, 0] = 0.0  # not seen
+    xyz[1, 1] = (0.0, 0.0, 0.7)  # a real position on two axes of the frame
+    xyz[2, 2] = (1e300, 0.5, 0.5)  # a glitch
+    xyz[3, 0] = (0.5, -(MAX_COORDINATE_M + 1), 0.5)
+    xyz[3, 1] = (MAX_COORDINATE_M, 0.5, 0.5)  # on the bound: kept
+    rec = Recording(np.arange(4.0), ("wrist_right", "elbow_right", "hand_tip_right"), xyz, np.ones((4, 3), bool))
+    path = tmp_path / f"r{ext}"
+    save_recording(rec, path)
+    back = load_recording(path)
+    bad = np.zeros((4, 3), bool)
+    bad[0, 0] = bad[2, 2] = bad[3, 0] = True
+    np.testing.assert_array_equal(back.valid, ~bad)
+    assert np.isnan(back.xyz[bad]).all() and np.array_equal(back.xyz[~bad], xyz[~bad])
+    assert back.repairs == LoadRepairs(zero_joints=1, out_of_range=2)
+    assert (
+        "(0, 0, 0) made invalid 1" in back.repairs.summary() and f"+-{MAX_COORDINATE_M:g} m 2" in back.repairs.summary()
+    )
+    assert rec.repairs is None  # built in Python, not loaded
+
+
+def test_joints_already_invalid_are_not_counted_as_repairs(tmp_path: Path) -> None:
+    xyz = np.zeros((2, 1, 3))
+    rec = load_recording(_npz(tmp_path / "r.npz", t=np.arange(2.0), joints=np.array(["a"]), xyz=xyz,
+                              valid=np.array([[False], [True]])))  # fmt: skip
+    assert not rec.valid.any() and rec.repairs == LoadRepairs(zero_joints=1)
+
+
+@pytest.mark.parametrize("ext", [".npz", ".csv"])
+def test_a_recording_mostly_beyond_the_bound_is_refused(tmp_path: Path, ext: str) -> None:
+    """Millimetres (or another frame) are not a glitch: most finite positions beyond the bound refuse the file."""
+    xyz = np.full((3, 2, 3), 0.5)
+    xyz[:2] *= 1000.0  # 4 of 6 positions in mm
+    path = tmp_path / f"mm{ext}"
+    save_recording(Recording(np.arange(3.0), ("a", "b"), xyz, np.ones((3, 2), bool)), path)
+    with pytest.raises(FrameError, match=r"xyz: 4 of the 6 finite joint positions .* beyond \+-100 m .*millimetres"):
+        load_recording(path)
+    xyz[1] = 0.5  # 2 of 6: glitches
+    save_recording(Recording(np.arange(3.0), ("a", "b"), xyz, np.ones((3, 2), bool)), path)
+    assert load_recording(path).repairs == LoadRepairs(out_of_range=2)
+
+
+def test_object_positions_beyond_the_bound_are_not_observed(tmp_path: Path) -> None:
+    oxyz = np.array([[[0.1, 0.2, 0.9], [1e9, 0.0, 0.0]], [[0.1, 0.2, 0.9], [0.3, 0.4, 1.0]]])
+    path = _npz(tmp_path / "r.npz", **GOOD, object_names=np.array(["fan", "tape"]), object_xyz=oxyz)
+    rec = load_recording(path)
+    assert rec.objects_at(0) is not None and set(rec.objects_at(0)) == {"fan"}
+    assert rec.repairs is not None and rec.repairs.objects_out_of_range == 1
+
+
+def test_caps_are_checked_and_named(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Each cap (lowered here to keep the files small) refuses the file with its name, before the data is read."""
+    import workmate.perception.files as files
+
+    monkeypatch.setattr(files, "MAX_FRAMES", 3)
+    monkeypatch.setattr(files, "MAX_JOINTS", 2)
+    monkeypatch.setattr(files, "MAX_POSITIONS", 5)
+    monkeypatch.setattr(files, "MAX_CSV_BYTES", 400)
+    rows = "".join(f"{k},a,1,1,1\n" for k in range(4))
+    cases = {
+        "t,joint,x,y,z\n" + rows: r"line 5: frame 4; a recording may hold at most 3 frames \(MAX_FRAMES\)",
+        "t,joint,x,y,z\n0,a,1,1,1\n0,b,1,1,1\n0,c,1,1,1\n": r"line 4: joint 'c' is joint 3; .* 2 joints \(MAX_JOINTS",
+        "t,joint,x,y,z\n0,a,1,1,1\n1,a,1,1,1\n2,b,1,1,1\n": r"3 frames x 2 joints = 6 positions; at most 5 allowed",
+        "t,joint,x,y,z\n" + "0,a,1,1,1\n" * 50: r"the file is 514 bytes; a .csv recording may be at most 400 bytes",
+    }
+    for text, words in cases.items():
+        path = tmp_path / "capped.csv"
+        path.write_text(text)
+        with pytest.raises(FrameError, match=words):
+            load_recording(path)
+    npz_cases = {
+        "frames": ({**GOOD, "t": np.arange(4.0), "xyz": np.ones((4, 2, 3))}, r"1 <= T <= 3 frames \(MAX_FRAMES\)"),
+        "joints": ({**GOOD, "joints": np.array(list("abc"))}, r"joints: 3 names given; 1 to 2 allowed \(MAX_JOINTS\)"),
+        "positions": ({**GOOD, "t": np.arange(3.0)}, r"3 frames x 2 joints = 6 positions; .*\(MAX_POSITIONS\)"),
+    }
+    for name, (content, words) in npz_cases.items():
+        with pytest.raises(FrameError, match=words):
+            load_recording(_npz(tmp_path / f"{name}.npz", **content))
+
+
+def test_names_are_printable_and_bounded(tmp_path: Path) -> None:
+    bad_csv = {
+        "t,joint,x,y,z\n0,wrist\x00right,1,1,1\n": r"line 2: joint 'wrist\\x00right' holds a control character",
+        "t,joint,x,y,z,object\n0,a,1,1,1,\x1b[2Jcard\n": r"line 2: object '\\x1b\[2Jcard' holds a control character",
+        "t,joint,x,y,z\n0,"
+        + "j" * 257
+        + ",1,1,1\n": r"joint of 257 characters; at most 256 allowed \(MAX_NAME_CHARS\)",
+        "t,joint,x,y,z\n0,a," + "1" * 140_000 + ",1,1\n": r"malformed CSV: field larger than field limit",
+    }
+    for text, words in bad_csv.items():
+        path = tmp_path / "names.csv"
+        path.write_text(text)
+        with pytest.raises(FrameError, match=words):
+            load_recording(path)
+    with pytest.raises(FrameError, match=r"key 'joints': 'a\\nb' holds a control character"):
+        load_recording(_npz(tmp_path / "j.npz", **{**GOOD, "joints": np.array(["a\nb", "c"])}))
+    with pytest.raises(FrameError, match=r"key 'motion': dtype <U300 .* at most 256 allowed \(MAX_NAME_CHARS\)"):
+        load_recording(_npz(tmp_path / "m.npz", **GOOD, motion=np.array(["x" * 300, "y"])))
+
+
+def test_npz_archives_are_checked_before_reading(tmp_path: Path) -> None:
+    """A forged 10^12-element header, a member the directory says is 3 GB: refused from headers and ZipInfo."""
+    import io
+    import tracemalloc
+    import zipfile
+
+    header = io.BytesIO()
+    np.lib.format.write_array_header_1_0(header, {"descr": "<f8", "fortran_order": False, "shape": (10**12,)})
+    forged = tmp_path / "forged.npz"
+    with zipfile.ZipFile(forged, "w") as z:
+        z.writestr("t.npy", header.getvalue() + bytes(16))
+    tracemalloc.start()
+    with pytest.raises(FrameError, match=r"key 't': the header declares shape \(1000000000000,\) .* \(7.3 TiB\)"):
+        load_recording(forged)
+    assert tracemalloc.get_traced_memory()[1] < 5 * 2**20
+    tracemalloc.stop()
+    bomb = tmp_path / "bomb.npz"
+    save_recording(_recording(), bomb)
+    data = bytearray(bomb.read_bytes())
+    for sig, offset in ((b"PK\x03\x04", 22), (b"PK\x01\x02", 24)):  # the declared size of every member: 3 GB
+        i = data.find(sig)
+        while i >= 0:
+            data[i + offset : i + offset + 4] = (3_000_000_000).to_bytes(4, "little")
+            i = data.find(sig, i + 4)
+    bomb.write_bytes(bytes(data))
+    with pytest.raises(FrameError, match=r"3,000,000,000 bytes \(2.8 GiB\) uncompressed; a recording member may be"):
+        load_recording(bomb)
+
+
+def test_the_card_task_file_goes_through_the_checked_reader(tmp_path: Path) -> None:
+    path = _fake_card_file(tmp_path)
+    raw = read_npz(path)
+    with np.load(path, allow_pickle=False) as z:
+        assert raw.keys() == set(z.files) and all(np.array_equal(raw[k], z[k]) for k in z.files)
 
 
 # ------------------------------------------------------------------------------------------------ card task

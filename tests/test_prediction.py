@@ -3,8 +3,10 @@
 
 from __future__ import annotations
 
+import io
 import json
 import math
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -368,6 +370,19 @@ def _rewrite(src: Path, dst: Path, **changes: Any) -> Path:
     return dst
 
 
+def _forged_member(src: Path, dst: Path, name: str) -> Path:
+    """``src`` with member ``name`` replaced by a header declaring 10^12 float64 (8 TB) and 16 bytes of data."""
+    header = io.BytesIO()
+    np.lib.format.write_array_header_1_0(header, {"descr": "<f8", "fortran_order": False, "shape": (10**12,)})
+    with zipfile.ZipFile(src) as z:
+        members = {n: z.read(n) for n in z.namelist()}
+    members[name] = header.getvalue() + bytes(16)
+    with zipfile.ZipFile(dst, "w") as z:
+        for n, d in members.items():
+            z.writestr(n, d)
+    return dst
+
+
 def test_malformed_files_raise_clear_errors(model: TrajectoryModel, tmp_path: Path) -> None:
     good = tmp_path / "good.npz"
     save_trajectory_model(model, good)
@@ -376,6 +391,7 @@ def test_malformed_files_raise_clear_errors(model: TrajectoryModel, tmp_path: Pa
     (tmp_path / "text.npz").write_text("hello")
     (tmp_path / "trunc.npz").write_bytes(good.read_bytes()[:200])
     np.save(tmp_path / "single.npy", np.zeros(3))
+    huge_history = {**meta["spec"], "history": 10**9}  # the weights disagree; nothing that size is allocated
     cases: dict[str, tuple[Path, str]] = {
         "missing": (tmp_path / "nope.npz", "no such file"),
         "text": (tmp_path / "text.npz", "not an .npz"),
@@ -407,6 +423,15 @@ def test_malformed_files_raise_clear_errors(model: TrajectoryModel, tmp_path: Pa
             ),
             "reference",
         ),
+        "n_layers bool": (
+            _rewrite(good, tmp_path / "m.npz", metadata=np.array(json.dumps({**meta, "n_layers": True}))),
+            "'n_layers' is True",
+        ),
+        "history 10^9": (
+            _rewrite(good, tmp_path / "n.npz", metadata=np.array(json.dumps({**meta, "spec": huge_history}))),
+            r"input_mean: shape \(96,\) given, \(9000000006,\) expected",
+        ),
+        "forged header": (_forged_member(good, tmp_path / "o.npz", "W0.npy"), r"key 'W0': the header declares shape"),
     }
     for name, (path, message) in cases.items():
         with pytest.raises(TrajectoryModelError, match=message) as info:

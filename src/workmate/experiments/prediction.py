@@ -131,8 +131,15 @@ def train_from_recordings(
     paths: Sequence[Path], *, epochs: int = DEFAULT_TRAJECTORY_EPOCHS, seed: int = 0
 ) -> TrajectoryModel:
     """Train the network on a user's recordings (the default arm joints; the motion and object labels the files
-    carry, if any, become the label inputs). With several files the last one is the validation set."""
+    carry, if any, become the label inputs). With several files the last one is the validation set.
+
+    Refuses (:class:`ConfigError`, naming the file) a recording that gives no training sample: none of its frames
+    has the model's joints seen with a full history before and horizon after (all NaN, all (0, 0, 0), too short,
+    or too gappy); such a model would predict nothing it learned.
+    """
+    from workmate.errors import ConfigError
     from workmate.perception.files import load_recording
+    from workmate.prediction.data import DEFAULT_MAX_GAP
 
     recs = [load_recording(p) for p in paths]
     motions = tuple(sorted({m for r in recs for m in (r.motion or ()) if m}))
@@ -149,9 +156,23 @@ def train_from_recordings(
         for r in recs
     ]
     spec = TrajectorySpec(motions=motions, objects=objects)
+    train = make_samples(episodes[: n - 1] if n > 1 else episodes, spec)
+    valid = make_samples(episodes[-1:], spec) if n > 1 else None
+    counts = [int((train.source == i).sum()) for i in range(len(episodes[: n - 1] if n > 1 else episodes))]
+    if valid is not None:
+        counts.append(len(valid.X))
+    span = (spec.history + spec.horizon) / spec.rate
+    for r, count in zip(recs, counts, strict=True):
+        if count == 0:
+            raise ConfigError(
+                f"{r.source}: no training sample in {len(r)} frames; a sample needs the joints "
+                f"{', '.join(spec.joints)} seen at a frame, with {spec.history} samples of history before it and "
+                f"{spec.horizon} of horizon after it at {spec.rate:g} Hz ({span:g} s), and no gap in them longer "
+                f"than {DEFAULT_MAX_GAP:g} s (all NaN, all (0, 0, 0), too short or too gappy?)"
+            )
     return train_trajectory_model(
-        make_samples(episodes[: n - 1] if n > 1 else episodes, spec),
-        valid=make_samples(episodes[-1:], spec) if n > 1 else None,
+        train,
+        valid=valid,
         epochs=epochs,
         seed=seed,
         description=f"recordings: {', '.join(str(p) for p in paths)}; seed {seed}",

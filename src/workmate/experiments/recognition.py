@@ -315,19 +315,51 @@ def train_motion_from_recordings(
     paths: Sequence[Path], *, features: str = "full", epochs: int = DEFAULT_MOTION_EPOCHS, seed: int = 0
 ) -> MotionModel:
     """Train the LSTM on a user's recordings, every frame labelled with its motion; with several files the last
-    one is the validation set (``workmate train motion --recording ...``)."""
+    one is the validation set (``workmate train motion --recording ...``).
+
+    Refuses (:class:`ConfigError`, naming the file) a recording without motion labels, one in which no frame is
+    both labelled and seen (every joint the features use valid in the frame: not all NaN, all (0, 0, 0) or all
+    unlabelled), and training frames of fewer than two motions: such a "model" would only guess.
+    """
     from workmate.perception.features import extract_features, feature_spec
     from workmate.perception.files import load_recording
 
     spec = feature_spec(features)
     recs = [load_recording(p) for p in paths]
-    if any(r.motion is None for r in recs):
-        raise ConfigError("every training recording needs per-frame motion labels (the `motion` column or key)")
+    unlabelled = [r.source for r in recs if r.motion is None]
+    if unlabelled:
+        raise ConfigError(
+            f"{', '.join(unlabelled)}: no motion labels; every training recording needs per-frame motion labels "
+            "(the `motion` column or key)"
+        )
     motions = tuple(sorted({m for r in recs for m in (r.motion or ()) if m}))
     index = {m: i for i, m in enumerate(motions)}
     seqs = [
         (extract_features(r.frames(), spec), np.array([index.get(m, -1) for m in (r.motion or ())], dtype=np.int64))
         for r in recs
     ]
+    needed = tuple(dict.fromkeys(spec.position_joints + spec.velocity_joints))
+    usable = []
+    for r, (_, y) in zip(recs, seqs, strict=True):
+        # seen: every joint the features use is valid in the frame itself (the extractor holds the others at
+        # their last position, or zero before the first sight, which would teach nothing)
+        seen = np.ones(len(r), dtype=bool)
+        for joint in needed:
+            seen &= r.valid[:, r.joints.index(joint)] if joint in r.joints else False
+        labelled = y >= 0
+        usable.append(labelled & seen)
+        if not usable[-1].any():
+            raise ConfigError(
+                f"{r.source}: no frame is both labelled and seen ({len(y)} frames: {int((~labelled).sum())} "
+                f"unlabelled, {int((~seen).sum())} without every feature joint seen: {', '.join(needed)}); a training "
+                "recording needs labelled frames in which the tracker saw those joints"
+            )
+    train = seqs[:-1] if len(seqs) > 1 else seqs
+    taught = sorted({motions[i] for (_, y), ok in zip(train, usable, strict=False) for i in y[ok]})
+    if len(taught) < 2:
+        raise ConfigError(
+            f"{', '.join(r.source for r in recs[: len(train)])}: the labelled, seen frames show {len(taught)} motion "
+            f"({', '.join(taught)}); a motion classifier needs frames of at least 2 motions"
+        )
     valid = seqs[-1:] if len(seqs) > 1 else None
     return train_motion_model(seqs[:-1] if valid else seqs, motions, spec.names, epochs=epochs, seed=seed, valid=valid)

@@ -26,11 +26,36 @@ optional per-frame labels ``motion`` and ``object`` (names from the task file; `
         0.0333,wrist_right,0.32,0.43,0.95,taking,card
         0.0333,elbow_right,,,,taking,card
 
+    A byte-order mark at the start (as spreadsheet programs write) is skipped.
+
 Timestamps are kept exactly as the file has them: out-of-order, duplicate or NaN timestamps are *not* load
 errors; replaying through :class:`~workmate.perception.stream.StreamCleaner` drops and counts those frames.
-Everything else that is wrong (unknown extension, missing or unknown key or column, wrong shapes, non-numeric
-values, inconsistent labels) raises :class:`~workmate.perception.frame.FrameError` naming the file, the key or
-line, what is wrong and what is allowed; a file that does not exist raises
+
+Joint positions a tracker could not have measured are made invalid (set to NaN) when a file is loaded, and
+counted in :attr:`Recording.repairs` (a :class:`LoadRepairs`):
+
+======================================  ===============================================  ===========================
+position in the file                    what happens                                     counter
+======================================  ===============================================  ===========================
+NaN, infinite, an empty CSV cell        invalid: the tracker did not see the joint       (none: not a repair)
+exactly (0, 0, 0)                       invalid: OpenPose-style trackers write zeros     ``zero_joints``
+                                        for a joint they did not see
+a coordinate beyond +-100 m             invalid: no tracker sees that far (a glitch, an  ``out_of_range``
+(:data:`MAX_COORDINATE_M`)              overflow such as 1e300)
+over half the finite positions beyond  the file is refused (the wrong units, e.g. mm,   (:class:`FrameError`)
+                                        or the wrong frame: not a glitch)
+an object position beyond the bound     not observed (NaN)                               ``objects_out_of_range``
+======================================  ===============================================  ===========================
+
+A file is refused before its data is allocated when it exceeds a cap, each named in the error:
+:data:`MAX_NPZ_BYTES` (an ``.npz`` on disk, and its members uncompressed; :data:`RECORDING_LIMITS` and
+:mod:`workmate.weightsfile` for the archive checks: headers, sizes, zip bombs, no object arrays),
+:data:`MAX_CSV_BYTES`, :data:`MAX_FRAMES`, :data:`MAX_JOINTS`, :data:`MAX_OBJECTS`, :data:`MAX_POSITIONS`
+(frames x joints, the size of ``xyz``) and :data:`MAX_NAME_CHARS` (a joint, object or label name; names are
+printable text: a control character such as NUL or ESC is refused).
+Everything else that is wrong (unknown extension, missing or unknown key or column, wrong shapes or dtypes,
+non-numeric values, inconsistent labels) raises :class:`~workmate.perception.frame.FrameError` naming the file,
+the key or line, what is wrong and what is allowed; a file that does not exist raises
 :class:`~workmate.errors.DataNotFoundError`.
 """
 
@@ -38,7 +63,7 @@ from __future__ import annotations
 
 import csv
 import math
-import zipfile
+from array import array
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -49,6 +74,7 @@ import numpy.typing as npt
 
 from workmate.errors import DataNotFoundError
 from workmate.perception.frame import BoolArray, FloatArray, FrameError, PoseFrame, finite_rows
+from workmate.weightsfile import ArchiveLimits, ArrayHeader, MiB, NpzArchive, open_npz, size_text
 
 FORMATS = (".npz", ".csv")
 _NPZ_REQUIRED = ("t", "joints", "xyz")
@@ -57,6 +83,53 @@ _SYSTEM_KEYS = ("received", "body", "object_names", "object_xyz")
 _CSV_REQUIRED = ("t", "joint", "x", "y", "z")
 _CSV_OPTIONAL = ("motion", "object")
 _LABELS = ("motion", "object")
+
+#: Largest ``.npz`` recording, on disk and its members uncompressed together (bytes): 1 GiB holds 9 hours of a
+#: 25-joint skeleton at 30 Hz.
+MAX_NPZ_BYTES = 1 << 30
+#: Largest ``.csv`` recording (bytes): ~6 million rows (3.7 hours of 15 joints at 30 Hz); text costs more to parse.
+MAX_CSV_BYTES = 256 * MiB
+#: Most frames in a recording: 9.3 hours at 30 Hz (a Kinect V2's rate).
+MAX_FRAMES = 1_000_000
+#: Most joints (and most objects) in a recording: OpenPose's body, hands and face are 137 keypoints; Kinect V2 25.
+MAX_JOINTS = 256
+MAX_OBJECTS = 256
+#: Most joint positions (frames x joints, and frames x objects): ``xyz`` of at most 480 MB of float64.
+MAX_POSITIONS = 20_000_000
+#: Longest joint, object or label name (characters).
+MAX_NAME_CHARS = 256
+#: Largest coordinate (m, world frame) taken for a measurement: a skeleton tracker sees a few metres (Kinect V2:
+#: 0.5-4.5 m) and the world origin is in the cell, so 100 m leaves room for any cell; beyond it is a glitch.
+MAX_COORDINATE_M = 100.0
+#: The archive checks of an ``.npz`` recording (see :mod:`workmate.weightsfile`): at most 64 members; a member over
+#: 64 MiB may expand at most 100:1 (a 3.5 MB zip that claims 3.2 GB is refused from its directory).
+RECORDING_LIMITS = ArchiveLimits(
+    "recording", max_file_bytes=MAX_NPZ_BYTES, max_total_bytes=MAX_NPZ_BYTES, max_member_bytes=MAX_NPZ_BYTES,
+    ratio_free_bytes=64 * MiB,
+)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class LoadRepairs:
+    """Joint (and object) positions made invalid when a file was loaded (see the module docstring's table)."""
+
+    #: (frame, joint) pairs at exactly (0, 0, 0): a tracker's "not seen".
+    zero_joints: int = 0
+    #: (frame, joint) pairs with a coordinate beyond +-MAX_COORDINATE_M.
+    out_of_range: int = 0
+    #: (frame, object) pairs with a coordinate beyond +-MAX_COORDINATE_M, made "not observed".
+    objects_out_of_range: int = 0
+
+    @property
+    def total(self) -> int:
+        return self.zero_joints + self.out_of_range + self.objects_out_of_range
+
+    def summary(self) -> str:
+        """One line, e.g. ``joints at (0, 0, 0) made invalid 3, beyond +-100 m 1, objects beyond +-100 m 0``."""
+        return (
+            f"joints at (0, 0, 0) made invalid {self.zero_joints}, beyond +-{MAX_COORDINATE_M:g} m "
+            f"{self.out_of_range}, objects beyond +-{MAX_COORDINATE_M:g} m {self.objects_out_of_range}"
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -74,6 +147,8 @@ class Recording:
     body: npt.NDArray[np.int64] | None = None
     object_names: tuple[str, ...] | None = None
     object_xyz: FloatArray | None = None
+    #: What loading the file made invalid (None: not loaded from a file).
+    repairs: LoadRepairs | None = None
 
     def __post_init__(self) -> None:
         src = self.source
@@ -212,55 +287,150 @@ def _extension(path: Path) -> str:
     return ext
 
 
-def read_npz(path: Path) -> dict[str, npt.NDArray[Any]]:
-    """All arrays of an ``.npz`` archive, read with ``allow_pickle=False``; :class:`FrameError` if it is not one."""
-    try:
-        z = np.load(path, allow_pickle=False)
-        if not isinstance(z, np.lib.npyio.NpzFile):
-            raise FrameError(f"{path}: holds a single array, not an .npz archive of named arrays")
-        with z:
-            return {k: z[k] for k in z.files}
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
-        if isinstance(e, FrameError):
-            raise
-        raise FrameError(f"{path}: cannot read as .npz (allowed: numeric and unicode arrays, no pickles): {e}") from e
+def read_npz(path: Path, limits: ArchiveLimits = RECORDING_LIMITS) -> dict[str, npt.NDArray[Any]]:
+    """All arrays of an untrusted ``.npz`` archive, every check of :func:`workmate.weightsfile.open_npz` done
+    first (no pickles, no object arrays, headers, sizes and ``limits``); :class:`FrameError` naming the file."""
+    with _open(path, limits) as archive:
+        return {k: archive.read(k) for k in archive.headers}
+
+
+def _open(path: Path, limits: ArchiveLimits) -> NpzArchive:
+    return open_npz(path, limits, lambda message: FrameError(f"{path}: {message}"))
+
+
+_NPZ_KINDS = {"t": "iuf", "xyz": "iuf", "joints": "U", "valid": "b", "motion": "U", "object": "U", "received": "iuf",
+              "body": "iu", "object_names": "U", "object_xyz": "iuf"}  # fmt: skip
+_KIND_TEXT = {"iuf": "numeric", "iu": "integer", "U": "unicode strings", "b": "bool"}
+
+
+def _check_npz_headers(path: Path, heads: dict[str, ArrayHeader]) -> None:
+    """Keys, dtypes and shapes of an ``.npz`` recording, from its headers (nothing read yet), against the caps."""
+    allowed = _NPZ_REQUIRED + _NPZ_OPTIONAL
+    missing = [k for k in _NPZ_REQUIRED if k not in heads]
+    if missing:
+        raise FrameError(f"{path}: missing key(s) {missing}; required: {', '.join(_NPZ_REQUIRED)}")
+    unknown = sorted(set(heads) - set(allowed))
+    if unknown:
+        raise FrameError(f"{path}: unknown key(s) {unknown}; allowed: {', '.join(allowed)}")
+    for k, h in heads.items():
+        if h.dtype.kind not in _NPZ_KINDS[k]:
+            raise FrameError(
+                f"{path}: key {k!r}: dtype {h.dtype} is not allowed; it must be {_KIND_TEXT[_NPZ_KINDS[k]]}"
+            )
+        if h.dtype.kind == "U" and h.dtype.itemsize // 4 > MAX_NAME_CHARS:
+            raise FrameError(
+                f"{path}: key {k!r}: dtype {h.dtype} holds names of up to {h.dtype.itemsize // 4:,} characters; at "
+                f"most {MAX_NAME_CHARS} allowed (MAX_NAME_CHARS)"
+            )
+    for k in ("joints", "motion", "object", "object_names"):
+        if k in heads and len(heads[k].shape) != 1:
+            raise FrameError(f"{path}: key {k!r} must be one-dimensional, got shape {heads[k].shape}")
+    shape_t = heads["t"].shape
+    if len(shape_t) != 1 or not 1 <= shape_t[0] <= MAX_FRAMES:
+        raise FrameError(
+            f"{path}: t must have shape (T,) with 1 <= T <= {MAX_FRAMES:,} frames (MAX_FRAMES), got shape {shape_t}"
+        )
+    n_t, n_j = shape_t[0], heads["joints"].shape[0]
+    _check_counts(path, n_t, n_j, "joints", MAX_JOINTS, "MAX_JOINTS")
+    expected = {"xyz": (n_t, n_j, 3), "valid": (n_t, n_j), "received": (n_t,), "body": (n_t,)}
+    expected |= {"motion": (n_t,), "object": (n_t,)}
+    if ("object_names" in heads) != ("object_xyz" in heads):
+        raise FrameError(f"{path}: object_names and object_xyz come together (one given without the other)")
+    if "object_names" in heads:
+        n_o = heads["object_names"].shape[0]
+        _check_counts(path, n_t, n_o, "object_names", MAX_OBJECTS, "MAX_OBJECTS")
+        expected["object_xyz"] = (n_t, n_o, 3)
+    for k, shape in expected.items():
+        if k in heads and heads[k].shape != shape:
+            if k in _LABELS:
+                raise FrameError(f"{path}: {k} must have one label per frame ({n_t}), got {heads[k].shape[0]}")
+            dims = {"xyz": "(T, J, 3)", "valid": "(T, J)", "object_xyz": "(T, O, 3)"}.get(k, "(T,)")
+            raise FrameError(f"{path}: {k} must have shape {dims} = {shape}, got {heads[k].shape}")
+
+
+def _check_counts(path: Path, n_t: int, n: int, key: str, cap: int, cap_name: str) -> None:
+    if not 1 <= n <= cap:
+        raise FrameError(f"{path}: {key}: {n:,} names given; 1 to {cap} allowed ({cap_name})")
+    if n_t * n > MAX_POSITIONS:
+        raise FrameError(
+            f"{path}: {n_t:,} frames x {n} {key} = {n_t * n:,} positions; at most {MAX_POSITIONS:,} allowed "
+            "(MAX_POSITIONS)"
+        )
 
 
 def _load_npz(path: Path) -> Recording:
-    raw = read_npz(path)
-    allowed = _NPZ_REQUIRED + _NPZ_OPTIONAL
-    missing = [k for k in _NPZ_REQUIRED if k not in raw]
-    if missing:
-        raise FrameError(f"{path}: missing key(s) {missing}; required: {', '.join(_NPZ_REQUIRED)}")
-    unknown = sorted(set(raw) - set(allowed))
-    if unknown:
-        raise FrameError(f"{path}: unknown key(s) {unknown}; allowed: {', '.join(allowed)}")
-    kinds = {"t": "iuf", "xyz": "iuf", "joints": "U", "valid": "b", "motion": "U", "object": "U", "received": "iuf",
-             "body": "iu", "object_names": "U", "object_xyz": "iuf"}  # fmt: skip
-    what = {"iuf": "numeric", "U": "unicode strings", "b": "bool"}
-    for k, arr in raw.items():
-        if arr.dtype.kind not in kinds[k]:
-            raise FrameError(f"{path}: key {k!r}: dtype {arr.dtype} is not allowed; it must be {what[kinds[k]]}")
-    for k in ("joints", "motion", "object", "object_names"):
-        if k in raw and raw[k].ndim != 1:
-            raise FrameError(f"{path}: key {k!r} must be one-dimensional, got shape {raw[k].shape}")
-    xyz = raw["xyz"].astype(np.float64)
-    valid = raw["valid"] if "valid" in raw else finite_rows(xyz)
+    with _open(path, RECORDING_LIMITS) as archive:
+        _check_npz_headers(path, archive.headers)
+        raw = {k: archive.read(k) for k in archive.headers}
+    for k in ("joints", "object_names", *_LABELS):
+        if k in raw:
+            for name in np.unique(raw[k]):
+                _check_name(path, None, k, str(name))
+    xyz, valid, zero, far = _screen_joints(path, raw["xyz"].astype(np.float64), raw.get("valid"))
     labels: dict[str, Any] = {k: tuple(str(s) for s in raw[k]) for k in _LABELS if k in raw}
     joints = tuple(str(j) for j in raw["joints"])
-    extra: dict[str, Any] = {k: raw[k] for k in ("received", "body", "object_xyz") if k in raw}
+    extra: dict[str, Any] = {k: raw[k] for k in ("received", "body") if k in raw}
+    objects_far = 0
     if "object_names" in raw:
         extra["object_names"] = tuple(str(n) for n in raw["object_names"])
-    return Recording(t=raw["t"], joints=joints, xyz=xyz, valid=valid, source=str(path), **labels, **extra)
+        oxyz = raw["object_xyz"].astype(np.float64)
+        beyond = (np.abs(oxyz) > MAX_COORDINATE_M).any(axis=-1)
+        objects_far = int(beyond.sum())
+        oxyz[beyond] = np.nan
+        extra["object_xyz"] = oxyz
+    repairs = LoadRepairs(zero, far, objects_far)
+    return Recording(
+        t=raw["t"], joints=joints, xyz=xyz, valid=valid, source=str(path), repairs=repairs, **labels, **extra
+    )
+
+
+def _screen_joints(
+    path: Path, xyz: FloatArray, valid: npt.NDArray[Any] | None
+) -> tuple[FloatArray, BoolArray, int, int]:
+    """The positions a tracker could not have measured made invalid and NaN (the module docstring's table):
+    ``(xyz, valid, zero_joints, out_of_range)``; :class:`FrameError` when most finite positions are beyond the
+    bound."""
+    finite = finite_rows(xyz)
+    seen = finite if valid is None else (np.asarray(valid, dtype=bool) & finite)
+    with np.errstate(invalid="ignore"):
+        zero = finite & (xyz == 0.0).all(axis=-1)
+        far = finite & (np.abs(xyz) > MAX_COORDINATE_M).any(axis=-1)
+    n_far, n_finite = int(far.sum()), int(finite.sum())
+    if n_far and 2 * n_far > n_finite:
+        k, j = (int(i[0]) for i in np.nonzero(far))
+        raise FrameError(
+            f"{path}: xyz: {n_far:,} of the {n_finite:,} finite joint positions have a coordinate beyond "
+            f"+-{MAX_COORDINATE_M:g} m (MAX_COORDINATE_M), e.g. {xyz[k, j].tolist()} in frame {k}; positions are in "
+            "metres in the world frame (millimetres?)"
+        )
+    bad = zero | far
+    if bad.any():
+        xyz = xyz.copy()
+        xyz[bad] = np.nan
+    return xyz, seen & ~bad, int((zero & seen).sum()), int((far & seen).sum())
 
 
 def _load_csv(path: Path) -> Recording:
-    frames: list[tuple[float, dict[str, tuple[float, float, float]], dict[str, tuple[str, int]]]] = []
+    size = path.stat().st_size
+    if size > MAX_CSV_BYTES:
+        raise FrameError(
+            f"{path}: the file is {size_text(size)}; a .csv recording may be at most {size_text(MAX_CSV_BYTES)} "
+            "(MAX_CSV_BYTES; save a longer one as .npz)"
+        )
+    t_frames = array("d")
+    frame_of, joint_of, xs, ys, zs = array("q"), array("q"), array("d"), array("d"), array("d")
+    joint_index: dict[str, int] = {}
+    label_rows: dict[str, list[str]] = {}
     try:
-        with path.open(encoding="utf-8", newline="") as f:
+        # utf-8-sig: a byte-order mark before the header (spreadsheet exports) is skipped
+        with path.open(encoding="utf-8-sig", newline="") as f:
             reader = csv.reader(f)
             header = [h.strip() for h in next(reader, [])]
             cols = _csv_columns(path, header)
+            label_cols = [name for name in _LABELS if name in cols]
+            label_rows = {name: [] for name in label_cols}
+            in_frame: set[int] = set()
+            first_line = 0
             for row in reader:
                 if not row or (len(row) == 1 and not row[0].strip()):
                     continue  # blank line
@@ -274,34 +444,78 @@ def _load_csv(path: Path) -> Recording:
                 joint = cell["joint"]
                 if not joint:
                     raise FrameError(f"{path}: line {line}: joint is empty; give a joint name")
-                xs = [cell[a] for a in ("x", "y", "z")]
-                p = tuple(math.nan if not s else _number(path, line, a, s) for a, s in zip("xyz", xs, strict=True))
-                cur = frames[-1] if frames else None
-                same_t = cur is not None and (cur[0] == t or (math.isnan(cur[0]) and math.isnan(t)))
-                if cur is None or not same_t or joint in cur[1]:
-                    cur = (t, {}, {name: (cell[name], line) for name in _LABELS if name in cell})
-                    frames.append(cur)
-                for name, (label, first) in cur[2].items():
-                    if cell[name] != label:
+                j = joint_index.get(joint)
+                if j is None:
+                    _check_name(path, line, "joint", joint)
+                    if len(joint_index) == MAX_JOINTS:
                         raise FrameError(
-                            f"{path}: line {line}: {name} {cell[name]!r} differs from {label!r} at line {first} "
-                            f"for the same frame (t={t}); all rows of one frame must carry the same label"
+                            f"{path}: line {line}: joint {joint!r} is joint {MAX_JOINTS + 1}; a recording may name at "
+                            f"most {MAX_JOINTS} joints (MAX_JOINTS)"
                         )
-                cur[1][joint] = (p[0], p[1], p[2])
+                    j = joint_index[joint] = len(joint_index)
+                p = [math.nan if not cell[a] else _number(path, line, a, cell[a]) for a in ("x", "y", "z")]
+                last = t_frames[-1] if t_frames else None
+                same_t = last is not None and (last == t or (math.isnan(last) and math.isnan(t)))
+                if not same_t or j in in_frame:
+                    if len(t_frames) == MAX_FRAMES:
+                        raise FrameError(
+                            f"{path}: line {line}: frame {MAX_FRAMES + 1:,}; a recording may hold at most "
+                            f"{MAX_FRAMES:,} frames (MAX_FRAMES)"
+                        )
+                    t_frames.append(t)
+                    in_frame = set()
+                    first_line = line
+                    for name in label_cols:
+                        _check_name(path, line, name, cell[name])
+                        label_rows[name].append(cell[name])
+                for name in label_cols:
+                    if cell[name] != label_rows[name][-1]:
+                        raise FrameError(
+                            f"{path}: line {line}: {name} {cell[name]!r} differs from {label_rows[name][-1]!r} at line "
+                            f"{first_line} for the same frame (t={t}); all rows of one frame must carry the same label"
+                        )
+                in_frame.add(j)
+                frame_of.append(len(t_frames) - 1)
+                joint_of.append(j)
+                xs.append(p[0])
+                ys.append(p[1])
+                zs.append(p[2])
     except UnicodeDecodeError as e:
         raise FrameError(f"{path}: not UTF-8 text ({e}); allowed: a UTF-8 CSV file") from None
     except csv.Error as e:
         raise FrameError(f"{path}: malformed CSV: {e}") from None
-    if not frames:
+    if not t_frames:
         raise FrameError(f"{path}: no data rows after the header; a recording needs at least one frame")
-    joints = tuple(dict.fromkeys(j for _, rows, _ in frames for j in rows))
-    xyz = np.full((len(frames), len(joints), 3), np.nan)
-    for k, (_, rows, _) in enumerate(frames):
-        for joint, p in rows.items():
-            xyz[k, joints.index(joint)] = p
-    labels: dict[str, Any] = {name: tuple(fr[2][name][0] for fr in frames) for name in _LABELS if name in cols}
-    t_all = np.array([fr[0] for fr in frames])
-    return Recording(t=t_all, joints=joints, xyz=xyz, valid=finite_rows(xyz), source=str(path), **labels)
+    n_t, n_j = len(t_frames), len(joint_index)
+    if n_t * n_j > MAX_POSITIONS:
+        raise FrameError(
+            f"{path}: {n_t:,} frames x {n_j} joints = {n_t * n_j:,} positions; at most {MAX_POSITIONS:,} allowed "
+            "(MAX_POSITIONS)"
+        )
+    xyz = np.full((n_t, n_j, 3), np.nan)
+    rows = (np.frombuffer(frame_of, dtype=np.int64), np.frombuffer(joint_of, dtype=np.int64))
+    xyz[rows] = np.stack([np.frombuffer(c, dtype=np.float64) for c in (xs, ys, zs)], axis=-1)
+    xyz, valid, zero, far = _screen_joints(path, xyz, None)
+    labels: dict[str, Any] = {name: tuple(label_rows[name]) for name in label_rows}
+    return Recording(
+        t=np.frombuffer(t_frames, dtype=np.float64).copy(),
+        joints=tuple(joint_index),
+        xyz=xyz,
+        valid=valid,
+        source=str(path),
+        repairs=LoadRepairs(zero, far),
+        **labels,
+    )
+
+
+def _check_name(path: Path, line: int | None, column: str, text: str) -> None:
+    """A joint, object or label name: at most MAX_NAME_CHARS characters, no control characters (NUL, ESC, ...)."""
+    where = f"{path}: line {line}: {column}" if line is not None else f"{path}: key {column!r}:"
+    if len(text) > MAX_NAME_CHARS:
+        raise FrameError(f"{where} of {len(text):,} characters; at most {MAX_NAME_CHARS} allowed (MAX_NAME_CHARS)")
+    if not text.isprintable():
+        shown = text if len(text) <= 40 else text[:40] + "..."
+        raise FrameError(f"{where} {shown!r} holds a control character; names are printable text")
 
 
 def _csv_columns(path: Path, header: list[str]) -> dict[str, int]:
@@ -324,4 +538,5 @@ def _number(path: Path, line: int, column: str, text: str) -> float:
     try:
         return float(text)
     except ValueError:
-        raise FrameError(f"{path}: line {line}: {column} {text!r} is not a number") from None
+        shown = text if len(text) <= 40 else text[:40] + "..."
+        raise FrameError(f"{path}: line {line}: {column} {shown!r} is not a number") from None
