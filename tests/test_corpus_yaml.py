@@ -8,18 +8,20 @@ show FILE``, scenes with ``workmate recognize REC --scene FILE`` (the lightest c
 short valid recording), a few of each also through ``workmate episode`` and ``workmate recognize --task``. Files
 too large to commit (past the size cap, a 10,000-subtask chain with a cycle, 10,000 unordered subtasks) are
 written at test time, and a valid 10,000-subtask chain must load. The processes run two at a time (2 cores),
-started once per module for the cases pytest selected.
+started once per module for the cases pytest selected, from a small runner process (see ``_RUNNER``).
 """
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
 import time
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
 
-from badinput import CORPUS, CliRun, assert_clean_refusal, run_cli
+from badinput import CORPUS, CliRun, assert_clean_refusal
 from workmate.errors import FileFormatError, SceneFileError, TaskFileError
 from workmate.scene import load_scene
 from workmate.task import load_task
@@ -48,10 +50,12 @@ def expectation(path: Path) -> tuple[str, ...]:
 # -- files written at test time (too large to commit) ---------------------------------------------------------
 
 
-def _chain(n: int, cycle: bool) -> str:
-    lines = ["name: chain", "motions: [m]", f"objects: [{', '.join(f'o{i}' for i in range(n))}]", "actions:"]
-    lines += [f"  a{i}: {{motion: m, object: o{i}, duration: 2.0}}" for i in range(n)]
-    lines += ["subtasks:"] + [f"  s{i}: {{steps: [a{i}]}}" for i in range(n)]
+def _chain(n: int, cycle: bool, shared_action: bool = False) -> str:
+    """``n`` subtasks in a chain (closed into a cycle when asked), each with its own action or all sharing one."""
+    objects = ["o"] if shared_action else [f"o{i}" for i in range(n)]
+    lines = ["name: chain", "motions: [m]", f"objects: [{', '.join(objects)}]", "actions:"]
+    lines += [f"  a{o[1:]}: {{motion: m, object: {o}, duration: 2.0}}" for o in objects]
+    lines += ["subtasks:"] + [f"  s{i}: {{steps: [a{'' if shared_action else i}]}}" for i in range(n)]
     lines += ["precedence:"] + [f"  - [s{i}, s{i + 1}]" for i in range(n - 1)]
     if cycle:
         lines.append(f"  - [s{n - 1}, s0]")
@@ -63,7 +67,10 @@ def _generated(folder: Path) -> dict[str, tuple[Path, tuple[str, ...]]]:
     cases: dict[str, tuple[str | bytes, tuple[str, ...]]] = {
         "size_10mb": (b"- item\n" * (10 * 2**20 // 7), ("(file)", "bytes", "limit of 2,097,152 bytes")),
         "size_cap_plus_one": (b"#" * MAX_FILE_BYTES + b"\n", ("(file)", "2,097,153 bytes")),
-        "chain_10000_with_cycle": (_chain(10_000, cycle=True), ("precedence", "cycle", "10,000 subtasks")),
+        "chain_10000_with_cycle": (
+            _chain(10_000, cycle=True, shared_action=True),
+            ("precedence", "cycle", "10,000 subtasks"),
+        ),
         "unordered_10000": (
             "name: wide\nmotions: [m]\nobjects: [o]\nactions: {a: {motion: m, object: o}}\nsubtasks:\n"
             + "".join(f"  s{i}: {{steps: [a]}}\n" for i in range(10_000)),
@@ -142,17 +149,42 @@ def scratch(tmp_path_factory: pytest.TempPathFactory) -> Scratch:
     return Scratch(tmp_path_factory.mktemp("yaml_corpus"))
 
 
+#: Runs the cases two at a time from a small Python process: on Linux a child's peak memory as ``getrusage``
+#: reports it includes the resident size of the process it was forked from, so started from a pytest process
+#: that has grown (the whole suite: torch, models) every case would seem to take that much.
+_RUNNER = """
+import json, sys
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import asdict
+sys.path.insert(0, sys.argv[1])
+from badinput import run_cli
+cases = json.loads(sys.stdin.read())
+with ThreadPoolExecutor(max_workers=2) as pool:
+    print(json.dumps([asdict(r) for r in pool.map(lambda args: run_cli(*args), cases)]))
+"""
+
+
 @pytest.fixture(scope="module")
 def runs(request: pytest.FixtureRequest, scratch: Scratch) -> dict[str, CliRun]:
-    """Every selected CLI case, run once, two at a time."""
-    selected = [
-        item.callspec.params["case"]
-        for item in request.session.items
-        if item.module is request.module and hasattr(item, "callspec") and "case" in item.callspec.params
-    ]
-    with ThreadPoolExecutor(max_workers=2) as pool:
-        done = pool.map(lambda c: (c, run_cli(*scratch.command(c))), sorted(set(selected)))
-        return dict(done)
+    """Every selected CLI case, run once, two at a time (from a small process, see :data:`_RUNNER`)."""
+    selected = sorted(
+        {
+            item.callspec.params["case"]
+            for item in request.session.items
+            if item.module is request.module and hasattr(item, "callspec") and "case" in item.callspec.params
+        }
+    )
+    commands = [[str(a) for a in scratch.command(c)] for c in selected]
+    proc = subprocess.run(
+        [sys.executable, "-c", _RUNNER, str(Path(__file__).parent)],
+        input=json.dumps(commands),
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=True,
+    )
+    done = [CliRun(**{**r, "args": tuple(r["args"])}) for r in json.loads(proc.stdout)]
+    return dict(zip(selected, done, strict=True))
 
 
 # -- the corpus itself ------------------------------------------------------------------------------------------
@@ -209,8 +241,6 @@ def test_a_bad_file_gets_a_clean_one_line_refusal(case: str, scratch: Scratch, r
 def test_a_chain_of_10000_subtasks_loads_through_the_command(
     case: str, scratch: Scratch, runs: dict[str, CliRun]
 ) -> None:
-    import json
-
     run = runs[case]
     assert run.code == 0, run.describe()
     doc = json.loads(run.stdout)

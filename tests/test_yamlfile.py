@@ -286,6 +286,7 @@ def test_integers_are_limited_in_digits(tmp_path: Path) -> None:
         ("name: a\x00b\n", "U+0000 (NUL)", "line 1, column 8"),
         ("a: 1\nname: \x1b[31mred\n", "U+001B", "line 2, column 7"),
         ("a: 1\x7f\n", "U+007F", "line 1, column 5"),
+        ("a: 1\nb: x\x85y\n", "U+0085", "line 2, column 5"),  # NEL: a C1 control character, though YAML takes it
         ('name: "a\\0b"\n', "U+0000", "line 1, column 7"),  # written as an escape
         ('name: "bell\\a"\n', "U+0007", "line 1, column 7"),
     ],

@@ -64,8 +64,9 @@ MAX_INT_DIGITS = 30
 #: At most this many characters of a given value appear in an error message.
 SHOWN_CHARS = 200
 
-#: Characters YAML allows in a file (its c-printable set), as the pure-Python reader checks them.
-_NOT_PRINTABLE = re.compile("[^\x09\x0a\x0d\x20-\x7e\x85\xa0-\ud7ff\ue000-\ufffd\U00010000-\U0010ffff]")
+#: Characters allowed in a file: YAML's c-printable set (as PyYAML's reader checks it) without NEL (U+0085, a C1
+#: control character), so that only a double-quoted value's escapes can bring a control character in.
+_NOT_PRINTABLE = re.compile("[^\x09\x0a\x0d\x20-\x7e\xa0-\ud7ff\ue000-\ufffd\U00010000-\U0010ffff]")
 #: Characters refused in a value after its escapes: control characters other than tab and newline.
 _CONTROL = re.compile("[\x00-\x08\x0b-\x1f\x7f-\x9f]")
 
@@ -140,7 +141,7 @@ _MAY_RESOLVE = frozenset(k for k in _Values.yaml_implicit_resolvers if k)
 assert None not in _Values.yaml_implicit_resolvers and not _Values.yaml_path_resolvers  # what the shortcut needs
 
 
-@dataclass
+@dataclass(slots=True)
 class _Open:
     """A list or mapping being read: its value, its expanded size and height so far, its pending key."""
 
@@ -167,7 +168,7 @@ def _parser(text: str) -> Any:
 
 
 def _scalar(values: _Values, event: Any, kind: str) -> object:
-    bad = _CONTROL.search(event.value)
+    bad = _CONTROL.search(event.value) if event.style == '"' else None  # only escapes bring control characters
     if bad is not None:
         raise _Refused(
             f"control character U+{ord(bad.group()):04X} in a value at {_at(event.start_mark)}; {kind} files hold "
@@ -239,22 +240,28 @@ def _read_document(text: str, kind: str) -> object:
         anchors: dict[str, Any] = {}
         stack: list[_Open] = []
         expanded = 0  # nodes read so far, every alias counted as the whole node it stands for
+        get_event, may_resolve = parser.get_event, _MAY_RESOLVE
         while True:
-            event: Any = parser.get_event()
-            mark = event.start_mark
-            is_scalar = False
-            if isinstance(event, ScalarEvent):
+            event: Any = get_event()
+            cls = type(event)
+            if cls is ScalarEvent:
                 expanded += 1
-                value: Any = _scalar(values, event, kind)
+                raw = event.value
+                if event.tag is None and event.anchor is None and (not event.implicit[0] or raw[:1] not in may_resolve):
+                    value: Any = raw  # the common case, a string: no resolver, no constructor
+                    if event.style == '"' and _CONTROL.search(raw):
+                        _scalar(values, event, kind)  # raises, naming the character
+                else:
+                    value = _scalar(values, event, kind)
+                    if event.anchor is not None:
+                        _anchor(anchors, event, (value, 1, 1, True))
                 size = height = 1
                 is_scalar = True
-                if event.anchor is not None:
-                    _anchor(anchors, event, (value, 1, 1, True))
-            elif isinstance(event, (SequenceStartEvent, MappingStartEvent)):
+            elif cls is SequenceStartEvent or cls is MappingStartEvent:
                 expanded += 1
-                is_map = isinstance(event, MappingStartEvent)
+                is_map = cls is MappingStartEvent
                 _collection_tag(event, _MAP if is_map else _SEQ, kind)
-                if len(stack) + 1 > MAX_DEPTH:
+                if len(stack) >= MAX_DEPTH:
                     raise _Refused(
                         f"nested more than {MAX_DEPTH} levels deep at {_at(event.start_mark)}; "
                         f"a {kind} file is a few levels deep"
@@ -265,12 +272,13 @@ def _read_document(text: str, kind: str) -> object:
                 if expanded > MAX_NODES:
                     raise _Refused(_too_big(kind))
                 continue
-            elif isinstance(event, (SequenceEndEvent, MappingEndEvent)):
+            elif cls is SequenceEndEvent or cls is MappingEndEvent:
                 frame = stack.pop()
-                value, size, height, mark = frame.value, frame.size, frame.height, frame.mark
+                value, size, height = frame.value, frame.size, frame.height
+                is_scalar = False
                 if frame.anchor is not None:
                     anchors[frame.anchor] = (value, size, height, False)
-            elif isinstance(event, AliasEvent):
+            elif cls is AliasEvent:
                 known = anchors.get(str(event.anchor))
                 if known is None:
                     raise _Refused(f"undefined alias *{str(event.anchor)[:60]} at {_at(event.start_mark)}")
@@ -287,7 +295,7 @@ def _read_document(text: str, kind: str) -> object:
                         f"than {MAX_DEPTH} levels deep; a {kind} file is a few levels deep"
                     )
             else:  # the parser guarantees node events here
-                raise _Refused(f"unexpected {type(event).__name__} at {_at(event.start_mark)}")
+                raise _Refused(f"unexpected {cls.__name__} at {_at(event.start_mark)}")
             if expanded > MAX_NODES:
                 raise _Refused(_too_big(kind))
             if not stack:
@@ -295,7 +303,8 @@ def _read_document(text: str, kind: str) -> object:
                 break
             parent = stack[-1]
             parent.size += size
-            parent.height = max(parent.height, height + 1)
+            if height >= parent.height:
+                parent.height = height + 1
             if not parent.is_map:
                 parent.value.append(value)
             elif parent.has_key:
@@ -303,12 +312,15 @@ def _read_document(text: str, kind: str) -> object:
                 parent.has_key = False
             else:
                 if not is_scalar:
+                    mark = frame.mark if cls is not AliasEvent else event.start_mark
                     raise _Refused(
                         f"a {'list' if isinstance(value, list) else 'mapping'} as a mapping key at "
                         f"{_at(mark)}; keys are plain names"
                     )
                 if value in parent.value:
-                    raise _Refused(f"duplicate key {brief(value, 80)} (each name may appear once) at {_at(mark)}")
+                    raise _Refused(
+                        f"duplicate key {brief(value, 80)} (each name may appear once) at {_at(event.start_mark)}"
+                    )
                 parent.key, parent.has_key = value, True
         end = parser.get_event()
         assert isinstance(end, DocumentEndEvent), end
