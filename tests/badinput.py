@@ -32,6 +32,7 @@ class CliRun:
     stderr: str
     seconds: float
     peak_mb: float
+    cwd: str | None = None
 
     def describe(self) -> str:
         return (
@@ -40,23 +41,31 @@ class CliRun:
         )
 
 
+# The peak is the process's VmHWM (/proc/self/status), which exec resets: getrusage's ru_maxrss keeps the
+# parent's high-water mark across fork and exec on Linux (a child of a 400 MB pytest reports 400 MB).
 _PEAK_SCRIPT = (
-    "import resource, runpy, sys\n"
+    "import sys\n"
     "sys.argv = ['workmate', *sys.argv[1:]]\n"
+    "def _peak_kb():\n"
+    "    for line in open('/proc/self/status'):\n"
+    "        if line.startswith('VmHWM:'):\n"
+    "            return int(line.split()[1])\n"
+    "    import resource\n"
+    "    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"
     "try:\n"
     "    from workmate.cli import main\n"
     "    main()\n"
     "finally:\n"
     "    sys.stdout.flush()\n"
-    "    print(f'@@peak_kb={resource.getrusage(resource.RUSAGE_SELF).ru_maxrss}', file=sys.stderr)\n"
+    "    print(f'@@peak_kb={_peak_kb()}', file=sys.stderr)\n"
 )
 
 
 def run_cli(*args: str | Path, cwd: Path | None = None, timeout: float = 60.0, stdin: str | None = None) -> CliRun:
     """Run ``workmate ARGS`` in a fresh Python process; its exit code, output, wall time and peak memory (MB).
 
-    The peak is the process's own maximum resident set size (``getrusage``), printed by a wrapper as the process
-    ends; it is read from ``RUSAGE_CHILDREN`` when the process dies before printing it.
+    The peak is the process's own high-water resident set size (``VmHWM``), printed by a wrapper as the process
+    ends; it is read from ``RUSAGE_CHILDREN`` (an upper bound) when the process dies before printing it.
     """
     argv = tuple(str(a) for a in args)
     env = dict(os.environ, COLUMNS="200", MPLBACKEND="Agg")
@@ -79,12 +88,20 @@ def run_cli(*args: str | Path, cwd: Path | None = None, timeout: float = 60.0, s
         stderr = "\n".join(lines[:-1]) + ("\n" if len(lines) > 1 else "")
     if peak_kb is None:  # the largest child so far: an upper bound for this one
         peak_kb = max(before, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)
-    return CliRun(argv, proc.returncode, proc.stdout, stderr, seconds, peak_kb / 1024.0)
+    where = None if cwd is None else str(cwd)
+    return CliRun(argv, proc.returncode, proc.stdout, stderr, seconds, peak_kb / 1024.0, where)
 
 
-def assert_clean_refusal(run: CliRun, *must_mention: str) -> None:
+def assert_clean_refusal(run: CliRun, *must_mention: str, retry: bool = True) -> None:
     """The contract for an invalid file or option: exit 2, one line on stderr mentioning each of ``must_mention``
-    (case-insensitive), no traceback, within :data:`MAX_SECONDS` and under :data:`MAX_PEAK_MB`."""
+    (case-insensitive), no traceback, within :data:`MAX_SECONDS` and under :data:`MAX_PEAK_MB`.
+
+    A run over the time limit is run once more, alone, before the time counts against it: the corpus runs two
+    processes at a time beside the test suite, and a load spike on a 2-core machine can add a second to a
+    process's start.
+    """
+    if retry and run.seconds >= MAX_SECONDS:
+        run = run_cli(*run.args, cwd=None if run.cwd is None else Path(run.cwd))
     what = run.describe()
     assert run.code == EXIT_INVALID, what
     text = run.stderr.strip()
