@@ -356,7 +356,8 @@ def _build(seq: list[Any]) -> list[Any]:
 @settings(max_examples=150, deadline=None)
 @given(st.lists(items, max_size=40))
 def test_cleaner_never_raises_and_counters_add_up(seq: list[Any]) -> None:
-    policy = GapPolicy()
+    # the rules before re-anchoring (never re-anchoring within 40 frames); tests/test_stream.py fuzzes the defaults
+    policy = GapPolicy(reanchor_frames=1000, time_jump_frames=math.inf)
     c = StreamCleaner(policy)
     observed: dict[str, tuple[np.ndarray, float]] = {}  # last accepted (not held) position and time per joint
     outs = [c.step(f) for f in _build(seq)]
@@ -368,6 +369,7 @@ def test_cleaner_never_raises_and_counters_add_up(seq: list[Any]) -> None:
     assert s.dropped == (
         s.dropped_bad_time + s.dropped_duplicate + s.dropped_out_of_order + s.dropped_malformed + s.dropped_empty
     )
+    assert s.dropped_time_jump == s.time_re_anchors == s.position_re_anchors == 0
     assert s.joints_held == sum(int(o.held.sum()) for o in accepted)
     assert s.stale_frames == sum(o.stale for o in accepted)
     ts = [o.frame.t for o in accepted]
