@@ -17,6 +17,7 @@ import signal
 import sys
 import unicodedata
 from collections.abc import Sequence
+from dataclasses import asdict
 from pathlib import Path
 from types import FrameType
 from typing import Annotated, Any, get_args
@@ -667,7 +668,8 @@ def recognize(
         )
     stats = rec.stats.to_dict()
     if as_json:
-        typer.echo(json.dumps({"task": t.name, "frames": rows, "stream": stats}, indent=2))
+        loaded = None if data.repairs is None else asdict(data.repairs)
+        typer.echo(json.dumps({"task": t.name, "frames": rows, "stream": stats, "load": loaded}, indent=2))
         return
     previous = None
     for r in rows:
@@ -679,6 +681,8 @@ def recognize(
             )
             previous = key
     typer.echo(f"{len(rows)} frames recognized; stream: {rec.stats.summary()}")
+    if data.repairs is not None and data.repairs.total:
+        typer.echo(f"at load: {data.repairs.summary()}")
 
 
 @app.command()
@@ -705,7 +709,6 @@ def episode(
     force: Force = False,
 ) -> None:
     """Run one collaborative episode: a simulated worker, the recognizer, the planner and the robot."""
-    from dataclasses import asdict
 
     try:
         _seed(seed)
@@ -859,6 +862,7 @@ def run_recording(
         "worker_switches": res.worker_switches,
         "best_plan": None if best is None else t.plans[best.best].name,
         "stream": None if res.stream is None else res.stream.to_dict(),
+        "load": None if data.repairs is None else asdict(data.repairs),
         "decisions": [
             {"t": d.t, "buffer": list(d.buffer), "execute": d.execute, "recover": d.recover, "reason": d.reason}
             for d in res.log.decisions
@@ -877,6 +881,8 @@ def run_recording(
             typer.echo(f"  {te:6.1f} s  {e}")
         if res.stream is not None:
             typer.echo(f"stream: {res.stream.summary()}")
+        if data.repairs is not None and data.repairs.total:
+            typer.echo(f"at load: {data.repairs.summary()}")
     if mcap is not None:
         err.print(escape(f"wrote MCAP log {mcap}"))
 
