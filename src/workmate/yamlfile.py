@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import re
 import reprlib
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -427,3 +427,44 @@ def read_yaml(
         raise error(source, "(yaml)", f"nested too deeply to read; a {kind} file is a few levels deep") from None
     except MemoryError:
         raise error(source, "(yaml)", f"too large to read; a {kind} file has a few kB") from None
+
+
+# -- one message from pydantic's errors, shared by the task and scene loaders ---------------------------------------
+
+#: ``model_at(loc)``: the schema model holding the field at ``loc`` (to list its allowed fields).
+ModelAt = Callable[[tuple[int | str, ...]], Any]
+
+
+def given(value: Any) -> str:
+    """A given value for a message: briefly, with its type where a string or bool stands for something else."""
+    return f"{brief(value)}, a {type(value).__name__}" if isinstance(value, bool | str) else brief(value)
+
+
+def field_problem(err: Any, loc: tuple[int | str, ...], is_key: bool, model_at: ModelAt) -> str | None:
+    """The message for the kinds of pydantic error every document shares (an unknown or missing field, a key that
+    is not a string, a mapping expected), or None for the caller's own kinds."""
+    last = brief(str(loc[-1]), 60) if loc else ""
+    if is_key:
+        return f"a name (key) must be a string, got {brief(err.get('input'))}"
+    if err["type"] == "extra_forbidden":
+        return f"unknown field {last}; allowed fields: {', '.join(model_at(loc).model_fields)}"
+    if err["type"] == "missing":
+        return f"required field {last} is missing; allowed fields: {', '.join(model_at(loc).model_fields)}"
+    if err["type"] == "model_type":
+        fields = ", ".join(model_at((*loc, "")).model_fields)
+        return f"expected a mapping of fields ({fields}), got {given(err.get('input'))}"
+    if err["type"] == "dict_type":
+        return f"expected a mapping of names to entries, got {given(err.get('input'))}"
+    return None
+
+
+def generic_problem(err: Any) -> str:
+    """pydantic's own message, with the value given."""
+    return f"{err['msg']} (given: {given(err.get('input'))})"
+
+
+def with_more(message: str, n_errors: int) -> str:
+    """``message`` and how many more problems the document has."""
+    more = n_errors - 1
+    return message + (f" (and {more} more problem{'s' * (more > 1)})" if more else "")
+

@@ -44,7 +44,7 @@ import numpy.typing as npt
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from workmate.errors import SceneFileError
-from workmate.yamlfile import brief, name_list, read_yaml
+from workmate.yamlfile import brief, field_problem, generic_problem, given, name_list, read_yaml, with_more
 
 if TYPE_CHECKING:
     from workmate.task.model import Task
@@ -396,35 +396,20 @@ def _validation_error(source: str, exc: ValidationError) -> SceneFileError:
     where = ".".join(brief(p, 60).strip("'") if not isinstance(p, int) else str(p) for p in loc) or "(top level)"
     last = str(loc[-1]) if loc else ""
     vector = f"expected a list of {_VECTORS.get(last, 3)} numbers (metres)"
-    if is_key:
-        message = f"a name (key) must be a string, got {brief(err.get('input'))}"
-    elif err["type"] == "extra_forbidden":
-        message = f"unknown field {brief(last, 60)}; allowed fields: {', '.join(_model_at(loc).model_fields)}"
-    elif err["type"] == "missing" and element is None:
-        message = (
-            f"required field {brief(last, 60)} is missing; allowed fields: {', '.join(_model_at(loc).model_fields)}"
-        )
+    common = field_problem(err, loc, is_key, _model_at) if element is None or is_key else None
+    if common is not None:
+        message = common
     elif err["type"] == "missing" or (last in _VECTORS and err["type"] in ("too_short", "too_long", "tuple_type")):
         message = f"{vector}, got {'fewer' if err['type'] == 'missing' else brief(err.get('input'))}"
     elif element is not None:
-        message = f"{vector}; element {element} is not a finite number (given: {_given(err.get('input'))})"
+        message = f"{vector}; element {element} is not a finite number (given: {given(err.get('input'))})"
     elif err["type"] == "literal_error":
         message = f"unknown value {brief(err.get('input'))}; allowed: {', '.join(AREAS)}"
     elif err["type"] in ("float_type", "finite_number", "float_parsing"):
-        message = f"expected a finite number (metres), got {_given(err.get('input'))}"
-    elif err["type"] == "model_type":
-        fields = ", ".join(_model_at((*loc, "")).model_fields)
-        message = f"expected a mapping of fields ({fields}), got {_given(err.get('input'))}"
-    elif err["type"] == "dict_type":
-        message = f"expected a mapping of names to entries, got {_given(err.get('input'))}"
+        message = f"expected a finite number (metres), got {given(err.get('input'))}"
     else:
-        message = f"{err['msg']} (given: {_given(err.get('input'))})"
-    more = len(errors) - 1
-    return SceneFileError(source, where, message + (f" (and {more} more problem{'s' * (more > 1)})" if more else ""))
-
-
-def _given(value: Any) -> str:
-    return f"{brief(value)}, a {type(value).__name__}" if isinstance(value, bool | str) else brief(value)
+        message = generic_problem(err)
+    return SceneFileError(source, where, with_more(message, len(errors)))
 
 
 def scene_from_dict(data: object, source: str = "<dict>") -> Scene:

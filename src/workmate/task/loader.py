@@ -30,7 +30,6 @@ refused, not converted), a name a string, a list a list. Every problem raises
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
@@ -44,7 +43,7 @@ from workmate.task.model import (
     Subtask,
     Task,
 )
-from workmate.yamlfile import brief, read_yaml
+from workmate.yamlfile import brief, field_problem, generic_problem, read_yaml, with_more
 
 BUILTIN_TASKS = ("desktop_assembly", "card_task")
 
@@ -128,31 +127,13 @@ def _validation_error(source: str, exc: ValidationError) -> TaskFileError:
         for i, p in enumerate(loc)
     )
     where = where.removeprefix(".") or "(top level)"
-    if err["type"] == "extra_forbidden":
-        allowed = ", ".join(_model_at(loc).model_fields)
-        message = f"unknown field {brief(str(loc[-1]), 60)}; allowed fields: {allowed}"
-    elif err["type"] == "missing":
-        allowed = ", ".join(_model_at(loc).model_fields)
-        message = f"required field {brief(str(loc[-1]), 60)} is missing; allowed fields: {allowed}"
-    elif is_key:
-        message = f"a name (key) must be a string, got {brief(err.get('input'))}"
-    elif len(loc) == 4 and loc[0] == "subtasks" and loc[2] == "steps":
+    if len(loc) == 4 and loc[0] == "subtasks" and loc[2] == "steps" and not is_key and err["type"] != "missing":
         message = f"a step is an action name or {{action: name, needs: robot action}}, got {brief(err.get('input'))}"
         errors = [e for e in errors if _where(tuple(e["loc"]))[0] != loc]  # both branches of the union: one problem
         errors.insert(0, err)
-    elif err["type"] == "model_type":
-        fields = ", ".join(_model_at((*loc, "")).model_fields)
-        message = f"expected a mapping of fields ({fields}), got {_given(err.get('input'))}"
-    elif err["type"] == "dict_type":
-        message = f"expected a mapping of names to entries, got {_given(err.get('input'))}"
     else:
-        message = f"{err['msg']} (given: {_given(err.get('input'))})"
-    more = len(errors) - 1
-    return TaskFileError(source, where, message + (f" (and {more} more problem{'s' * (more > 1)})" if more else ""))
-
-
-def _given(value: Any) -> str:
-    return f"{brief(value)}, a {type(value).__name__}" if isinstance(value, bool | str) else brief(value)
+        message = field_problem(err, loc, is_key, _model_at) or generic_problem(err)
+    return TaskFileError(source, where, with_more(message, len(errors)))
 
 
 def task_from_dict(data: object, source: str = "<dict>") -> Task:
