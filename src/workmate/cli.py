@@ -40,10 +40,12 @@ FORCE_HELP = "Replace existing output files (a report folder of the same command
 experiment_app = typer.Typer(no_args_is_help=True, help="Rerun the paper's experiments.")
 train_app = typer.Typer(no_args_is_help=True, help="Train the learned models.")
 log_app = typer.Typer(no_args_is_help=True, help="MCAP episode logs.")
+evaluate_app = typer.Typer(no_args_is_help=True, help="Judge learned models on labelled recordings.")
 app.add_typer(task_app, name="task")
 app.add_typer(experiment_app, name="experiment")
 app.add_typer(train_app, name="train")
 app.add_typer(log_app, name="log")
+app.add_typer(evaluate_app, name="evaluate")
 
 # soft_wrap: an error is one line however long, on a terminal or not (Rich wraps at 80 columns off a terminal)
 err = Console(stderr=True, soft_wrap=True, highlight=False)
@@ -463,6 +465,64 @@ def train_motion(
         raise _fail(exc) from None
     info = model.info
     typer.echo(f"wrote {out}: {info.get('description', '')}; validation accuracy {info.get('valid_accuracy', 'n/a')}")
+
+
+@evaluate_app.command("motion")
+def evaluate_motion(
+    recordings: Annotated[
+        list[str], typer.Argument(help="Labelled recordings (.npz/.csv with per-frame motion): files, folders, globs.")
+    ],
+    model: Annotated[Path | None, typer.Option(help="The motion model to judge (not with --cross-validate).")] = None,
+    train: Annotated[
+        list[str] | None,
+        typer.Option(help="Recordings the baselines are fitted on (files, folders, globs); without it, no baselines."),
+    ] = None,
+    cross_validate: Annotated[
+        bool, typer.Option("--cross-validate", help="Leave one group out: train the LSTM and baselines per fold.")
+    ] = False,
+    group_by: Annotated[
+        str, typer.Option(help="The group of a recording: name:REGEX (on the file name), folder, or person.")
+    ] = "person",
+    features: Annotated[
+        str, typer.Option(help="Feature set of the LSTM trained per fold (see perception.features).")
+    ] = "full",
+    epochs: Annotated[int, typer.Option(help="Training epochs per fold.")] = MOTION_EPOCHS,
+    seed: Annotated[int, typer.Option(help="Training seed per fold.")] = 0,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the results as JSON on stdout.")] = False,
+) -> None:
+    """Frame accuracy, accuracy at 30 / 50 / 100 % seen, per-class precision / recall / F0.5 and the confusion
+    matrix of a motion model, beside the 1-NN and window-statistics baselines on the same frames."""
+    try:
+        _seed(seed)
+        _int_in("--epochs", epochs, 1, EPOCHS_MAX)
+        from workmate.perception.features import FEATURE_SPECS
+        from workmate.recognition import evaluate as ev
+
+        _choice("--features", features, tuple(FEATURE_SPECS))
+        groups = ev.parse_group_by(group_by)
+        if cross_validate and model is not None:
+            raise ConfigError("--model: not used with --cross-validate (each fold trains its own model); give one")
+        if cross_validate and train:
+            raise ConfigError("--train: not used with --cross-validate (each fold trains on the other groups)")
+        if not cross_validate and model is None:
+            raise ConfigError("--model: missing; give a motion model file, or --cross-validate to train per fold")
+        check_input("--model", model, "motion model")
+        paths = ev.expand_recordings(recordings)
+        train_paths = ev.expand_recordings(train) if train else None
+        _claim("evaluate motion", [])
+        if cross_validate:
+            groups.groups(paths)  # a file without a group is refused before any training
+            say = (lambda g: None) if as_json else (lambda g: err.print(escape(f"fold: holding out {g}")))
+            cv = ev.cross_validate_motion(paths, groups, features=features, epochs=epochs, seed=seed, progress=say)
+            typer.echo(json.dumps(cv.to_json(), indent=2) if as_json else ev.format_cross_validation(cv))
+            return
+        from workmate.recognition.motion import load_motion_model
+
+        assert model is not None
+        result = ev.evaluate_motion(load_motion_model(model), paths, train_paths=train_paths)
+    except WorkmateError as exc:
+        raise _fail(exc) from None
+    typer.echo(json.dumps(result.to_json(), indent=2) if as_json else ev.format_evaluation(result))
 
 
 @train_app.command("trajectory")

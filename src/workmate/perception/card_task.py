@@ -130,3 +130,35 @@ def load_card_task(path: Path | None = None) -> CardTaskData:
             for i in range(len(lengths))
         ]
     return CardTaskData(path=found, splits=splits)
+
+
+def export_recordings(out_dir: Path, path: Path | None = None, *, label: str = "action") -> list[Path]:
+    """Write every clip as a labelled recording ``out_dir/<A|B>_<split>_<clip id>.npz`` (actor A: the train and
+    valid splits, actor B: test), one joint (``wrist_right``), metres, t = k / rate_hz.
+
+    ``label``: what the per-frame ``motion`` labels hold: ``action`` (the 12 actions, as the data set's 1-NN
+    reference and the card-task experiment classify) or ``motion`` (the task's 7 motions). The data is read from
+    where it lies (:func:`load_card_task`) and written where the caller says, never into the repository: export
+    at run time into a temporary or user folder. Returns the paths written.
+    """
+    from dataclasses import replace
+
+    from workmate.perception.files import save_recording
+
+    if label not in ("action", "motion"):
+        raise ValueError(f"label {label!r}: unknown; allowed: action, motion")
+    data = load_card_task(path)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written = []
+    for split, clips in data.splits.items():
+        actor = "B" if split == "test" else "A"
+        for clip in clips:
+            rec = clip.to_recording()
+            if label == "action":
+                rec = replace(rec, motion=(clip.action,) * len(clip))
+            safe = "".join(ch if ch.isalnum() or ch in "-." else "-" for ch in clip.clip_id)
+            target = out_dir / f"{actor}_{split}_{safe}.npz"
+            save_recording(rec, target)
+            written.append(target)
+    return written

@@ -1,0 +1,173 @@
+"""`workmate evaluate motion`: scores computed by hand, inputs by file, folder and glob, groups, leave-one-group-out
+on synthetic recordings whose motions are known, and the card-task export."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from workmate.cli import app
+from workmate.errors import ConfigError, DataNotFoundError
+from workmate.perception.card_task import export_recordings, find_card_task_data
+from workmate.perception.features import WRIST_FEATURES
+from workmate.perception.files import Recording, load_recording, save_recording
+from workmate.recognition.evaluate import (
+    GroupBy,
+    LabelledFrames,
+    cross_validate_motion,
+    evaluate_frames,
+    expand_recordings,
+    labelled_frames,
+    majority,
+    parse_group_by,
+    score_method,
+)
+
+RATE = 20.0
+
+
+def synthetic(label: str, n: int, rng: np.random.Generator, start: float = 0.0) -> Recording:
+    """The wrist moves along +x ("push"), -x ("pull") or +z ("lift") at about 0.5 m/s, with small noise."""
+    direction = {"push": (1.0, 0.0, 0.0), "pull": (-1.0, 0.0, 0.0), "lift": (0.0, 0.0, 1.0)}[label]
+    t = np.arange(n) / RATE
+    xyz = np.array([start, 0.2, 1.0]) + 0.5 * t[:, None] * np.array(direction) + rng.normal(0, 0.002, (n, 3))
+    return Recording(t=t, joints=("wrist_right",), xyz=xyz[:, None, :], valid=np.ones((n, 1), bool),
+                     motion=(label,) * n)  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def people(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Two people (P1, P2), each with 3 recordings of each of 3 motions."""
+    root = tmp_path_factory.mktemp("people")
+    rng = np.random.default_rng(0)
+    for person, start in (("P1", 0.0), ("P2", 0.3)):
+        for label in ("push", "pull", "lift"):
+            for i in range(3):
+                save_recording(
+                    synthetic(label, int(rng.integers(20, 35)), rng, start), root / f"{person}_{label}{i}.npz"
+                )
+    return root
+
+
+def frames(labels: str, preds: str) -> tuple[LabelledFrames, list[str]]:
+    return LabelledFrames("x", np.zeros((len(labels), 1)), tuple(labels.replace(".", ""))), list(preds)
+
+
+def test_scores_by_hand() -> None:
+    # recording 1: truth aaaaaaaaaa, prediction bbbbbaaaaa: wrong at 30 % (frame 2) and 50 % (frame 4), right at 100 %
+    # recording 2: truth bbbb, prediction bbba: right at 30 % (frame 1) and 50 % (frame 1), wrong at 100 % (frame 3)
+    d1, p1 = frames("aaaaaaaaaa", "bbbbbaaaaa")
+    d2, p2 = frames("bbbb", "bbba")
+    s = score_method("m", ("a", "b"), [d1, d2], [p1, p2])
+    assert s.frames == 14 and s.recordings == 2
+    assert s.frame_accuracy == pytest.approx(8 / 14)
+    assert s.seen_accuracy == pytest.approx((0.5, 0.5, 0.5))
+    assert s.confusion == ((5, 5), (1, 3))
+    a, b = s.classes
+    assert (a.precision, a.recall, a.support) == pytest.approx((5 / 6, 0.5, 10))
+    assert (b.precision, b.recall) == pytest.approx((3 / 8, 0.75))
+    # F0.5 = 1.25 P R / (0.25 P + R)
+    assert a.f_half == pytest.approx(1.25 * (5 / 6) * 0.5 / (0.25 * 5 / 6 + 0.5))
+
+
+def test_seen_frames_and_majority() -> None:
+    # 10 frames: 30 % seen is frame ceil(3) - 1 = 2, 50 % is frame 4
+    d, _ = frames("cccccccccc", "")
+    only_frame_2 = ["x"] * 10
+    only_frame_2[2] = "c"
+    only_frame_4 = ["x"] * 10
+    only_frame_4[4] = "c"
+    classes = ("c", "x")
+    assert score_method("m", classes, [d], [only_frame_2]).seen_accuracy == (1.0, 0.0, 0.0)
+    assert score_method("m", classes, [d], [only_frame_4]).seen_accuracy == (0.0, 1.0, 0.0)
+    assert majority(("a", "b", "b", "", "")) == "b"
+    assert majority(("", "")) == ""
+
+
+def test_recordings_by_file_folder_and_glob(people: Path) -> None:
+    every = expand_recordings([people])
+    assert len(every) == 18
+    assert expand_recordings([str(people / "P1_*.npz"), people / "P1_push0.npz"]) == sorted(people.glob("P1_*.npz"))
+    with pytest.raises(DataNotFoundError, match="no such file"):
+        expand_recordings([people / "nope.npz"])
+    with pytest.raises(DataNotFoundError, match="matches no file"):
+        expand_recordings([str(people / "Q*.npz")])
+
+
+def test_groups(tmp_path: Path) -> None:
+    paths = [Path("a/P1_x.npz"), Path("b/P2_y.npz")]
+    assert GroupBy("name", r"^(P\d)_").groups(paths) == ["P1", "P2"]
+    assert parse_group_by("name:P\\d").groups(paths) == ["P1", "P2"]  # no capture group: the whole match
+    assert parse_group_by("folder").groups(paths) == ["a", "b"]
+    assert parse_group_by("person").groups(paths) == ["a", "b"]  # several folders: the folder
+    assert parse_group_by("person").groups([Path("s7_walk.npz"), Path("s8_run.npz")]) == ["s7", "s8"]
+    with pytest.raises(ConfigError, match="does not match"):
+        GroupBy("name", r"^(Q)_").groups(paths)
+    for bad in ("age", "name:", "name:(["):
+        with pytest.raises(ConfigError, match="--group-by"):
+            parse_group_by(bad)
+
+
+def test_frames_go_through_the_frame_policy() -> None:
+    """A frame stamped in the past is dropped by the cleaner, and its label with it."""
+    rec = synthetic("push", 10, np.random.default_rng(1))
+    t = rec.t.copy()
+    t[5] = -5.0
+    rec = Recording(t=t, joints=rec.joints, xyz=rec.xyz, valid=rec.valid, motion=rec.motion)
+    lf = labelled_frames(rec, WRIST_FEATURES)
+    assert len(lf.X) == len(lf.labels) == 9
+    # the wrist velocity x feature is about 0.5 m/s once moving
+    assert lf.X[3:, 3] == pytest.approx(0.5, abs=0.1)
+
+
+def test_cross_validation_on_people_whose_motions_are_known(people: Path) -> None:
+    paths = expand_recordings([people])
+    cv = cross_validate_motion(paths, parse_group_by("name:^(P\\d)_"), features="wrist", epochs=2, seed=0)
+    assert [f.group for f in cv.folds] == ["P1", "P2"]
+    assert [f.train for f in cv.folds] == [9, 9]
+    for fold in cv.folds:
+        ev = fold.evaluation
+        assert [m.method for m in ev.methods] == ["lstm", "nearest_neighbour", "window_logistic"]
+        assert set(ev.classes) == {"lift", "pull", "push"}
+        for name in ("nearest_neighbour", "window_logistic"):
+            assert ev.method(name).seen_accuracy[-1] == 1.0, (fold.group, name)
+        assert sum(map(sum, ev.method("lstm").confusion)) == ev.method("lstm").frames
+    doc = cv.to_json()
+    assert doc["mean"]["window_logistic"]["seen_accuracy"][-1] == 1.0
+    json.dumps(doc)
+
+
+def test_evaluate_frames_needs_something_to_evaluate() -> None:
+    d, _ = frames("aa", "")
+    with pytest.raises(ConfigError, match="nothing to evaluate"):
+        evaluate_frames(None, [d])
+
+
+def test_the_command_with_a_model_and_baselines(people: Path, tmp_path: Path) -> None:
+    runner = CliRunner()
+    model = tmp_path / "m.npz"
+    done = runner.invoke(app, ["train", "motion", "--features", "wrist", "--epochs", "1", "--out", str(model),
+                               *[a for p in sorted(people.glob("P1_*")) for a in ("--recording", str(p))]])  # fmt: skip
+    assert done.exit_code == 0, done.output
+    args = ["evaluate", "motion", str(people / "P2_*.npz"), "--model", str(model), "--train", str(people / "P1_*")]
+    done = runner.invoke(app, [*args, "--json"])
+    assert done.exit_code == 0, done.output
+    doc = json.loads(done.stdout)
+    assert [m["method"] for m in doc["methods"]] == ["lstm", "nearest_neighbour", "window_logistic"]
+    assert len(doc["recordings"]) == 9
+    text = runner.invoke(app, args)
+    assert text.exit_code == 0 and "100% seen" in text.stdout and "confusion" in text.stdout
+
+
+@pytest.mark.skipif(find_card_task_data() is None, reason="card-task data (shared/data/card_task) not available")
+def test_card_task_export(tmp_path: Path) -> None:
+    paths = export_recordings(tmp_path)
+    assert len(paths) == len(set(paths)) == len(list(tmp_path.glob("*.npz"))) == 725
+    assert sum(p.name.startswith("B_") for p in paths) == 121
+    rec = load_recording(paths[0])
+    assert rec.joints == ("wrist_right",) and rec.motion is not None and len(set(rec.motion)) == 1
+    assert np.abs(rec.xyz).max() < 5.0  # metres, not centimetres
