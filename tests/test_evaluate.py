@@ -171,3 +171,17 @@ def test_card_task_export(tmp_path: Path) -> None:
     rec = load_recording(paths[0])
     assert rec.joints == ("wrist_right",) and rec.motion is not None and len(set(rec.motion)) == 1
     assert np.abs(rec.xyz).max() < 5.0  # metres, not centimetres
+
+
+def test_unscored_is_null_in_json_and_the_model_spec_is_found() -> None:
+    from workmate.perception.features import FULL_FEATURES
+    from workmate.recognition.evaluate import spec_of_model
+    from workmate.recognition.motion import default_motion_model
+
+    model = default_motion_model()
+    assert spec_of_model(model).names == FULL_FEATURES.names
+    unlabelled = LabelledFrames("u", np.zeros((4, FULL_FEATURES.dim)), ("",) * 4)
+    doc = evaluate_frames(model, [unlabelled]).to_json()
+    assert doc["methods"][0]["frame_accuracy"] is None
+    assert doc["methods"][0]["seen_accuracy"] == [None, None, None]
+    json.dumps(doc, allow_nan=False)

@@ -266,8 +266,20 @@ class Evaluation:
         return out
 
     def to_json(self) -> dict[str, Any]:
-        return {"recordings": list(self.recordings), "classes": list(self.classes),
-                "methods": [asdict(m) for m in self.methods], "model_below_baselines": self.losses()}  # fmt: skip
+        """A JSON-ready document; an undefined score (NaN: no labelled frame) is null."""
+        methods = [_no_nan(asdict(m)) for m in self.methods]
+        return {"recordings": list(self.recordings), "classes": list(self.classes), "methods": methods,
+                "model_below_baselines": self.losses()}  # fmt: skip
+
+
+def _no_nan(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _no_nan(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_no_nan(v) for v in value]
+    return value
 
 
 def _baseline_predictions(
@@ -311,14 +323,19 @@ def evaluate_frames(
 
 
 def spec_of_model(model: MotionModel) -> FeatureSpec:
-    """The built-in feature set whose names are the model's (:class:`ConfigError` if none is)."""
-    from workmate.perception.features import FEATURE_SPECS
+    """The feature set whose names are the model's: a built-in one, else the one the names spell
+    (``workmate.perception.features.spec_from_names`` where the features module has it); :class:`ConfigError` if
+    neither."""
+    from workmate.perception import features as ft
 
-    for spec in FEATURE_SPECS.values():
+    for spec in ft.FEATURE_SPECS.values():
         if tuple(spec.names) == tuple(model.feature_names):
             return spec
+    from_names: Callable[[Sequence[str]], FeatureSpec] | None = getattr(ft, "spec_from_names", None)
+    if from_names is not None:
+        return from_names(model.feature_names)
     raise ConfigError(f"the model's features ({', '.join(model.feature_names[:6])}...) are none of the built-in "
-                      f"feature sets ({', '.join(FEATURE_SPECS)})")  # fmt: skip
+                      f"feature sets ({', '.join(ft.FEATURE_SPECS)})")  # fmt: skip
 
 
 def _load(paths: Sequence[Path], spec: FeatureSpec, policy: GapPolicy | None) -> list[LabelledFrames]:
@@ -372,7 +389,9 @@ class CrossValidation:
             "epochs": self.epochs,
             "seed": self.seed,
             "folds": [{"group": f.group, "train_recordings": f.train, **f.evaluation.to_json()} for f in self.folds],
-            "mean": {m: dict(zip(("frame_accuracy", "seen_accuracy"), self.mean(m), strict=True)) for m in methods},
+            "mean": {
+                m: _no_nan(dict(zip(("frame_accuracy", "seen_accuracy"), self.mean(m), strict=True))) for m in methods
+            },
         }
 
 
