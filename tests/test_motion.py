@@ -26,6 +26,7 @@ from workmate.recognition.motion import (
     load_motion_model,
     save_motion_model,
     train_motion_model,
+    validation_scores,
 )
 
 Sequences = list[tuple[np.ndarray[Any, Any], np.ndarray[Any, Any]]]
@@ -171,6 +172,43 @@ def test_validation_keeps_the_best_epoch(data: tuple[Sequences, Sequences, Seque
     assert chosen.info["n_valid_frames"] == sum(len(y) for _, y in valid)
 
 
+def test_model_choice_on_validation_loss_and_early_stopping(data: tuple[Sequences, Sequences, Sequences]) -> None:
+    train, valid, _ = data
+    train = train[:12]
+    E = 4
+    chosen = train_motion_model(train, MOTIONS, FEATURES, epochs=E, valid=valid, lr=0.03, select="loss", **FAST)
+    per_epoch = [train_motion_model(train, MOTIONS, FEATURES, epochs=e, lr=0.03, **FAST) for e in range(1, E + 1)]
+    scores = [validation_scores(m, valid) for m in per_epoch]
+    best = int(np.argmin([loss for _, loss in scores])) + 1
+    assert chosen.info["best_epoch"] == best
+    assert chosen.info["valid_loss"] == scores[best - 1][1]
+    assert chosen.info["valid_accuracy"] == scores[best - 1][0] == frame_accuracy(per_epoch[best - 1], valid)
+    assert same_weights(chosen, per_epoch[best - 1])
+    # early stopping: training ends `patience` epochs after the best one, with the best one's weights
+    stopped = train_motion_model(
+        train, MOTIONS, FEATURES, epochs=E, valid=valid, lr=0.03, select="loss", patience=1, **FAST
+    )
+    assert stopped.info["epochs_run"] <= E and stopped.info["epochs_run"] - stopped.info["best_epoch"] <= 1
+    assert same_weights(stopped, per_epoch[int(stopped.info["best_epoch"]) - 1])
+
+
+def test_default_training_records_no_new_settings(data: tuple[Sequences, Sequences, Sequences]) -> None:
+    """Old defaults, old model: no select, patience or augmentation entries (the shipped model's info)."""
+    model = train_motion_model(data[0][:3], MOTIONS, FEATURES, epochs=1, **FAST)
+    assert not {"select", "patience", "epochs_run", "augment_scale", "valid_loss"} & set(model.info)
+
+
+def test_scale_augmentation_is_deterministic_and_changes_training(
+    data: tuple[Sequences, Sequences, Sequences],
+) -> None:
+    train = data[0][:6]
+    a = train_motion_model(train, MOTIONS, FEATURES, epochs=2, augment_scale=0.3, **FAST)
+    b = train_motion_model(train, MOTIONS, FEATURES, epochs=2, augment_scale=0.3, **FAST)
+    c = train_motion_model(train, MOTIONS, FEATURES, epochs=2, **FAST)
+    assert same_weights(a, b) and not same_weights(a, c)
+    assert a.info["augment_scale"] == 0.3
+
+
 def test_ignored_labels_and_class_weights(data: tuple[Sequences, Sequences, Sequences]) -> None:
     train, _, test = data
     # hide every other label: training works on the rest
@@ -201,6 +239,9 @@ def test_ignored_labels_and_class_weights(data: tuple[Sequences, Sequences, Sequ
         ({"burn_in": 90}, "burn_in"),
         ({"threads": 0}, "threads"),
         ({"clip": 0.0}, "clip"),
+        ({"select": "best"}, "select"),
+        ({"patience": 0}, "patience"),
+        ({"augment_scale": -0.1}, "augment_scale"),
     ],
 )
 def test_bad_training_config_raises_config_error(kwargs: dict[str, Any], fragment: str) -> None:

@@ -10,6 +10,7 @@ import pytest
 from typer.testing import CliRunner
 
 from workmate.cli import app
+from workmate.errors import ConfigError
 from workmate.experiments import card_task as ct
 from workmate.experiments import recognition as rc
 from workmate.perception.card_task import find_card_task_data, load_card_task
@@ -131,6 +132,25 @@ def test_card_task_experiment_smoke() -> None:
     for a, table in zip(doc["accuracy"], doc["per_class"], strict=True):
         assert float(np.dot(table["recall"], support)) / n_test == pytest.approx(a, abs=1e-12)
     assert len(doc["per_class"][0]["f05"]) == 12
+
+
+@pytest.mark.skipif(find_card_task_data() is None, reason="card-task recordings (shared/data/card_task) not present")
+def test_card_task_over_seeds_gives_mean_and_std() -> None:
+    r = ct.run_card_task_seeds(ct.CardTaskConfig(seed=3, epochs=1, chains_per_plan=1), 2)
+    assert r.seeds == [3, 4] and r.features == "start"
+    acc = np.array(r.accuracy)
+    assert acc.shape == (2, 3)
+    np.testing.assert_allclose(r.accuracy_mean, acc.mean(axis=0))
+    np.testing.assert_allclose(r.accuracy_std, acc.std(axis=0))
+    assert r.cpu and "CPU:" in ct.format_seeds_table(r)
+    with pytest.raises(ConfigError, match="seeds"):
+        ct.run_card_task_seeds(ct.CardTaskConfig(), 0)
+
+
+def test_card_task_features_are_displacements_by_default() -> None:
+    assert ct.CardTaskConfig().features == "start"
+    assert ct.card_features("start").names[0] == "start:wrist_right.x"
+    assert ct.card_features("wrist").names[0] == "wrist_right.x"
 
 
 def test_card_task_command_skips_clearly_when_the_data_is_absent(tmp_path: Path) -> None:

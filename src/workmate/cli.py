@@ -394,6 +394,12 @@ def experiment_card_task(
     data: Annotated[Path | None, typer.Option(help="human_kinect_traj.npz (default: look for shared/data).")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the results as JSON on stdout.")] = False,
     out: Annotated[Path | None, typer.Option(help="Write card_task.json (config, seed, results).")] = None,
+    seeds: Annotated[
+        int, typer.Option(help="Train with seeds SEED .. SEED+N-1; print each and the mean and std (N > 1).")
+    ] = 1,
+    features: Annotated[
+        str, typer.Option(help="Wrist features: start (displacement from the clip's start; default) or wrist.")
+    ] = "start",
     force: Force = False,
 ) -> None:
     """Real recordings: actor A trains, actor B (a new person) is recognized."""
@@ -405,14 +411,20 @@ def experiment_card_task(
         _report("experiment card-task", out, force).prepare()
         from workmate.experiments import card_task as ct
 
-        cfg = ct.CardTaskConfig(seed=seed, data=None if data is None else str(data))
-        result = ct.run_card_task(cfg)
+        _int_in("--seeds", seeds, 1, 100, "training seeds")
+        _choice("--features", features, ("start", "wrist", "wrist_start"))
+        cfg = ct.CardTaskConfig(seed=seed, features=features, data=None if data is None else str(data))
+        result: ct.CardTaskResult | ct.CardTaskSeedsResult
+        result = ct.run_card_task(cfg) if seeds == 1 else ct.run_card_task_seeds(cfg, seeds)
     except DataNotFoundError as exc:
         err.print(escape(f"skipped: the card-task recordings are not available ({_one_line(str(exc))})"))
         return
     except WorkmateError as exc:
         raise _fail(exc) from None
-    typer.echo(json.dumps(result.to_json(), indent=2) if as_json else ct.format_table(result))
+    if as_json:
+        typer.echo(json.dumps(result.to_json(), indent=2))
+    else:
+        typer.echo(ct.format_table(result) if isinstance(result, ct.CardTaskResult) else ct.format_seeds_table(result))
     if out is not None:
         err.print(escape(f"wrote {ct.write_report(result, cfg, out)}"))
 
@@ -441,7 +453,9 @@ def train_motion(
         list[Path] | None,
         typer.Option(help="Train on these labelled recordings (.npz/.csv with per-frame motion) instead."),
     ] = None,
-    features: Annotated[str, typer.Option(help="Feature set for recordings: full or wrist.")] = "full",
+    features: Annotated[
+        str, typer.Option(help="Feature set: full, wrist, body, body_right or wrist_start (see perception.features).")
+    ] = "full",
     force: Force = False,
 ) -> None:
     """Train the LSTM motion classifier (the shipped default: `workmate train motion --seed 0`)."""
@@ -458,7 +472,9 @@ def train_motion(
         if recording:
             model = rc.train_motion_from_recordings(recording, features=features, epochs=epochs, seed=seed)
         else:
-            cfg = rc.TrainingConfig(seed=seed, subjects=subjects, trials_per_subject=trials, epochs=epochs)
+            cfg = rc.TrainingConfig(
+                seed=seed, subjects=subjects, trials_per_subject=trials, epochs=epochs, features=features
+            )
             model = rc.train_default_motion_model(cfg)
         save_motion_model(model, out)
     except WorkmateError as exc:

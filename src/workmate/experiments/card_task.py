@@ -2,8 +2,12 @@
 
 Third-party data read from ``shared/data/card_task`` at run time (:mod:`workmate.perception.card_task`); the
 experiment skips with a clear message when it is absent. The recordings carry the right wrist only, at 20 Hz,
-one clip per action, so the LSTM here runs on wrist features (position and velocity) and classifies the 12
-labelled actions directly (the reference figures of the data set's README do the same).
+one clip per action, so the LSTM here runs on wrist features and classifies the 12 labelled actions directly
+(the reference figures of the data set's README do the same). By default the features do not depend on where
+the person stands: the wrist's displacement from the clip's start and its velocity (``wrist_start``,
+:mod:`workmate.perception.features`); ``features="wrist"`` is the absolute wrist position in the world frame
+(the old default). :func:`run_card_task_seeds` repeats the classification over several training seeds (mean and
+standard deviation, as real-data figures must be given).
 
 Three results:
 
@@ -25,15 +29,16 @@ from __future__ import annotations
 
 import json
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
+from workmate.errors import ConfigError
 from workmate.perception.card_task import CardClip, CardTaskData, load_card_task
-from workmate.perception.features import WRIST_FEATURES, extract_features
+from workmate.perception.features import FeatureSpec, extract_features, feature_spec
 from workmate.recognition.motion import MotionClassifier, MotionModel, train_motion_model
 from workmate.recognition.objects import ObjectFilter, ObjectFilterConfig
 from workmate.recognition.plan_inference import PlanInference, PlanInferenceConfig
@@ -51,34 +56,51 @@ F_BETA = 0.5
 OBJECT_BETAS = (0.5, 1.0, 2.0, 5.0)
 
 
+#: The card task's default features: the wrist's displacement from the clip's start and its velocity.
+CARD_FEATURES = FeatureSpec(("wrist_right",), ("wrist_right",), "start")
+
+
 @dataclass(frozen=True)
 class CardTaskConfig:
     seed: int = 0
     epochs: int = 40
+    features: str = "start"  # "start" (CARD_FEATURES) or a built-in feature set (e.g. "wrist", the old default)
+    select: str = "loss"  # model choice on actor A's validation: lowest cross-entropy ("loss") or "accuracy"
+    patience: int | None = 10  # early stopping on actor A's validation score
+    augment_scale: float = 0.3  # training windows scaled by a factor in [1/1.3, 1.3] (displacement features only)
     chains_per_plan: int = 5
     reference_rate_hz: float = DEFAULT_REFERENCE_RATE_HZ  # for the time-expanded plan reference
     data: str | None = None  # path to human_kinect_traj.npz; None: look for shared/ (see perception.card_task)
 
 
-def _clip_features(clip: CardClip) -> FloatArray:
-    return extract_features(clip.to_recording().frames(), WRIST_FEATURES)
+def card_features(name: str) -> FeatureSpec:
+    """The card task's feature set by name: ``start`` (:data:`CARD_FEATURES`) or a built-in set."""
+    return CARD_FEATURES if name == "start" else feature_spec(name)
+
+
+def _clip_features(clip: CardClip, spec: FeatureSpec = CARD_FEATURES) -> FloatArray:
+    return extract_features(clip.to_recording().frames(), spec)
 
 
 def train_card_model(data: CardTaskData, task: Task, cfg: CardTaskConfig) -> MotionModel:
     """The LSTM over wrist features, classifying the 12 actions; trained on actor A, chosen on actor A's valid."""
+    spec = card_features(cfg.features)
 
     def seqs(split: str) -> list[tuple[FloatArray, npt.NDArray[np.int64]]]:
-        return [(_clip_features(c), np.full(len(c), c.action_id, dtype=np.int64)) for c in data.splits[split]]
+        return [(_clip_features(c, spec), np.full(len(c), c.action_id, dtype=np.int64)) for c in data.splits[split]]
 
     return train_motion_model(
         seqs("train"),
         tuple(task.actions),
-        WRIST_FEATURES.names,
+        spec.names,
         epochs=cfg.epochs,
         window=40,
         seed=cfg.seed,
         valid=seqs("valid"),
-        description=f"card task actor A (train, valid for model choice), wrist features, seed {cfg.seed}",
+        select=cfg.select,
+        patience=cfg.patience,
+        augment_scale=cfg.augment_scale if spec.frame == "start" else 0.0,
+        description=f"card task actor A (train, valid for model choice), {cfg.features} features, seed {cfg.seed}",
     )
 
 
@@ -152,9 +174,10 @@ def run_card_task(cfg: CardTaskConfig | None = None) -> CardTaskResult:
     data = load_card_task(Path(cfg.data) if cfg.data else None)
     task = load_task("card_task")
     model = train_card_model(data, task, cfg)
+    spec = card_features(cfg.features)
     clf = MotionClassifier(model)
     test = data.splits["test"]
-    posts = [clf.predict(_clip_features(c)) for c in test]
+    posts = [clf.predict(_clip_features(c, spec)) for c in test]
     # 1. action classification after a share of each clip
     acc, per_class = [], []
     for f in OBSERVED:
@@ -165,7 +188,7 @@ def run_card_task(cfg: CardTaskConfig | None = None) -> CardTaskResult:
     # 2. target objects of the take clips (beta chosen on actor A's validation clips)
     places = object_places(data, task)
     valid = data.splits["valid"]
-    valid_posts = [clf.predict(_clip_features(c)) for c in valid]
+    valid_posts = [clf.predict(_clip_features(c, spec)) for c in valid]
 
     def object_accuracy(clips: list[CardClip], posteriors: list[FloatArray], beta: float) -> FloatArray:
         ok = np.zeros(len(OBSERVED))
@@ -195,7 +218,7 @@ def run_card_task(cfg: CardTaskConfig | None = None) -> CardTaskResult:
                 seq = np.concatenate([test[i].xyz for i in chosen])
                 steps = np.concatenate([np.full(len(test[i]), s) for s, i in enumerate(chosen)])
                 clip = CardClip("chain", -1, "", "", "", seq)
-                post = clf.predict(_clip_features(clip))
+                post = clf.predict(_clip_features(clip, spec))
                 pi.reset()
                 consistent = pi.library.shared_prefix(plan.index)
                 for k in range(len(seq)):
@@ -220,6 +243,76 @@ def run_card_task(cfg: CardTaskConfig | None = None) -> CardTaskResult:
     )
 
 
+@dataclass(frozen=True)
+class CardTaskSeedsResult:
+    """The card task over several training seeds: per seed, and mean and standard deviation over them."""
+
+    seeds: list[int]
+    features: str
+    observed: list[float]
+    accuracy: list[list[float]]  # per seed, per observed fraction
+    accuracy_mean: list[float]
+    accuracy_std: list[float]
+    nn_reference: list[float]
+    pr_accuracy: list[float]
+    best_epoch: list[int]
+    cpu: str
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def cpu_name() -> str:
+    """The CPU's model name (training results differ between CPUs), from /proc/cpuinfo or the platform."""
+    import platform
+
+    try:
+        for line in Path("/proc/cpuinfo").read_text(encoding="utf-8", errors="replace").splitlines():
+            if line.lower().startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine() or "unknown"
+
+
+def run_card_task_seeds(cfg: CardTaskConfig, seeds: int) -> CardTaskSeedsResult:
+    """:func:`run_card_task` for training seeds ``cfg.seed .. cfg.seed + seeds - 1``."""
+    if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
+        raise ConfigError(f"seeds: {seeds!r} given, an int >= 1 expected")
+    used = list(range(cfg.seed, cfg.seed + seeds))
+    runs = [run_card_task(replace(cfg, seed=s)) for s in used]
+    acc = np.array([r.accuracy for r in runs])
+    return CardTaskSeedsResult(
+        seeds=used,
+        features=cfg.features,
+        observed=list(OBSERVED),
+        accuracy=acc.tolist(),
+        accuracy_mean=acc.mean(axis=0).tolist(),
+        accuracy_std=acc.std(axis=0).tolist(),
+        nn_reference=list(NN_REFERENCE),
+        pr_accuracy=[r.pr_accuracy for r in runs],
+        best_epoch=[int(r.model_info.get("best_epoch", 0)) for r in runs],
+        cpu=cpu_name(),
+    )
+
+
+def format_seeds_table(r: CardTaskSeedsResult) -> str:
+    lines = [
+        f"card task, actor A -> actor B (the new person), {r.features} features, seeds {r.seeds[0]}..{r.seeds[-1]}",
+        f"  CPU: {r.cpu}",
+        f"  {'seen':>6} {'LSTM mean ± std':>17} {'1-NN ref':>9}   per seed",
+    ]
+    for i, f in enumerate(r.observed):
+        per = " ".join(f"{100 * a[i]:.1f}" for a in r.accuracy)
+        lines.append(
+            f"  {100 * f:5.0f}% {100 * r.accuracy_mean[i]:7.1f} ± {100 * r.accuracy_std[i]:4.1f} %"
+            f" {100 * r.nn_reference[i]:8.1f}%   {per}"
+        )
+    pr = np.array(r.pr_accuracy)
+    lines.append(f"  plan recognition (time-expanded reference): {100 * pr.mean():.1f} ± {100 * pr.std():.1f} %")
+    return "\n".join(lines)
+
+
 def format_table(r: CardTaskResult) -> str:
     lines = [
         "card task, actor A -> actor B (the new person)",
@@ -242,7 +335,7 @@ def format_table(r: CardTaskResult) -> str:
     return "\n".join(lines)
 
 
-def write_report(result: CardTaskResult, cfg: CardTaskConfig, out: Path) -> Path:
+def write_report(result: CardTaskResult | CardTaskSeedsResult, cfg: CardTaskConfig, out: Path) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     path = out / "card_task.json"
     doc = {"experiment": "card-task", "seed": cfg.seed, "config": asdict(cfg), "results": result.to_json()}

@@ -28,7 +28,7 @@ import numpy as np
 import numpy.typing as npt
 
 from workmate.errors import ConfigError
-from workmate.perception.features import FULL_FEATURES, FeatureExtractor, FeatureSpec
+from workmate.perception.features import FeatureExtractor, FeatureSpec, feature_spec
 from workmate.perception.stream import GapPolicy, StreamCleaner
 from workmate.recognition.motion import (
     DEFAULT_MOTION_EPOCHS,
@@ -59,6 +59,7 @@ PAPER_TABLE_I: tuple[tuple[float, float, float, float], ...] = (
     (85.8, 8.8, 90.5, 0.3),
 )
 PAPER_PEARSON_MC_PR = -0.11
+
 
 def labelled_features(
     sensed: SensedTrial, motions: Sequence[str], spec: FeatureSpec, policy: GapPolicy | None = None
@@ -91,11 +92,13 @@ class TrainingConfig:
     trials_per_subject: int = 3
     epochs: int = DEFAULT_MOTION_EPOCHS
     kinect: KinectConfig = field(default_factory=KinectConfig)
+    features: str = "full"  # a built-in feature set (perception.features.FEATURE_SPECS); the shipped model's: full
 
     def __post_init__(self) -> None:
         for name in ("subjects", "valid_subjects", "trials_per_subject", "epochs"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
+        feature_spec(self.features)  # an unknown name is a ConfigError here
 
 
 def simulated_sequences(
@@ -109,7 +112,7 @@ def simulated_sequences(
         for trial in range(cfg.trials_per_subject):
             g = int(plan_rng.integers(len(task.plans)))
             sensed = simulate_sensed(task, scene, subject, g, (cfg.seed, stream, si, trial), cfg.kinect, LATE_TOOLS)
-            out.append(labelled_features(sensed, motions, FULL_FEATURES))
+            out.append(labelled_features(sensed, motions, feature_spec(cfg.features)))
     return out
 
 
@@ -126,13 +129,15 @@ def train_default_motion_model(cfg: TrainingConfig | None = None) -> MotionModel
     return train_motion_model(
         train,
         motions,
-        FULL_FEATURES.names,
+        feature_spec(cfg.features).names,
         epochs=cfg.epochs,
         seed=cfg.seed,
         valid=valid,
         description=(
             f"simulated {cfg.task} in {cfg.scene}: {cfg.subjects} training subjects x {cfg.trials_per_subject} "
-            f"trials, {cfg.valid_subjects} validation subjects; none of S1..S8; seed {cfg.seed}"
+            f"trials, {cfg.valid_subjects} validation subjects; none of S1..S8; "
+            + ("" if cfg.features == "full" else f"{cfg.features} features; ")
+            + f"seed {cfg.seed}"
         ),
     )
 

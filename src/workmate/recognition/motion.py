@@ -269,6 +269,25 @@ def frame_accuracy(model: MotionModel, sequences: Sequence[LabeledSequence]) -> 
     return correct / total
 
 
+def validation_scores(model: MotionModel, sequences: Sequence[LabeledSequence]) -> tuple[float, float]:
+    """Frame accuracy (as :func:`frame_accuracy`) and mean cross-entropy ``-log P(y_k | x_1:k)`` (nats) over the
+    labeled frames of ``sequences``, each run from the initial state."""
+    checked = _check_sequences("sequences", sequences, model.n_features, model.n_motions)
+    clf = MotionClassifier(model)
+    correct = total = 0
+    nll = 0.0
+    for X, y in checked:
+        labeled = y != IGNORE_LABEL
+        post = clf.predict(X)
+        correct += int(np.sum(post.argmax(axis=1)[labeled] == y[labeled]))
+        total += int(np.sum(labeled))
+        p = post[np.nonzero(labeled)[0], y[labeled]]
+        nll += float(-np.log(np.maximum(p, 1e-300)).sum())
+    if total == 0:
+        raise ConfigError("sequences: no labeled frame (every label is -1); accuracy is undefined")
+    return correct / total, nll / total
+
+
 def _check_sequences(
     what: str, sequences: Sequence[LabeledSequence], d: int, M: int
 ) -> list[tuple[FloatArray, IntArray]]:
@@ -380,6 +399,9 @@ def train_motion_model(
     class_weight: bool = False,
     seed: int = 0,
     valid: Sequence[LabeledSequence] | None = None,
+    select: str = "accuracy",
+    patience: int | None = None,
+    augment_scale: float = 0.0,
     threads: int = 1,
     description: str = "",
 ) -> MotionModel:
@@ -398,7 +420,14 @@ def train_motion_model(
     ``valid``: sequences for model choice. After each epoch their frame accuracy is measured with
     :func:`frame_accuracy` (whole sequences, streaming), and the weights of the best epoch (the first, on ties)
     are returned; ``info`` records ``best_epoch`` and ``valid_accuracy``. Without ``valid`` the last epoch's
-    weights are returned. Choose on validation data, never on test data.
+    weights are returned. Choose on validation data, never on test data. ``select="loss"`` chooses the epoch of
+    the lowest validation cross-entropy instead (:func:`validation_scores`; steadier than the accuracy when it
+    saturates near 1 on the training person's own validation data), and ``patience`` stops training once that many
+    epochs in a row have not improved the chosen score (early stopping; ``info["epochs_run"]``).
+
+    ``augment_scale`` ``a > 0``: each training window's raw features are multiplied by a factor drawn
+    log-uniformly in ``[1 / (1 + a), 1 + a]`` (a smaller or larger person, a shorter or longer reach: meant for
+    displacement and velocity features, whose zero is "no motion"); 0 (the default) trains on the data as it is.
 
     Deterministic: torch's RNG is seeded with ``seed`` (inside :func:`torch.random.fork_rng`, so the caller's RNG
     state is untouched), windows come from ``numpy.random.default_rng(seed)``, and torch runs on ``threads`` threads
@@ -424,6 +453,12 @@ def train_motion_model(
     d, M = len(names_t), len(motions_t)
     train = _check_sequences("sequences", sequences, d, M)
     checked_valid = None if valid is None else _check_sequences("valid", valid, d, M)
+    if not (isinstance(augment_scale, int | float) and math.isfinite(augment_scale) and augment_scale >= 0):
+        raise ConfigError(f"augment_scale: {augment_scale!r} given, a finite number >= 0 expected")
+    if select not in ("accuracy", "loss"):
+        raise ConfigError(f"select: {select!r} given, 'accuracy' or 'loss' expected")
+    if patience is not None and (isinstance(patience, bool) or not isinstance(patience, int) or patience < 1):
+        raise ConfigError(f"patience: {patience!r} given, an int >= 1 or None expected")
     if checked_valid is not None and all(np.all(y == IGNORE_LABEL) for _, y in checked_valid):
         raise ConfigError("valid: no labeled frame (every label is -1); nothing to choose a model on")
     labels = np.concatenate([y for _, y in train])
@@ -458,8 +493,11 @@ def train_motion_model(
 
         best: MotionModel | None = None
         best_accuracy, best_epoch = -1.0, 0
+        best_loss = math.inf
         epoch_loss = float("nan")
+        epochs_run = 0
         for epoch in range(1, epochs + 1):
+            epochs_run = epoch
             seq_idx = rng.choice(len(Y), size=n_windows, p=p_seq)
             starts = rng.integers(0, np.maximum(lengths[seq_idx] - window, 0) + 1)
             loss_sum, loss_n = 0.0, 0
@@ -472,6 +510,13 @@ def train_motion_model(
                     n = min(window, int(lengths[t]))
                     xb[row, :n] = Z[t][s : s + n]
                     yb[row, :n] = Y[t][s : s + n]
+                if augment_scale > 0:
+                    # x -> f x per window, in normalized terms z -> f z + (f - 1) mu / sigma
+                    span = math.log1p(augment_scale)
+                    f = np.exp(rng.uniform(-span, span, size=(len(batch), 1, 1))).astype(np.float32)
+                    valid_rows = yb != IGNORE_LABEL
+                    shifted = f * xb + (f - 1) * (mean / std).astype(np.float32)
+                    xb = np.where(valid_rows[:, :, None], shifted, xb).astype(np.float32)
                 target = torch.from_numpy(yb[:, burn_in:].reshape(-1))
                 if not bool((target != IGNORE_LABEL).any()):
                     continue
@@ -487,12 +532,19 @@ def train_motion_model(
             epoch_loss = loss_sum / max(loss_n, 1)
             if checked_valid is not None:
                 candidate = _model_from_torch(lstm, head, motions_t, names_t, mean, std)
-                accuracy = frame_accuracy(candidate, checked_valid)
-                if accuracy > best_accuracy:
-                    best, best_accuracy, best_epoch = candidate, accuracy, epoch
+                if select == "accuracy":
+                    accuracy = frame_accuracy(candidate, checked_valid)
+                    if accuracy > best_accuracy:
+                        best, best_accuracy, best_epoch = candidate, accuracy, epoch
+                else:
+                    accuracy, v_loss = validation_scores(candidate, checked_valid)
+                    if v_loss < best_loss:
+                        best, best_accuracy, best_loss, best_epoch = candidate, accuracy, v_loss, epoch
+                if patience is not None and epoch - best_epoch >= patience:
+                    break  # early stopping: no better validation score for `patience` epochs
         if best is None:
             best = _model_from_torch(lstm, head, motions_t, names_t, mean, std)
-            best_epoch = epochs
+            best_epoch = epochs_run
     finally:
         torch.set_num_threads(old_threads)
 
@@ -516,7 +568,15 @@ def train_motion_model(
         "n_labeled_frames": int(counts.sum()),
         "last_epoch_train_loss": epoch_loss,
     }
+    if augment_scale > 0:
+        info["augment_scale"] = float(augment_scale)
+    if select != "accuracy" or patience is not None:
+        info["select"] = select
+        info["patience"] = 0 if patience is None else patience
+        info["epochs_run"] = epochs_run
     if checked_valid is not None:
+        if select == "loss":
+            info["valid_loss"] = best_loss
         info["n_valid_sequences"] = len(checked_valid)
         info["n_valid_frames"] = int(sum(len(y) for _, y in checked_valid))
         info["valid_accuracy"] = best_accuracy

@@ -31,7 +31,7 @@ import numpy as np
 import numpy.typing as npt
 
 from workmate.errors import ConfigError
-from workmate.perception.features import FeatureExtractor, FeatureSpec
+from workmate.perception.features import FeatureExtractor, FeatureSpec, spec_from_names
 from workmate.perception.frame import PoseFrame
 from workmate.perception.stream import GapPolicy, StreamCleaner, StreamStats
 from workmate.recognition.motion import MotionClassifier, MotionModel
@@ -142,13 +142,9 @@ class RecognitionStep:
 
 
 def feature_spec_from_names(names: Sequence[str]) -> FeatureSpec:
-    """The :class:`FeatureSpec` whose feature names are ``names`` (as a motion model records them)."""
-    pos = tuple(dict.fromkeys(n.rsplit(".", 1)[0] for n in names if n.rsplit(".", 1)[-1] in ("x", "y", "z")))
-    vel = tuple(dict.fromkeys(n.rsplit(".", 1)[0] for n in names if n.rsplit(".", 1)[-1] in ("vx", "vy", "vz")))
-    spec = FeatureSpec(pos, vel)
-    if spec.names != tuple(names):
-        raise ConfigError(f"the motion model's features {tuple(names)} are not a feature set this extractor makes")
-    return spec
+    """The :class:`FeatureSpec` whose feature names are ``names`` (as a motion model records them): world-frame
+    names (``wrist_right.x``, old model files), ``body:...`` or ``start:...`` (see :func:`spec_from_names`)."""
+    return spec_from_names(names)
 
 
 class _Task:

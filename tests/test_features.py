@@ -1,0 +1,148 @@
+"""Feature sets that do not depend on where a person stands or how tall they are (body frame, start frame), and
+the feature-name scheme that model files record."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from workmate.errors import ConfigError
+from workmate.perception.features import (
+    BODY_FEATURES,
+    FEATURE_SPECS,
+    FULL_FEATURES,
+    WRIST_FEATURES,
+    WRIST_START_FEATURES,
+    FeatureExtractor,
+    FeatureSpec,
+    extract_features,
+    spec_from_names,
+)
+from workmate.perception.frame import JOINTS, PoseFrame
+from workmate.recognition.recognizer import feature_spec_from_names
+
+
+def _skeleton(t: float, k: int) -> dict[str, np.ndarray]:
+    """A person at the origin facing +y (shoulders 0.4 m apart), the arms moving with frame k."""
+    rng = np.random.default_rng(k)
+    base = {j: rng.normal(0.0, 0.3, 3) for j in JOINTS}
+    base["spine_shoulder"] = np.array([0.0, 0.0, 1.4])
+    base["shoulder_left"] = np.array([-0.2, 0.0, 1.4])
+    base["shoulder_right"] = np.array([0.2, 0.0, 1.4])
+    return base
+
+
+def _frames(transform: object = None, n: int = 6) -> list[PoseFrame]:
+    out = []
+    for k in range(n):
+        pos = _skeleton(0.05 * k, k)
+        if callable(transform):
+            pos = {j: transform(p) for j, p in pos.items()}
+        out.append(PoseFrame.from_dict(0.05 * k, {j: tuple(p) for j, p in pos.items()}))
+    return out
+
+
+def _turn(angle: float, shift: np.ndarray, scale: float):  # type: ignore[no-untyped-def]
+    c, s = np.cos(angle), np.sin(angle)
+    R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return lambda p: scale * (R @ p) + shift
+
+
+@pytest.mark.parametrize("spec", [BODY_FEATURES, FEATURE_SPECS["body_right"]])
+def test_body_features_ignore_where_the_person_stands_faces_and_how_tall(spec: FeatureSpec) -> None:
+    ref = extract_features(_frames(), spec)
+    moved = extract_features(_frames(_turn(0.7, np.array([1.5, -2.0, 0.3]), 1.25)), spec)
+    np.testing.assert_allclose(moved, ref, atol=1e-9)
+    world = extract_features(_frames(_turn(0.7, np.array([1.5, -2.0, 0.3]), 1.25)), FULL_FEATURES)
+    assert not np.allclose(world, extract_features(_frames(), FULL_FEATURES))
+
+
+def test_body_frame_axes_and_scale() -> None:
+    ex = FeatureExtractor(FeatureSpec(("wrist_right",), ("wrist_right",), "body"))
+    assert not ex.ready
+    f0 = PoseFrame.from_dict(
+        0.0,
+        {
+            "spine_shoulder": (1.0, 1.0, 1.0),
+            "shoulder_left": (1.0, 0.8, 1.0),  # facing -x: the person's right is +y
+            "shoulder_right": (1.0, 1.2, 1.0),
+            "wrist_right": (0.6, 1.4, 1.2),
+        },
+    )
+    x = ex.step(f0)
+    assert ex.ready
+    # right 0.4 m = 1 shoulder width, forward (-x) 0.4 m = 1, up 0.2 m = 0.5
+    np.testing.assert_allclose(x, [1.0, 1.0, 0.5, 0.0, 0.0, 0.0], atol=1e-12)
+
+
+def test_body_frame_unknown_until_the_shoulders_are_seen_and_then_held() -> None:
+    ex = FeatureExtractor(FeatureSpec(("wrist_right",), (), "body"))
+    x = ex.step(PoseFrame.from_dict(0.0, {"wrist_right": (1.0, 2.0, 3.0)}))
+    np.testing.assert_array_equal(x, np.zeros(3))
+    assert not ex.ready
+    full = _skeleton(0.05, 1)
+    x1 = ex.step(PoseFrame.from_dict(0.05, {j: tuple(p) for j, p in full.items()}))
+    # the shoulders vanish: the last body frame holds
+    x2 = ex.step(PoseFrame.from_dict(0.1, {"wrist_right": tuple(full["wrist_right"])}))
+    np.testing.assert_allclose(x1, x2)
+
+
+def test_start_features_are_displacements_and_ignore_where_the_clip_lies() -> None:
+    rec = [PoseFrame.from_dict(0.05 * k, {"wrist_right": (0.1 * k, 0.0, 0.02 * k * k)}) for k in range(5)]
+    shifted = [PoseFrame.from_dict(f.t, {"wrist_right": tuple(f.xyz[0] + [3.0, -1.0, 0.5])}) for f in rec]
+    a = extract_features(rec, WRIST_START_FEATURES)
+    np.testing.assert_allclose(extract_features(shifted, WRIST_START_FEATURES), a, atol=1e-12)
+    np.testing.assert_allclose(a[0], np.zeros(8))
+    np.testing.assert_allclose(a[2, :3], [0.2, 0.0, 0.08])
+    np.testing.assert_allclose(a[2, 3:6], [2.0, 0.0, 1.2])  # (p2 - p1) / 0.05
+    np.testing.assert_allclose(a[2, 6], np.hypot(2.0, 1.2))  # speed
+    np.testing.assert_allclose(a[2, 7], (np.hypot(2.0, 1.2) - np.hypot(2.0, 0.4)) / 0.05)  # change of speed
+    assert WRIST_START_FEATURES.names[-2:] == ("start:wrist_right.speed", "start:wrist_right.accel")
+
+
+def test_names_round_trip_for_every_built_in_set() -> None:
+    for spec in FEATURE_SPECS.values():
+        assert spec_from_names(spec.names) == spec
+        assert feature_spec_from_names(spec.names) == spec
+        assert len(spec.names) == spec.dim
+    assert BODY_FEATURES.names[0] == "body:elbow_right.x"
+    # old model files: unprefixed names are the world frame, unchanged
+    assert WRIST_FEATURES.names == (
+        "wrist_right.x",
+        "wrist_right.y",
+        "wrist_right.z",
+        *("wrist_right.v" + a for a in "xyz"),
+    )
+    assert spec_from_names(FULL_FEATURES.names).frame == "world"
+
+
+@pytest.mark.parametrize(
+    "names",
+    [
+        (
+            "wrist_right.x",
+            "wrist_right.y",
+            "wrist_right.z",
+            "body:wrist_right.vx",
+            "body:wrist_right.vy",
+            "body:wrist_right.vz",
+        ),
+        ("wrist_right.q",),
+        ("wrist_right.y", "wrist_right.x", "wrist_right.z"),
+        ("moon:wrist_right.x", "moon:wrist_right.y", "moon:wrist_right.z"),
+        ("wrist_right.x", "wrist_right.y", "wrist_right.z", "wrist_right.speed", "wrist_right.accel"),
+    ],
+)
+def test_names_no_spec_makes_are_refused(names: tuple[str, ...]) -> None:
+    with pytest.raises(ConfigError):
+        spec_from_names(names)
+
+
+def test_the_world_frame_features_are_unchanged() -> None:
+    """The old features, on frames with gaps: the same numbers as the extractor has always given."""
+    frames = _frames(n=5)
+    x = extract_features(frames, FULL_FEATURES)
+    p = [f.position("wrist_right") for f in frames]
+    np.testing.assert_array_equal(x[:, :3], np.stack(p))  # type: ignore[arg-type]
+    tip = [f.position("hand_tip_right") for f in frames]
+    np.testing.assert_allclose(x[1, 3:6], (tip[1] - tip[0]) / 0.05)  # type: ignore[operator]
