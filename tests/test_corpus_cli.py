@@ -135,6 +135,31 @@ CASES: list[tuple[str, tuple[str, ...], tuple[str, ...]]] = [
     ("evaluate-seed-negative", ("evaluate", "motion", "rec.npz", "--model", "rec.npz", "--seed", "-1"), ("--seed",)),
     ("evaluate-no-group", ("evaluate", "motion", "rec.npz", "--cross-validate", "--group-by", "name:^([AB])_"),
      ("rec.npz", "--group-by")),
+    # skeleton importers: joint maps, camera-to-scene transforms, keypoint files
+    ("import-skeleton-unknown", ("import", "azure", "skeleton/az32.npz", "out.npz"), ("SKELETON", "azure_kinect")),
+    ("recognize-skeleton-unknown", ("recognize", "rec.npz", "--skeleton", "kinect3"), ("--skeleton", "coco17")),
+    ("run-skeleton-unknown", ("run", "rec.npz", "--skeleton", "body25"), ("--skeleton", "openpose_body25")),
+    ("skeleton-map-folder", ("recognize", "rec.npz", "--skeleton", "folder"), ("folder", "directory")),
+    ("skeleton-map-empty", ("recognize", "rec.npz", "--skeleton", "file.json"), ("file.json", "joints")),
+    ("skeleton-map-not-kinect", ("run", "rec.npz", "--skeleton", "skeleton/map_not_kinect.yaml"),
+     ("map.wrist", "Kinect V2", "wrist_right")),
+    ("skeleton-map-bad-keypoint", ("import", "skeleton/map_bad_keypoint.yaml", "skeleton/az32.npz", "out.npz"),
+     ("map.wrist_right", "RWristt")),
+    ("camera-missing", ("recognize", "rec.npz", "--camera-to-scene", "nope.yaml"), ("--camera-to-scene", "no such")),
+    ("camera-empty", ("run", "rec.npz", "--camera-to-scene", "file.json"), ("file.json", "matrix")),
+    ("camera-not-mapping", ("recognize", "rec.npz", "--camera-to-scene", "not.mcap"), ("not.mcap", "mapping")),
+    ("camera-nan", ("recognize", "rec.npz", "--camera-to-scene", "skeleton/tf_nan.yaml"), ("translation", "finite")),
+    ("camera-mirror", ("import", "zed_body34", "skeleton/az32.npz", "out.npz", "--camera-to-scene",
+                       "skeleton/tf_mirror.yaml"), ("rotation", "det")),
+    ("camera-bad-row", ("run", "rec.npz", "--camera-to-scene", "skeleton/tf_row.yaml"), ("matrix", "last row")),
+    ("camera-scale-zero", ("recognize", "rec.npz", "--camera-to-scene", "skeleton/tf_scale.yaml"), ("scale", "0.001")),
+    ("import-wrong-joint-count", ("import", "coco17", "skeleton/az32.npz", "out.npz"), ("coco17", "17", "32")),
+    ("import-not-keypoints", ("import", "azure_kinect", "rec.npz", "out.npz"), ("rec.npz",)),
+    ("import-bad-format", ("import", "azure_kinect", "not.mcap", "out.npz"), ("not.mcap", ".npz, .json")),
+    ("import-keys-missing", ("import", "azure_kinect", "file.json", "out.npz"), ("file.json", "t")),
+    ("import-out-exists", ("import", "azure_kinect", "skeleton/az32.npz", "rec.npz"), ("OUT", "--force")),
+    ("import-min-confidence-nan", ("import", "azure_kinect", "skeleton/az32.npz", "out.npz", "--min-confidence",
+                                   "nan"), ("--min-confidence", "finite")),
     # log recover
     ("recover-missing", ("log", "recover", "missing.mcap", "out.mcap"), ("IN", "no such file")),
     ("recover-not-mcap", ("log", "recover", "not.mcap", "out.mcap"), ("not.mcap", "not an MCAP file")),
@@ -155,7 +180,29 @@ def scratch(tmp_path_factory: pytest.TempPathFactory) -> Path:
     (root / "foreign" / "timeline.png").write_bytes(b"someone else's figure")
     (root / "foreign" / "safety.json").write_text("not json")
     (root / "clash" / "summary.json").mkdir(parents=True)
+    _skeleton_files(root / "skeleton")
     return root
+
+
+#: Bad joint maps and transforms for the importer cases (``skeleton/``), and a valid 32-keypoint file.
+SKELETON_FILES = {
+    "map_not_kinect.yaml": "joints: [a, b]\nmap: {wrist: a}\n",
+    "map_bad_keypoint.yaml": "joints: [RWrist, RElbow]\nmap: {wrist_right: RWristt}\n",
+    "tf_nan.yaml": "translation: [.nan, 0, 0]\nrotation: [[1, 0, 0], [0, 1, 0], [0, 0, 1]]\n",
+    "tf_mirror.yaml": "translation: [0, 0, 0]\nrotation: [[1, 0, 0], [0, 1, 0], [0, 0, -1]]\n",
+    "tf_row.yaml": "matrix: [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 1, 1]]\n",
+    "tf_scale.yaml": "translation: [0, 0, 0]\nquaternion: [1, 0, 0, 0]\nscale: 0\n",
+}
+
+
+def _skeleton_files(folder: Path) -> None:
+    import numpy as np
+
+    folder.mkdir()
+    for name, text in SKELETON_FILES.items():
+        (folder / name).write_text(text)
+    kp = np.full((3, 32, 3), 1.5)
+    np.savez(folder / "az32.npz", t=np.arange(3) / 30.0, keypoints=kp, confidence=np.ones((3, 32)))
 
 
 @pytest.fixture(scope="module")
@@ -191,6 +238,8 @@ def test_refusals_leave_the_scratch_folder_as_it_was(results: dict[str, CliRun],
         "foreign/timeline.png",
         "not.mcap",
         "rec.npz",
+        "skeleton",
+        *sorted(f"skeleton/{n}" for n in ["az32.npz", *SKELETON_FILES]),
     ]
     assert (scratch / "file.json").read_text() == "{}\n"
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -13,7 +14,12 @@ from workmate.errors import ConfigError
 from workmate.perception.features import FULL_FEATURES, WRIST_FEATURES
 from workmate.perception.frame import JOINTS, PoseFrame
 from workmate.recognition.motion import default_motion_model
-from workmate.recognition.recognizer import Recognizer, RecognizerConfig, feature_spec_from_names
+from workmate.recognition.recognizer import (
+    Recognizer,
+    RecognizerConfig,
+    feature_spec_from_names,
+    model_class_motions,
+)
 from workmate.scene import load_scene
 from workmate.sim import SUBJECTS, KinectConfig
 from workmate.sim.trials import simulate_sensed
@@ -158,3 +164,82 @@ def test_configuration_errors() -> None:
         Recognizer(TASK, SCENE.object_positions, MODEL, RecognizerConfig(task_prior=(1.0, 1.0)))
     with pytest.raises(ConfigError, match="velocity_smoothing"):
         RecognizerConfig(velocity_smoothing=1.0)
+
+
+# -- the model's motions against the task's (issue 13) -----------------------------------------------------------
+
+
+def _with_classes(classes: tuple[str, ...], rows: list[int], shift: list[float] | None = None):  # type: ignore[no-untyped-def]
+    """The shipped model with its head's rows ``rows`` (and their biases, plus ``shift``) as the classes ``classes``."""
+    b = MODEL.b_head[rows] + (0.0 if shift is None else np.asarray(shift))
+    return dataclasses.replace(MODEL, motions=classes, W_head=MODEL.W_head[rows], b_head=b)
+
+
+def test_a_model_for_another_task_is_an_error_naming_both_lists() -> None:
+    card = load_task("card_task")
+    with pytest.raises(
+        ConfigError,
+        match=r"motions \(fetching, receiving, screwing, taping, cutting\).*card_task.*"
+        r"\(taking, bringing_back, drawing, cutting, gluing, sticking, writing\)",
+    ):
+        Recognizer(card, {o: np.zeros(3) for o in card.objects}, MODEL)
+    lacking = _with_classes(("fetching", "receiving", "screwing", "taping"), [0, 1, 2, 3])
+    with pytest.raises(ConfigError, match="cannot recognize cutting"):
+        Recognizer(TASK, SCENE.object_positions, lacking)
+    extra = _with_classes((*MODEL.motions, "waving"), [0, 1, 2, 3, 4, 0])
+    with pytest.raises(ConfigError, match="no task has waving"):
+        Recognizer(TASK, SCENE.object_positions, extra)
+    assert model_class_motions(MODEL.motions, [TASK]) == MODEL.motions
+
+
+def test_the_order_of_the_models_motions_does_not_matter(trial_p4) -> None:  # type: ignore[no-untyped-def]
+    order = [4, 2, 0, 3, 1]
+    permuted = _with_classes(tuple(MODEL.motions[i] for i in order), order)
+    a = run(Recognizer(TASK, SCENE.object_positions, MODEL), trial_p4)[:200]
+    b = run(Recognizer(TASK, SCENE.object_positions, permuted), trial_p4)[:200]
+    assert [o.motion for _, o in a] == [o.motion for _, o in b]
+    assert [o.corrected_action.name for _, o in a] == [o.corrected_action.name for _, o in b]
+
+
+def test_an_action_classifier_counts_each_action_for_its_motion(trial_p4) -> None:  # type: ignore[no-untyped-def]
+    # one class per action, its logit that of the action's motion less log(actions of that motion): the summed
+    # posterior per motion is then the shipped model's, and so is everything recognized
+    acts = list(TASK.actions.values())
+    per_motion = {m: sum(a.motion == m for a in acts) for m in TASK.motions}
+    rows = [MODEL.motions.index(a.motion) for a in acts]
+    model = _with_classes(tuple(a.name for a in acts), rows, [-math.log(per_motion[a.motion]) for a in acts])
+    assert model_class_motions(model.motions, [TASK]) == tuple(a.motion for a in acts)
+    a = run(Recognizer(TASK, SCENE.object_positions, MODEL), trial_p4)[:150]
+    b = run(Recognizer(TASK, SCENE.object_positions, model), trial_p4)[:150]
+    assert [o.motion for _, o in a] == [o.motion for _, o in b]
+    assert [o.object for _, o in a] == [o.object for _, o in b]
+
+
+def test_recognize_says_scene_where_the_scene_lacks_the_tasks_objects(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    import yaml
+    from typer.testing import CliRunner
+
+    from workmate.cli import app
+    from workmate.perception.files import Recording, save_recording
+
+    doc = {
+        "name": "other_cell",
+        "motions": list(TASK.motions),
+        "objects": ["gear", "screwdriver_a"],
+        "actions": {
+            "fetch": {"motion": "fetching", "object": "gear", "duration": 2.0},
+            "get": {"motion": "receiving", "object": "screwdriver_a", "duration": 1.0},
+            "screw": {"motion": "screwing", "object": "gear", "duration": 5.0},
+            "tape": {"motion": "taping", "object": "gear", "duration": 1.0},
+            "cut": {"motion": "cutting", "object": "gear", "duration": 1.0},
+        },
+        "subtasks": {"s": {"steps": ["fetch", "get", "screw", "tape", "cut"]}},
+    }
+    (tmp_path / "task.yaml").write_text(yaml.safe_dump(doc))
+    n = 5
+    rec = Recording(np.arange(n) / 30.0, JOINTS, np.full((n, len(JOINTS), 3), 0.5), np.ones((n, len(JOINTS)), bool))
+    save_recording(rec, tmp_path / "r.npz")
+    res = CliRunner().invoke(app, ["recognize", str(tmp_path / "r.npz"), "--task", str(tmp_path / "task.yaml")])
+    assert res.exit_code == 2 and "--scene" in res.output and "gear" in res.output, res.output
+    card = CliRunner().invoke(app, ["recognize", str(tmp_path / "r.npz"), "--task", "card_task"])
+    assert card.exit_code == 2 and "taking" in card.output and "screwing" in card.output, card.output

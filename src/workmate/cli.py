@@ -247,6 +247,60 @@ def task_show(
         out.print(f"      human: {' '.join(p.human_actions)}   robot: {robot}")
 
 
+@task_app.command("durations")
+def task_durations(
+    name_or_file: Annotated[str, typer.Argument(metavar="TASK", help="A built-in task or a task file.")],
+    recordings: Annotated[
+        list[Path],
+        typer.Argument(metavar="RECORDINGS...", help="Labelled recordings (.npz/.csv with per-frame motion, object)."),
+    ],
+    out: Annotated[Path, typer.Option(help="Where to write the task file with the estimated durations (.yaml).")],
+    as_json: Annotated[bool, typer.Option("--json", help="Print the estimates as JSON on stdout.")] = False,
+    force: Force = False,
+) -> None:
+    """Estimate each action's nominal duration (the median of its labelled runs) from recordings and write a copy of
+    the task file with them filled in (the rest of the file as it was)."""
+    try:
+        for p in recordings:
+            check_input("RECORDINGS", p, "recording")
+        inputs = [("RECORDINGS", p) for p in recordings]
+        if Path(name_or_file).is_file():  # --out may not overwrite it
+            inputs.append(("TASK", Path(name_or_file)))
+        outs = _claim("task durations", [Output("--out", out, "task file", suffixes=(".yaml", ".yml"))], force, inputs)
+        from workmate.perception.files import load_recording
+        from workmate.task import load_task
+        from workmate.task.durations import estimate_durations, write_durations
+
+        task = load_task(name_or_file)
+        est = estimate_durations(task, (load_recording(p) for p in recordings))
+        if not est.estimates:
+            raise ConfigError(
+                f"RECORDINGS: no run of any action of task {task.name!r} in {len(recordings)} recording(s) "
+                f"(skipped runs: {dict(est.skipped)}); the labels must be the task's motions and objects"
+            )
+        outs.prepare()
+        write_durations(task, est, out)
+    except WorkmateError as exc:
+        raise _fail(exc) from None
+    if as_json:
+        typer.echo(json.dumps(est.to_json(), indent=2))
+    else:
+        for name, a in task.actions.items():
+            e = est.estimates.get(name)
+            was = "-" if a.duration is None else f"{a.duration:g} s"
+            if e is None:
+                typer.echo(f"  {name:<24} kept {was} (no run)")
+            else:
+                typer.echo(
+                    f"  {name:<24} {est.durations[name]:g} s (median of {e.count} runs, {e.low:.2f}..{e.high:.2f} s; "
+                    f"was {was})"
+                )
+        skipped = {k: v for k, v in est.skipped.items() if v}
+        if skipped:
+            typer.echo(f"skipped runs: {', '.join(f'{k} {v}' for k, v in skipped.items())}")
+    err.print(escape(f"wrote {out}"))
+
+
 def _progress() -> Progress:
     return Progress(
         "[progress.description]{task.description}",
@@ -694,6 +748,95 @@ def experiment_efficiency(
         err.print(escape(f"wrote {path} and {out / 'efficiency.png'}"))
 
 
+SKELETON_HELP = (
+    "The recording is another tracker's keypoints (.npz or .json: t, keypoints, optional confidence; see "
+    "workmate.perception.importers) in this joint map's order: azure_kinect, openpose_body25, coco17, zed_body34 or a "
+    "joint map file (.yaml/.json)."
+)
+CAMERA_HELP = (
+    "A camera-to-scene transform file (.yaml/.json: matrix 4x4, or translation with rotation or quaternion; scale "
+    "0.001 for a millimetre tracker), applied to the recording's positions."
+)
+Skeleton = Annotated[str | None, typer.Option("--skeleton", metavar="NAME|FILE", help=SKELETON_HELP)]
+CameraToScene = Annotated[Path | None, typer.Option("--camera-to-scene", metavar="FILE", help=CAMERA_HELP)]
+
+
+def _skeleton_input(skeleton: str | None, camera_to_scene: Path | None, option: str = "--skeleton") -> tuple[Any, Any]:
+    """``--skeleton`` and ``--camera-to-scene`` read and checked (light imports only): (joint map, transform)."""
+    check_input("--camera-to-scene", camera_to_scene, "camera-to-scene transform")
+    if skeleton is None and camera_to_scene is None:
+        return None, None
+    from workmate.perception.importers import SKELETONS, load_camera_to_scene, load_joint_map
+
+    joint_map = None
+    if skeleton is not None:
+        if skeleton not in SKELETONS and not Path(skeleton).exists():
+            raise ConfigError(
+                f"{option} {skeleton!r}: unknown; allowed: {', '.join(SKELETONS)} or a joint map file (.yaml/.json)"
+            )
+        joint_map = load_joint_map(skeleton)
+    transform = None if camera_to_scene is None else load_camera_to_scene(camera_to_scene)
+    return joint_map, transform
+
+
+def _load_input(recording: Path, joint_map: Any, transform: Any) -> Any:
+    """The recording: another tracker's keypoints converted with ``joint_map``, or a project recording; moved to the
+    scene frame by ``transform`` where given."""
+    if joint_map is not None:
+        from workmate.perception.importers import import_skeleton
+
+        return import_skeleton(recording, joint_map, transform)
+    from workmate.perception.files import load_recording
+
+    data = load_recording(recording)
+    if transform is None:
+        return data
+    from workmate.perception.importers import transform_recording
+
+    return transform_recording(data, transform)
+
+
+@app.command("import")
+def import_recording(
+    skeleton: Annotated[
+        str,
+        typer.Argument(
+            metavar="SKELETON", help="The joint map: azure_kinect, openpose_body25, coco17, zed_body34 or a file."
+        ),
+    ],
+    source: Annotated[
+        Path, typer.Argument(metavar="IN", help="The tracker's keypoints (.npz or .json: t, keypoints, confidence).")
+    ],
+    target: Annotated[Path, typer.Argument(metavar="OUT", help="The project recording to write (.npz).")],
+    camera_to_scene: CameraToScene = None,
+    min_confidence: Annotated[
+        float, typer.Option(help="A keypoint at or below this confidence is missing (default: only 0).")
+    ] = 0.0,
+    force: Force = False,
+) -> None:
+    """Convert another tracker's 3-D keypoints to a project recording (Kinect V2 joint names, scene frame, metres);
+    (0, 0, 0) and zero-confidence keypoints become missing joints."""
+    try:
+        check_input("IN", source, "keypoint file")
+        _float_in("--min-confidence", min_confidence, 0.0, 1e6)
+        joint_map, transform = _skeleton_input(skeleton, camera_to_scene, "SKELETON")
+        inputs = [("IN", source), ("--camera-to-scene", camera_to_scene)]
+        outs = _claim("import", [Output("OUT", target, "recording", suffixes=(".npz",))], force, inputs)
+        from workmate.perception.files import save_recording
+        from workmate.perception.importers import import_skeleton
+
+        rec = import_skeleton(source, joint_map, transform, min_confidence)
+        outs.prepare()
+        save_recording(rec, target)
+    except WorkmateError as exc:
+        raise _fail(exc) from None
+    left_out = f"; no counterpart (left out): {', '.join(joint_map.missing)}" if joint_map.missing else ""
+    typer.echo(f"{source}: {len(rec)} frames, {joint_map.name} -> {', '.join(rec.joints)}{left_out}")
+    if rec.repairs is not None and rec.repairs.total:
+        typer.echo(f"missing: {rec.repairs.summary()}")
+    err.print(escape(f"wrote recording {target}"))
+
+
 @app.command()
 def recognize(
     recording: Annotated[Path, typer.Argument(help="A recording (.npz or .csv; see workmate.perception.files).")],
@@ -703,14 +846,16 @@ def recognize(
     ),
     model: Annotated[Path | None, typer.Option(help="A motion model file (default: the shipped one).")] = None,
     paper_reference: Annotated[bool, typer.Option(help=PAPER_REFERENCE_HELP)] = False,
+    skeleton: Skeleton = None,
+    camera_to_scene: CameraToScene = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print every frame as JSON on stdout.")] = False,
 ) -> None:
     """Recognize a recording frame by frame: motion, object, action, plan, corrected action."""
     try:
         check_input("RECORDING", recording, "recording")
         check_input("--model", model, "motion model")
+        skeleton_input = _skeleton_input(skeleton, camera_to_scene)
         _claim("recognize", [])
-        from workmate.perception.files import load_recording
         from workmate.recognition.motion import default_motion_model, load_motion_model
         from workmate.recognition.recognizer import Recognizer, RecognizerConfig
         from workmate.scene.model import load_scene
@@ -721,7 +866,7 @@ def recognize(
         m = load_motion_model(model) if model else default_motion_model()
         config = RecognizerConfig(plan=_plan_config(paper_reference))
         rec = Recognizer(t, cell.object_positions, m, config, handover=cell.handover)
-        data = load_recording(recording)
+        data = _load_input(recording, *skeleton_input)
     except WorkmateError as exc:
         raise _fail(exc) from None
     rows: list[dict[str, Any]] = []
@@ -875,6 +1020,8 @@ def run_recording(
         float, typer.Option(help="Seconds from capture to arrival, for a recording without received times.")
     ] = 0.06,
     mcap: Annotated[Path | None, typer.Option(help="Write the run as MCAP (ROS 2 messages, URDF) here.")] = None,
+    skeleton: Skeleton = None,
+    camera_to_scene: CameraToScene = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the outcome as JSON on stdout.")] = False,
     force: Force = False,
 ) -> None:
@@ -890,10 +1037,10 @@ def run_recording(
         check_input("RECORDING", recording, "recording")
         check_input("--model", model, "motion model")
         check_input("--trajectory-model", trajectory_model, "trajectory model")
+        skeleton_input = _skeleton_input(skeleton, camera_to_scene)
         _mcap_extra(mcap)
         inputs = [("RECORDING", recording), ("--model", model), ("--trajectory-model", trajectory_model)]
         outs = _claim("run", [_out("--mcap", mcap, "MCAP log")], force, inputs)
-        from workmate.perception.files import load_recording
         from workmate.prediction.modelfile import load_trajectory_model
         from workmate.recognition.motion import load_motion_model
         from workmate.replay import replay
@@ -903,7 +1050,7 @@ def run_recording(
 
         t = load_task(task)
         cell = load_scene(scene)
-        data = load_recording(recording)
+        data = _load_input(recording, *skeleton_input)
         traj = load_trajectory_model(trajectory_model) if trajectory_model else None
         r: Any = None
         if prediction:

@@ -18,6 +18,15 @@ from workmate.perception.features import (
 )
 from workmate.perception.files import Recording, load_recording, save_recording
 from workmate.perception.frame import ARM_JOINTS, FINGER_JOINTS, JOINTS, FrameError, PoseFrame
+from workmate.perception.importers import (
+    SKELETONS,
+    CameraToScene,
+    ImportFileError,
+    JointMap,
+    import_skeleton,
+    load_camera_to_scene,
+    load_joint_map,
+)
 from workmate.perception.stream import CleanedFrame, GapPolicy, StreamCleaner, StreamStats, interpolate_gaps
 
 __all__ = [
@@ -26,7 +35,9 @@ __all__ = [
     "FINGER_JOINTS",
     "FULL_FEATURES",
     "JOINTS",
+    "SKELETONS",
     "WRIST_FEATURES",
+    "CameraToScene",
     "CardClip",
     "CardTaskData",
     "CleanedFrame",
@@ -35,6 +46,8 @@ __all__ = [
     "FeatureSpec",
     "FrameError",
     "GapPolicy",
+    "ImportFileError",
+    "JointMap",
     "PoseFrame",
     "Recording",
     "StreamCleaner",
@@ -42,8 +55,11 @@ __all__ = [
     "extract_features",
     "feature_spec",
     "find_card_task_data",
+    "import_skeleton",
     "interpolate_gaps",
+    "load_camera_to_scene",
     "load_card_task",
+    "load_joint_map",
     "load_recording",
     "save_recording",
 ]

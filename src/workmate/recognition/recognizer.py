@@ -14,6 +14,14 @@ Several tasks at once (the paper's Section VII): each task keeps its own object 
 task posterior is ``P(T | a_1:k) ∝ P(T) sum_g exp(-beta D_OE(a_1:k, R_g)) P(g | T)``, each task's evidence being
 the normalizer of its plan posterior. A motion or object that a task does not have matches none of its actions.
 
+The motion model must fit the tasks (:func:`model_class_motions`, checked when the recognizer is built): its
+classes are motions, and then every motion of every task is one of them (a motion the model cannot say could never
+be recognized, nor any action built on it) and each of them is a motion of some task (a model that says
+"screwing" to a task without screwing was made for another task); for one task the two lists hold the same names,
+in any order. Or its classes are exactly the actions of the tasks (an action classifier, as the card-task models
+are): each action's probability then counts for its motion. Anything else is a :class:`ConfigError` naming both
+lists; nothing is mapped silently.
+
 Where the objects are: from the scene at the start; when the corrected action of the most likely task leaves a
 reaching action (one whose motion brings the hand to an object and back, e.g. fetching, receiving), the object
 it acted on is placed where the wrist is at that moment: the person has carried it to the working area. A caller
@@ -114,7 +122,7 @@ class RecognitionStep:
     t: float
     stale: bool
     repaired: bool
-    motion_posterior: FloatArray  # over the motion model's motions
+    motion_posterior: FloatArray  # over the motion model's classes (its motions, or a task's actions)
     motion: str
     task_posterior: FloatArray  # over the recognizer's tasks
     tasks: tuple[TaskEstimate, ...]  # one per task, in the recognizer's order
@@ -147,15 +155,46 @@ def feature_spec_from_names(names: Sequence[str]) -> FeatureSpec:
     return spec_from_names(names)
 
 
+def model_class_motions(classes: Sequence[str], tasks: Sequence[Task]) -> tuple[str, ...]:
+    """The task motion each class of a motion model stands for, or :class:`ConfigError` if the model does not fit
+    the tasks (the rule in the module docstring).
+
+    ``classes``: the model's output names (:attr:`MotionModel.motions`). Motion classes: every motion of every
+    task must be a class and every class a motion of some task; the result is ``classes`` itself. Action classes
+    (the set of every task's action names, each action with the same motion in every task): the result is each
+    action's motion.
+    """
+    classes = tuple(classes)
+    if all(set(t.actions) == set(classes) for t in tasks):
+        of = [{a.name: a.motion for a in t.actions.values()} for t in tasks]
+        if all(o == of[0] for o in of):
+            return tuple(of[0][c] for c in classes)
+    known = {m for t in tasks for m in t.motions}
+    lacks = [m for t in tasks for m in t.motions if m not in classes]
+    extra = [c for c in classes if c not in known]
+    if lacks or extra:
+        where = " and ".join(f"task {t.name!r}'s motions ({', '.join(t.motions)})" for t in tasks)
+        problems = []
+        if lacks:
+            problems.append(f"the model cannot recognize {', '.join(dict.fromkeys(lacks))}")
+        if extra:
+            problems.append(f"no task has {', '.join(extra)}")
+        raise ConfigError(
+            f"the motion model's motions ({', '.join(classes)}) do not fit {where}: {'; '.join(problems)}; use a "
+            "model trained on this task's motions (workmate train motion; --model FILE)"
+        )
+    return classes
+
+
 class _Task:
     """The per-task state: object filter, plan inference, index maps, object positions."""
 
-    def __init__(self, task: Task, model_motions: tuple[str, ...], config: RecognizerConfig) -> None:
+    def __init__(self, task: Task, class_motions: tuple[str, ...], config: RecognizerConfig) -> None:
         self.task = task
         self.filter = ObjectFilter(task, config.objects)
         self.inference = PlanInference(task, config.plan)
-        # model motion i -> task motion index (-1: the task has no such motion)
-        self.motion_map = np.array([task.motion_index.get(m, -1) for m in model_motions])
+        # model class i -> task motion index (-1: the task has no such motion; several classes may share one)
+        self.motion_map = np.array([task.motion_index.get(m, -1) for m in class_motions])
         self.reaching = set(self.filter.reaching)
         self.scene_positions: dict[str, FloatArray] = {}
         self.positions: dict[str, FloatArray] = {}
@@ -197,7 +236,13 @@ class Recognizer:
             raise ConfigError(f"task names must differ, got {names}")
         self.model = model
         self.spec = feature_spec_from_names(model.feature_names)
-        self._tasks = [_Task(t, model.motions, self.config) for t in task_list]
+        self._tasks = [_Task(t, model.motions, self.config) for t in task_list]  # the plan budget is checked first
+        self._class_motions = model_class_motions(model.motions, task_list)
+        # the model's classes summed per motion (the identity for a motion model; an action model's per motion)
+        self._motion_names = tuple(dict.fromkeys(self._class_motions))
+        self._class_motion = np.array([self._motion_names.index(m) for m in self._class_motions])
+        for st in self._tasks:
+            st.motion_map = np.array([st.task.motion_index.get(m, -1) for m in self._class_motions])
         start = {k: np.asarray(v, dtype=np.float64) for k, v in object_positions.items()}
         if handover is not None:
             for t in task_list:
@@ -206,7 +251,10 @@ class Recognizer:
         for st in self._tasks:
             missing = [o for o in st.task.objects if o not in start]
             if missing:
-                raise ConfigError(f"no start position for objects {missing} of task {st.task.name!r}")
+                raise ConfigError(
+                    f"no start position for objects {missing} of task {st.task.name!r}; pass a scene that places "
+                    "them (--scene FILE)"
+                )
             st.scene_positions = {o: start[o].copy() for o in st.task.objects}
         prior = np.ones(len(task_list)) if self.config.task_prior is None else np.asarray(self.config.task_prior)
         if prior.shape != (len(task_list),) or not np.all(prior >= 0) or prior.sum() <= 0:
@@ -258,7 +306,9 @@ class Recognizer:
             return None
         f = cleaned.frame
         q = self._classifier.step(self._features.step(f))
-        motion = self.model.motions[int(np.argmax(q))]
+        q_motion = np.zeros(len(self._motion_names))
+        np.add.at(q_motion, self._class_motion, q)
+        motion = self._motion_names[int(np.argmax(q_motion))]
         wrist = f.position(WRIST)
         velocity = self._wrist_velocity(f.t, wrist)
         estimates = []
@@ -270,7 +320,7 @@ class Recognizer:
                         st.positions[name] = np.asarray(p, dtype=np.float64)
             q_task = st.task_motion_posterior(q)
             obj = st.filter.step(q_task, wrist, velocity, st.positions)
-            m_idx = int(st.motion_map[int(np.argmax(q))])
+            m_idx = st.task.motion_index.get(motion, -1)
             plan = st.inference.step_code((m_idx, obj.best), self._object_evidence(st, m_idx, obj.posterior))
             log_evidence[i] = plan.log_evidence
             estimates.append(TaskEstimate(st.task, obj.posterior, obj.object, (motion, obj.object), plan))

@@ -1,5 +1,12 @@
 """Tasks, their subtasks and precedence, and the generated plan library."""
 
+from workmate.task.durations import (
+    DurationError,
+    DurationEstimate,
+    DurationEstimates,
+    estimate_durations,
+    write_durations,
+)
 from workmate.task.loader import BUILTIN_TASKS, load_task, task_from_dict
 from workmate.task.model import Action, Plan, RobotAction, Step, Subtask, Task
 from workmate.task.plans import PlanLibrary, Reference, count_plans
@@ -7,6 +14,9 @@ from workmate.task.plans import PlanLibrary, Reference, count_plans
 __all__ = [
     "BUILTIN_TASKS",
     "Action",
+    "DurationError",
+    "DurationEstimate",
+    "DurationEstimates",
     "Plan",
     "PlanLibrary",
     "Reference",
@@ -15,6 +25,8 @@ __all__ = [
     "Subtask",
     "Task",
     "count_plans",
+    "estimate_durations",
     "load_task",
     "task_from_dict",
+    "write_durations",
 ]
