@@ -153,6 +153,18 @@ def test_card_task_features_are_displacements_by_default() -> None:
     assert ct.card_features("wrist").names[0] == "wrist_right.x"
 
 
+def test_warped_clip_changes_pace_and_reach_about_the_start() -> None:
+    from workmate.perception.card_task import CardClip
+
+    xyz = np.stack([np.linspace(0.0, 1.0, 11), np.zeros(11), np.full(11, 0.5)], axis=1)
+    clip = CardClip("c", 3, "take card", "taking", "card", xyz)
+    fast = ct.warped_clip(clip, 2.0, 1.5)
+    assert len(fast) == 6 and fast.action_id == 3
+    np.testing.assert_allclose(fast.xyz[0], xyz[0])
+    np.testing.assert_allclose(fast.xyz[:, 0], np.linspace(0.0, 1.5, 6))
+    assert len(ct.warped_clip(clip, 0.5, 1.0)) == 21
+
+
 def test_card_task_command_skips_clearly_when_the_data_is_absent(tmp_path: Path) -> None:
     res = runner.invoke(app, ["experiment", "card-task", "--data", str(tmp_path / "none.npz")])
     assert res.exit_code == 0

@@ -9,6 +9,14 @@ the person stands: the wrist's displacement from the clip's start and its veloci
 (the old default). :func:`run_card_task_seeds` repeats the classification over several training seeds (mean and
 standard deviation, as real-data figures must be given).
 
+Training for a new person (:class:`CardTaskConfig`): each of actor A's training clips is joined by
+``augment_copies`` copies done faster or slower (x 1/1.25 .. 1.25) and larger or smaller about their start
+(x 1/1.3 .. 1.3) (:func:`warped_clip`), each training window's displacements are scaled once more (``augment_scale``),
+and the epoch is chosen on the lowest cross-entropy on actor A's validation clips, with early stopping after
+``patience`` epochs without improvement. Actor A's validation accuracy is near 1 whatever the settings (it is the
+same person), so it cannot rank them for a new person; these settings come from what people differ in (pace,
+size, where they stand), not from actor B.
+
 Three results:
 
 1. **Action classification** of actor B's 121 test clips by the LSTM trained on actor A's train split (epoch
@@ -68,6 +76,7 @@ class CardTaskConfig:
     select: str = "loss"  # model choice on actor A's validation: lowest cross-entropy ("loss") or "accuracy"
     patience: int | None = 10  # early stopping on actor A's validation score
     augment_scale: float = 0.3  # training windows scaled by a factor in [1/1.3, 1.3] (displacement features only)
+    augment_copies: int = 2  # extra copies of each training clip (warped_clip): faster or slower, larger or smaller
     chains_per_plan: int = 5
     reference_rate_hz: float = DEFAULT_REFERENCE_RATE_HZ  # for the time-expanded plan reference
     data: str | None = None  # path to human_kinect_traj.npz; None: look for shared/ (see perception.card_task)
@@ -82,21 +91,42 @@ def _clip_features(clip: CardClip, spec: FeatureSpec = CARD_FEATURES) -> FloatAr
     return extract_features(clip.to_recording().frames(), spec)
 
 
+#: Speed factors and sizes of :func:`warped_clip` copies are drawn log-uniformly in [1/(1+a), 1+a].
+WARP_SPEED, WARP_SIZE = 0.25, 0.3
+
+
+def warped_clip(clip: CardClip, speed: float, size: float) -> CardClip:
+    """The clip done ``speed`` times as fast (resampled by linear interpolation at the same frame rate) and
+    ``size`` times as large about its first position: another person's pace and reach."""
+    n = len(clip)
+    m = max(2, round((n - 1) / speed) + 1)
+    u = np.linspace(0.0, n - 1, m)
+    xyz = np.stack([np.interp(u, np.arange(n), clip.xyz[:, a]) for a in range(3)], axis=1)
+    xyz = clip.xyz[0] + size * (xyz - clip.xyz[0])
+    return replace(clip, clip_id=f"{clip.clip_id}~warped", xyz=xyz)
+
+
 def train_card_model(data: CardTaskData, task: Task, cfg: CardTaskConfig) -> MotionModel:
     """The LSTM over wrist features, classifying the 12 actions; trained on actor A, chosen on actor A's valid."""
     spec = card_features(cfg.features)
 
-    def seqs(split: str) -> list[tuple[FloatArray, npt.NDArray[np.int64]]]:
-        return [(_clip_features(c, spec), np.full(len(c), c.action_id, dtype=np.int64)) for c in data.splits[split]]
+    def seqs(clips: Sequence[CardClip]) -> list[tuple[FloatArray, npt.NDArray[np.int64]]]:
+        return [(_clip_features(c, spec), np.full(len(c), c.action_id, dtype=np.int64)) for c in clips]
 
+    train = list(data.splits["train"])
+    rng = np.random.default_rng([cfg.seed, 5])
+    for _ in range(cfg.augment_copies):
+        for c in data.splits["train"]:
+            speed, size = np.exp(rng.uniform(-1, 1, 2) * np.log1p([WARP_SPEED, WARP_SIZE]))
+            train.append(warped_clip(c, float(speed), float(size)))
     return train_motion_model(
-        seqs("train"),
+        seqs(train),
         tuple(task.actions),
         spec.names,
         epochs=cfg.epochs,
         window=40,
         seed=cfg.seed,
-        valid=seqs("valid"),
+        valid=seqs(data.splits["valid"]),
         select=cfg.select,
         patience=cfg.patience,
         augment_scale=cfg.augment_scale if spec.frame == "start" else 0.0,
@@ -256,6 +286,7 @@ class CardTaskSeedsResult:
     nn_reference: list[float]
     pr_accuracy: list[float]
     best_epoch: list[int]
+    valid_accuracy: list[float]  # actor A's validation frame accuracy of the chosen epoch, per seed
     cpu: str
 
     def to_json(self) -> dict[str, Any]:
@@ -292,6 +323,7 @@ def run_card_task_seeds(cfg: CardTaskConfig, seeds: int) -> CardTaskSeedsResult:
         nn_reference=list(NN_REFERENCE),
         pr_accuracy=[r.pr_accuracy for r in runs],
         best_epoch=[int(r.model_info.get("best_epoch", 0)) for r in runs],
+        valid_accuracy=[float(r.model_info.get("valid_accuracy", float("nan"))) for r in runs],
         cpu=cpu_name(),
     )
 
@@ -309,6 +341,8 @@ def format_seeds_table(r: CardTaskSeedsResult) -> str:
             f" {100 * r.nn_reference[i]:8.1f}%   {per}"
         )
     pr = np.array(r.pr_accuracy)
+    va = " ".join(f"{100 * a:.1f}" for a in r.valid_accuracy)
+    lines.append(f"  actor A's validation frame accuracy (model choice): {va}; best epochs {r.best_epoch}")
     lines.append(f"  plan recognition (time-expanded reference): {100 * pr.mean():.1f} ± {100 * pr.std():.1f} %")
     return "\n".join(lines)
 

@@ -343,7 +343,7 @@ def train_motion_from_recordings(
         (extract_features(r.frames(), spec), np.array([index.get(m, -1) for m in (r.motion or ())], dtype=np.int64))
         for r in recs
     ]
-    needed = tuple(dict.fromkeys(spec.position_joints + spec.velocity_joints))
+    needed = spec.required_joints  # with the body frame's reference joints for body features
     usable = []
     for r, (_, y) in zip(recs, seqs, strict=True):
         # seen: every joint the features use is valid in the frame itself (the extractor holds the others at

@@ -8,8 +8,9 @@ softmax.
 
 * Training (:func:`train_motion_model`) uses torch on the CPU: random windows of the training sequences,
   cross-entropy on every frame (labels of -1 are ignored), Adam, gradient clipping, optional inverse-frequency class
-  weights, optional model choice on validation sequences. The same seed (and thread count) gives bit-identical
-  weights.
+  weights, optional model choice on validation sequences (best accuracy, or lowest cross-entropy with early
+  stopping), optional scale augmentation of the training windows. The same seed (and thread count) gives
+  bit-identical weights.
 * Run time (:class:`MotionClassifier`) is numpy only: one O(1) step per frame that keeps the LSTM state ``(h, c)``.
   Batch evaluation (:meth:`MotionClassifier.predict`, :func:`frame_accuracy`, validation during training) loops over
   that same step.
