@@ -235,3 +235,21 @@ def test_cli_import_writes_a_project_recording(tmp_path: Path) -> None:
     assert again.exit_code == 2 and "--force" in again.output
     coco = runner.invoke(app, ["import", "coco17", str(tmp_path / "az.npz"), str(tmp_path / "c.npz")])
     assert coco.exit_code == 2 and "17" in coco.output and not (tmp_path / "c.npz").exists()
+
+
+def test_cli_recognize_another_trackers_file(tmp_path: Path) -> None:
+    """An Azure Kinect file (mm, camera frame) recognized through --skeleton and --camera-to-scene; a COCO file,
+    which has no finger keypoints, is refused naming the joints the shipped model needs."""
+    rng = np.random.default_rng(0)
+    xyz = _azure_pose()[None] + rng.normal(0.0, 5.0, (40, 32, 3))
+    np.savez(tmp_path / "az.npz", t=np.arange(40) / 30.0, keypoints=xyz)
+    tf = tmp_path / "tf.yaml"
+    tf.write_text("translation: [0.3, 0.2, 0.0]\nquaternion: [1, 0, 0, 0]\nscale: 0.001\n")
+    res = runner.invoke(
+        app, ["recognize", str(tmp_path / "az.npz"), "--skeleton", "azure_kinect", "--camera-to-scene", str(tf)]
+    )
+    assert res.exit_code == 0, res.output
+    assert "40 frames recognized" in res.stdout
+    np.savez(tmp_path / "coco.npz", t=np.arange(40) / 30.0, keypoints=rng.normal(1.0, 0.2, (40, 17, 3)))
+    coco = runner.invoke(app, ["recognize", str(tmp_path / "coco.npz"), "--skeleton", "coco17"])
+    assert coco.exit_code == 2 and "hand_tip_right" in coco.output and "coco17" in coco.output, coco.output

@@ -796,6 +796,19 @@ def _load_input(recording: Path, joint_map: Any, transform: Any) -> Any:
     return transform_recording(data, transform)
 
 
+def _joints_for(data: Any, spec: Any, joint_map: Any) -> None:
+    """With ``--skeleton``: refuse a recording that lacks joints the motion model's features need."""
+    if joint_map is None:
+        return
+    lacking = [j for j in spec.required_joints if j not in data.joints]
+    if lacking:
+        raise ConfigError(
+            f"--skeleton {joint_map.name}: the motion model's features need {', '.join(lacking)}, for which "
+            f"{joint_map.name} has no counterpart (it gives {', '.join(data.joints)}); use a motion model trained on "
+            "features of those joints (--model FILE)"
+        )
+
+
 @app.command("import")
 def import_recording(
     skeleton: Annotated[
@@ -867,6 +880,7 @@ def recognize(
         config = RecognizerConfig(plan=_plan_config(paper_reference))
         rec = Recognizer(t, cell.object_positions, m, config, handover=cell.handover)
         data = _load_input(recording, *skeleton_input)
+        _joints_for(data, rec.spec, skeleton_input[0])
     except WorkmateError as exc:
         raise _fail(exc) from None
     rows: list[dict[str, Any]] = []
@@ -1070,6 +1084,8 @@ def run_recording(
             trajectory_model=traj,
             radius=r,
         )
+        if system.recognizer is not None:
+            _joints_for(data, system.recognizer.spec, skeleton_input[0])
         outs.prepare()
         res = replay(system, data, latency=latency, mcap=mcap)
     except WorkmateError as exc:
