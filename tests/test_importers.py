@@ -114,6 +114,7 @@ def test_zeros_and_zero_confidence_are_missing_not_positions() -> None:
     rec = convert_keypoints(Keypoints(np.arange(2) / 30.0, coco), SKELETONS["coco17"])
     b = rec.joints.index("spine_base")
     assert rec.valid[0, b] and not rec.valid[1, b]
+    assert rec.repairs is not None and rec.repairs.zero_joints == 1  # spine_base in frame 1: the one joint it hid
     assert np.allclose(rec.xyz[0, b], (coco[0, 11] + coco[0, 12]) / 2)
     assert "thumb_right" not in rec.joints and "hand_tip_right" not in rec.joints
 

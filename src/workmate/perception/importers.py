@@ -498,7 +498,9 @@ def convert_keypoints(
     """A tracker's keypoints as a project :class:`Recording` of the map's Kinect joints in the scene frame (m).
 
     Missing: a keypoint at exactly (0, 0, 0), non-finite, or with confidence <= ``min_confidence`` (0: only a
-    confidence of 0). A joint averaged from several keypoints is missing where any of them is.
+    confidence of 0). A joint averaged from several keypoints is missing where any of them is. ``repairs`` counts
+    the (frame, joint) pairs of the recording made missing by a zero or zero-confidence keypoint as
+    ``zero_joints``, and those the transform put beyond +-MAX_COORDINATE_M as ``out_of_range``.
     """
     _check_keypoints(kp)
     where = kp.source
@@ -525,8 +527,11 @@ def convert_keypoints(
     names = tuple(targets)
     out = np.full((len(kp.t), len(names), 3), np.nan)
     valid = np.zeros((len(kp.t), len(names)), dtype=bool)
+    # (frame, Kinect joint) pairs made missing by a (0, 0, 0) or zero-confidence keypoint: LoadRepairs.zero_joints
+    n_unseen = 0
     for j, idx in enumerate(targets.values()):
         ok = seen[:, list(idx)].all(axis=1)
+        n_unseen += int((zero | unsure)[:, list(idx)].any(axis=1).sum())
         valid[:, j] = ok
         out[ok, j] = xyz[ok][:, list(idx)].mean(axis=1)
     if transform is not None:
@@ -538,7 +543,7 @@ def convert_keypoints(
         raise ImportFileError(
             where, "keypoints", f"{str(e).removeprefix(where + ': ')}; give --camera-to-scene with scale 0.001 for mm"
         ) from None
-    repairs = LoadRepairs(zero_joints=int(zero.sum() + unsure.sum()), out_of_range=far)
+    repairs = LoadRepairs(zero_joints=n_unseen, out_of_range=far)
     return Recording(
         t=kp.t, joints=names, xyz=out, valid=valid, motion=kp.motion, object=kp.object, source=where, repairs=repairs
     )
