@@ -59,8 +59,9 @@ from workmate.perception.files import (
 from workmate.perception.frame import JOINTS, BoolArray, FloatArray, FrameError
 from workmate.yamlfile import brief, read_yaml
 
-#: Largest ``.json`` keypoint file (bytes): about 5 minutes of 34 keypoints at 30 Hz as text.
-MAX_JSON_BYTES = 64 * 2**20
+#: Largest ``.json`` keypoint file (bytes): about 9 minutes of 34 keypoints at 30 Hz as text (~10 characters a
+#: number); parsed, its numbers take some 3 times that as Python objects. Longer recordings: ``.npz``.
+MAX_JSON_BYTES = 16 * 2**20
 #: Most keypoints one Kinect joint may average.
 MAX_SOURCES = 8
 #: Scale factors allowed (tracker unit to metres): from micrometres to kilometres, a typo beyond.
@@ -458,7 +459,9 @@ def read_keypoints(path: str | Path) -> Keypoints:
     elif ext == ".json":
         size = path.stat().st_size
         if size > MAX_JSON_BYTES:
-            raise ImportFileError(where, "(file)", f"{size:,} bytes; a .json keypoint file may have {MAX_JSON_BYTES:,}")
+            raise ImportFileError(
+                where, "(file)", f"{size:,} bytes; a .json keypoint file may have {MAX_JSON_BYTES:,} (use .npz)"
+            )
         try:
             raw = json.loads(path.read_text(encoding="utf-8"))
         except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as e:
