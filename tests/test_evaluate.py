@@ -12,10 +12,7 @@ from typer.testing import CliRunner
 
 from workmate.cli import app
 from workmate.errors import ConfigError, DataNotFoundError
-from workmate.perception.card_task import export_recordings, find_card_task_data
-from workmate.perception.features import WRIST_FEATURES
-from workmate.perception.files import Recording, load_recording, save_recording
-from workmate.recognition.evaluate import (
+from workmate.experiments.evaluate import (
     GroupBy,
     LabelledFrames,
     cross_validate_motion,
@@ -26,6 +23,9 @@ from workmate.recognition.evaluate import (
     parse_group_by,
     score_method,
 )
+from workmate.perception.card_task import export_recordings, find_card_task_data
+from workmate.perception.features import WRIST_FEATURES
+from workmate.perception.files import Recording, load_recording, save_recording
 
 RATE = 20.0
 
@@ -174,8 +174,8 @@ def test_card_task_export(tmp_path: Path) -> None:
 
 
 def test_unscored_is_null_in_json_and_the_model_spec_is_found() -> None:
+    from workmate.experiments.evaluate import spec_of_model
     from workmate.perception.features import FULL_FEATURES
-    from workmate.recognition.evaluate import spec_of_model
     from workmate.recognition.motion import default_motion_model
 
     model = default_motion_model()

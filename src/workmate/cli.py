@@ -565,8 +565,8 @@ def evaluate_motion(
     try:
         _seed(seed)
         _int_in("--epochs", epochs, 1, EPOCHS_MAX)
+        from workmate.experiments import evaluate as ev
         from workmate.perception.features import FEATURE_SPECS
-        from workmate.recognition import evaluate as ev
 
         _choice("--features", features, tuple(FEATURE_SPECS))
         groups = ev.parse_group_by(group_by)

@@ -3,16 +3,6 @@ per-frame recognizer that chains them (paper Section III)."""
 
 from workmate.recognition.baselines import BASELINES, NearestNeighbour, WindowLogistic, make_baseline
 from workmate.recognition.dtw import IncrementalOpenEndDTW, OpenEndMatch, StepPattern, open_end_dtw
-from workmate.recognition.evaluate import (
-    CrossValidation,
-    Evaluation,
-    GroupBy,
-    MethodScore,
-    cross_validate_motion,
-    evaluate_motion,
-    expand_recordings,
-    parse_group_by,
-)
 from workmate.recognition.motion import (
     MotionClassifier,
     MotionModel,
@@ -49,13 +39,9 @@ from workmate.recognition.recognizer import (
 
 __all__ = [
     "BASELINES",
-    "CrossValidation",
     "DEFAULT_BETA",
     "DEFAULT_REFERENCE_RATE_HZ",
-    "Evaluation",
-    "GroupBy",
     "IncrementalOpenEndDTW",
-    "MethodScore",
     "MotionClassifier",
     "MotionModel",
     "MotionModelError",
@@ -76,16 +62,12 @@ __all__ = [
     "bayes_update",
     "boltzmann_likelihood",
     "boltzmann_values",
-    "cross_validate_motion",
     "default_beta",
     "default_motion_model",
-    "evaluate_motion",
-    "expand_recordings",
     "frame_accuracy",
     "load_motion_model",
     "make_baseline",
     "open_end_dtw",
-    "parse_group_by",
     "plan_posterior",
     "save_motion_model",
     "train_motion_model",
