@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from workmate.errors import DataNotFoundError
+from workmate.errors import ConfigError, DataNotFoundError
 from workmate.perception.files import Recording, read_npz
 from workmate.perception.frame import FloatArray, FrameError, finite_rows
 from workmate.task import load_task
@@ -146,7 +146,7 @@ def export_recordings(out_dir: Path, path: Path | None = None, *, label: str = "
     from workmate.perception.files import save_recording
 
     if label not in ("action", "motion"):
-        raise ValueError(f"label {label!r}: unknown; allowed: action, motion")
+        raise ConfigError(f"label {label!r}: unknown; allowed: action, motion")
     data = load_card_task(path)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
