@@ -237,3 +237,39 @@ def test_workmate_run_replays_a_recorded_worker_and_writes_a_readable_mcap_with_
     assert res.exit_code != 0
     res = runner.invoke(app, ["run", str(tmp_path / "missing.npz")])
     assert res.exit_code != 0 and "missing.npz" in res.output and "Traceback" not in res.output
+
+
+def test_the_step_never_raises_on_bad_frames_and_keeps_its_log(setup: tuple) -> None:
+    """Garbage from a tracker (NaN, inf, 1e300, empty or unknown joints, stamps out of order, far ahead or NaN,
+    many bodies coming and going) costs frames, never the loop: every step returns a finite command within the
+    joint-speed limits and is logged."""
+    task, scene = setup
+    system = CollaborativeSystem(task, scene, SystemConfig(prediction=True), radius=RADIUS)
+    rng = np.random.default_rng(3)
+    good = _body(0.0, float(scene.human_base[0]), float(scene.human_base[1]))
+    q = system.q_rest
+    n = 150
+    for k in range(n):
+        t = k / 30
+        frames = []
+        for _ in range(int(rng.integers(0, 4))):
+            xyz = good.xyz + rng.normal(0.0, 0.01, good.xyz.shape)
+            kind = int(rng.integers(0, 8))
+            joints = good.joints
+            if kind == 1:
+                xyz[rng.integers(len(joints))] = np.nan
+            elif kind == 2:
+                xyz[rng.integers(len(joints))] = np.inf
+            elif kind == 3:
+                xyz = xyz * 1e300
+            elif kind == 4:
+                joints = ("no_such_joint", *joints[1:])
+            stamp = [t, t - 5.0, t + 1e6, float("nan"), t][int(rng.integers(0, 5))]
+            frame = PoseFrame(stamp, joints, xyz, np.ones(len(joints), dtype=bool))
+            frames.append(ArrivedFrame(frame, received=t, body=int(rng.integers(0, 3))))
+        out = system.step(t, q, frames)
+        assert np.isfinite(out.u).all() and out.u.shape == (6,)
+        assert (np.abs(out.u) <= system.model.limits.qd_max + 1e-9).all()
+        assert not np.isnan(out.safety.min_distance)  # a glitch's capsules are left out, not NaN distances
+        q = q + out.u / 30
+    assert len(system.log.t) == n

@@ -62,7 +62,8 @@ from workmate.control.geometry import CapsuleArray, human_capsule_array
 from workmate.control.robot import RobotModel
 from workmate.control.safety import SafetyCommand
 from workmate.errors import ConfigError
-from workmate.perception.frame import PoseFrame
+from workmate.perception.files import MAX_COORDINATE_M
+from workmate.perception.frame import PoseFrame, finite_rows
 from workmate.planning import DEFAULT_THRESHOLD, Belief, Decision, Planner, PlannerConfig, PlannerMode
 from workmate.prediction import DEFAULT_ADAPTATION, NetworkPredictor, Prediction
 from workmate.prediction.modelfile import default_trajectory_model
@@ -251,12 +252,12 @@ def robot_for(scene: Scene) -> RobotModel:
 
 
 def _torso(frame: PoseFrame) -> FloatArray | None:
+    xyz = _plausible(frame)
+    seen = finite_rows(xyz)
     for name in TORSO_JOINTS:
-        if name in frame.joints:
-            i = frame.joints.index(name)
-            if frame.valid[i]:
-                return np.asarray(frame.xyz[i], dtype=np.float64)
-    return np.asarray(frame.xyz[frame.valid].mean(axis=0), dtype=np.float64) if frame.valid.any() else None
+        if name in frame.joints and seen[frame.joints.index(name)]:
+            return np.asarray(xyz[frame.joints.index(name)], dtype=np.float64)
+    return np.asarray(xyz[seen].mean(axis=0), dtype=np.float64) if seen.any() else None
 
 
 class WorkerSelector:
@@ -455,7 +456,7 @@ class CollaborativeSystem:
         for body, (frame, received) in sorted(self._latest.items(), key=lambda kv: kv[0] != worker):
             if body != worker and t - received > self.config.stale_after:
                 continue  # a body no longer tracked
-            c = human_capsule_array(frame.joints, frame.xyz)
+            c = human_capsule_array(frame.joints, _plausible(frame))
             if body != worker:
                 c = CapsuleArray(c.p, c.q, c.radius, tuple(f"body{body}/{n}" for n in c.names))
             caps.append(c)
@@ -567,14 +568,22 @@ class CollaborativeSystem:
             w.scalar(t, "/safety/sensed_min_distance", sc.min_distance)
 
 
+def _plausible(frame: PoseFrame) -> FloatArray:
+    """The frame's joint positions for the safety geometry (m): NaN where a joint is invalid or beyond
+    :data:`~workmate.perception.files.MAX_COORDINATE_M` of the origin (a tracker's glitch, not a person), so that
+    its capsules are left out rather than poisoning the distances."""
+    xyz = frame.xyz
+    bad = ~frame.valid | (np.abs(xyz) > MAX_COORDINATE_M).any(axis=1)
+    return np.where(bad[:, None], np.nan, xyz) if bad.any() else xyz
+
+
 def _select(frame: PoseFrame, joints: Sequence[str]) -> FloatArray:
-    """The positions of ``joints`` in ``frame`` (m), NaN where the frame lacks or did not track one."""
+    """The positions of ``joints`` in ``frame`` (m), NaN where the frame lacks one or it is not plausible."""
+    xyz = _plausible(frame)
     out = np.full((len(joints), 3), np.nan)
     for i, name in enumerate(joints):
         if name in frame.joints:
-            j = frame.joints.index(name)
-            if frame.valid[j]:
-                out[i] = frame.xyz[j]
+            out[i] = xyz[frame.joints.index(name)]
     return out
 
 
