@@ -492,20 +492,80 @@ def _training_options(seed: int, subjects: int, trials: int, epochs: int, record
         check_input("--recording", p, "recording")
 
 
+#: The trainer's hyperparameter defaults (workmate.recognition.motion.train_motion_model), mirrored without
+#: importing torch: hidden units, learning rate, window (frames), batch size.
+MOTION_HIDDEN, MOTION_LR, MOTION_WINDOW, MOTION_BATCH = 60, 1e-2, 90, 32
+#: Bounds of the training hyperparameters: far beyond any useful value, short of one that exhausts memory.
+HIDDEN_MAX, WINDOW_MAX, BATCH_MAX, AUGMENT_MAX = 4096, 100_000, 100_000, 10.0
+#: Where the installed package keeps its shipped models: ``train motion`` never writes there.
+SHIPPED_MODELS = Path(__file__).resolve().parent / "recognition" / "models"
+
+
+def _not_shipped(out: Path) -> None:
+    """Refuse an ``--out`` inside the installed package's models folder (the shipped models)."""
+    if out.resolve().is_relative_to(SHIPPED_MODELS.resolve()):
+        raise ConfigError(f"--out {out}: inside the installed package's models folder ({SHIPPED_MODELS}); the "
+                          "shipped models are never overwritten; give a path elsewhere")  # fmt: skip
+
+
+def _recordings(option: str, items: Sequence[str]) -> list[Path]:
+    """Files, folders and globs of ``option`` as paths (the option named in a refusal)."""
+    from workmate.errors import DataNotFoundError
+    from workmate.experiments.evaluate import expand_recordings
+
+    try:
+        return expand_recordings(items)
+    except DataNotFoundError as exc:
+        raise DataNotFoundError(f"{option} {exc}") from None
+
+
 @train_app.command("motion")
 def train_motion(
-    out: Annotated[Path, typer.Option(help="Where to write the model (.npz, weights only).")] = Path(
-        "desktop_motion.npz"
-    ),
-    seed: Annotated[int, typer.Option(help="Seed of the simulated subjects, trials and training.")] = 0,
+    out: Annotated[
+        Path, typer.Option(help="Where to write the model (.npz, weights only); never the package's models folder.")
+    ] = Path("motion_model.npz"),
+    seed: Annotated[
+        int, typer.Option(help="Seed of the simulated subjects, trials, validation split and training.")
+    ] = 0,
     subjects: Annotated[int, typer.Option(help="Simulated training subjects (none of S1..S8).")] = 16,
     trials: Annotated[int, typer.Option(help="Trials per training subject.")] = 3,
     epochs: Annotated[int, typer.Option(help="Training epochs (the best on validation subjects is kept).")] = (
         MOTION_EPOCHS
     ),
     recording: Annotated[
-        list[Path] | None,
-        typer.Option(help="Train on these labelled recordings (.npz/.csv with per-frame motion) instead."),
+        list[str] | None,
+        typer.Option(
+            help="Train on labelled recordings (.npz/.csv with per-frame motion) instead: files, folders (every "
+            ".npz/.csv below) or globs; repeatable."
+        ),
+    ] = None,
+    valid: Annotated[
+        list[str] | None,
+        typer.Option(help="Validation recordings (files, folders, globs); taken out of the training set."),
+    ] = None,
+    valid_fraction: Annotated[
+        float | None,
+        typer.Option(help="Hold out this seeded share of the recordings (whole recordings) [default: 0.2]."),
+    ] = None,
+    group_by: Annotated[
+        str | None, typer.Option(help="The group of a recording for --valid-group: name:REGEX, folder or person.")
+    ] = None,
+    valid_group: Annotated[
+        str | None, typer.Option(help="Hold out the recordings of this group (see --group-by, default person).")
+    ] = None,
+    hidden: Annotated[int | None, typer.Option(help=f"LSTM hidden units [default: {MOTION_HIDDEN}].")] = None,
+    lr: Annotated[float | None, typer.Option(help=f"Adam learning rate [default: {MOTION_LR:g}].")] = None,
+    window: Annotated[int | None, typer.Option(help=f"Training window, frames [default: {MOTION_WINDOW}].")] = None,
+    batch: Annotated[int | None, typer.Option(help=f"Windows per batch [default: {MOTION_BATCH}].")] = None,
+    patience: Annotated[
+        int | None,
+        typer.Option(
+            help="Early stopping: stop after this many epochs without a lower validation loss (and keep the "
+            "epoch of the lowest); without it, the epoch of the best validation accuracy is kept."
+        ),  # fmt: skip
+    ] = None,
+    augment_scale: Annotated[
+        float | None, typer.Option(help="Scale augmentation a: features times a factor in [1/(1+a), 1+a] [default: 0].")
     ] = None,
     features: Annotated[
         str, typer.Option(help="Feature set: full, wrist, body, body_right or wrist_start (see perception.features).")
@@ -514,17 +574,71 @@ def train_motion(
 ) -> None:
     """Train the LSTM motion classifier (the shipped default: `workmate train motion --seed 0`)."""
     try:
-        _training_options(seed, subjects, trials, epochs, recording)
+        _training_options(seed, subjects, trials, epochs, None)
+        if hidden is not None:
+            _int_in("--hidden", hidden, 1, HIDDEN_MAX, "LSTM hidden units")
+        if lr is not None:
+            _float_in("--lr", lr, 0.0, 1.0, open_lo=True)
+        if window is not None:
+            _int_in("--window", window, 1, WINDOW_MAX, "frames")
+        if batch is not None:
+            _int_in("--batch", batch, 1, BATCH_MAX, "windows per batch")
+        if patience is not None:
+            _int_in("--patience", patience, 1, EPOCHS_MAX, "epochs without a lower validation loss")
+        if augment_scale is not None:
+            _float_in("--augment-scale", augment_scale, 0.0, AUGMENT_MAX)
+        if valid_fraction is not None:
+            _float_in("--valid-fraction", valid_fraction, 0.0, 1.0, open_lo=True, open_hi=True)
+        recording_only = {
+            "--valid": valid, "--valid-fraction": valid_fraction, "--group-by": group_by, "--valid-group": valid_group,
+            "--hidden": hidden, "--lr": lr, "--window": window, "--batch": batch, "--patience": patience,
+            "--augment-scale": augment_scale,
+        }  # fmt: skip
+        given = [name for name, value in recording_only.items() if value is not None]
+        if given and not recording:
+            raise ConfigError(f"{given[0]}: only with --recording (the simulated default model is trained as shipped)")
+        modes = [name for name in ("--valid", "--valid-fraction", "--valid-group") if recording_only[name] is not None]
+        if len(modes) > 1:
+            raise ConfigError(f"{modes[1]}: not with {modes[0]}; choose one validation set")
+        if group_by is not None and valid_group is None:
+            raise ConfigError("--group-by: needs --valid-group NAME (the group to hold out for validation)")
+        _not_shipped(out)
+        from workmate.experiments.evaluate import parse_group_by
         from workmate.perception.features import FEATURE_SPECS
 
         _choice("--features", features, tuple(FEATURE_SPECS))
-        inputs = [("--recording", p) for p in recording or ()]
+        if group_by is not None:
+            parse_group_by(group_by)
+        paths = _recordings("--recording", recording) if recording else []
+        valid_paths = _recordings("--valid", valid) if valid else []
+        inputs = [("--recording", p) for p in paths] + [("--valid", p) for p in valid_paths]
         _claim("train motion", [Output("--out", out, "motion model")], force, inputs).prepare()
         from workmate.experiments import recognition as rc
         from workmate.recognition.motion import save_motion_model
 
-        if recording:
-            model = rc.train_motion_from_recordings(recording, features=features, epochs=epochs, seed=seed)
+        if paths:
+            if valid_paths:
+                split = rc.ValidationSplit("files", files=tuple(valid_paths), seed=seed)
+            elif valid_group is not None:
+                split = rc.ValidationSplit("group", group_by=group_by or "person", group=valid_group, seed=seed)
+            elif valid_fraction is None and len(paths) == 1:
+                split = rc.ValidationSplit("last", seed=seed)  # one recording: nothing to hold out; said below
+            else:
+                split = rc.ValidationSplit("fraction", fraction=valid_fraction or rc.VALID_FRACTION, seed=seed)
+            model = rc.train_motion_from_recordings(
+                paths,
+                features=features,
+                epochs=epochs,
+                seed=seed,
+                split=split,
+                hidden=MOTION_HIDDEN if hidden is None else hidden,
+                lr=MOTION_LR if lr is None else lr,
+                window=MOTION_WINDOW if window is None else window,
+                batch_size=MOTION_BATCH if batch is None else batch,
+                patience=patience,
+                augment_scale=0.0 if augment_scale is None else augment_scale,
+                announce=lambda text: err.print(escape(f"training: {text}")),
+            )
         else:
             cfg = rc.TrainingConfig(
                 seed=seed, subjects=subjects, trials_per_subject=trials, epochs=epochs, features=features
@@ -534,7 +648,16 @@ def train_motion(
     except WorkmateError as exc:
         raise _fail(exc) from None
     info = model.info
-    typer.echo(f"wrote {out}: {info.get('description', '')}; validation accuracy {info.get('valid_accuracy', 'n/a')}")
+    best = (
+        f"; best epoch {info['best_epoch']} of {info.get('epochs_run', info.get('epochs'))}"
+        if "best_epoch" in info
+        else ""
+    )
+    loss = f", loss {info['valid_loss']:.4g}" if isinstance(info.get("valid_loss"), float) else ""
+    typer.echo(
+        f"wrote {out}: {info.get('description', '')}; validation accuracy {info.get('valid_accuracy', 'n/a')}{loss}"
+        f"{best}"
+    )
 
 
 @evaluate_app.command("motion")

@@ -316,21 +316,125 @@ def write_report(result: RecognitionResult, out: Path) -> Path:
     return path
 
 
+#: The default share of recordings held out for validation by ``workmate train motion --recording``.
+VALID_FRACTION = 0.2
+SPLIT_MODES = ("last", "files", "fraction", "group")
+#: At most this many file names are listed in a model's info (a set of 800 files is normal).
+INFO_NAMES_MAX = 50
+
+
+@dataclass(frozen=True)
+class ValidationSplit:
+    """Which training recordings are held out for validation (model choice and early stopping).
+
+    ``mode``: ``"fraction"`` (a seeded share ``fraction`` of the recordings, whole recordings, at least one),
+    ``"files"`` (exactly ``files``; any of them among the training paths is taken out of training), ``"group"``
+    (the recordings whose group under ``group_by`` (:func:`workmate.experiments.evaluate.parse_group_by`) is
+    ``group``), ``"last"`` (the last recording; with one recording, none: the behaviour before issue 13).
+    """
+
+    mode: str = "fraction"
+    fraction: float = VALID_FRACTION
+    files: tuple[Path, ...] = ()
+    group_by: str = "person"
+    group: str = ""
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.mode not in SPLIT_MODES:
+            raise ConfigError(f"validation split mode {self.mode!r}: unknown; allowed: {', '.join(SPLIT_MODES)}")
+        if not (isinstance(self.fraction, int | float) and 0.0 < self.fraction < 1.0):
+            raise ConfigError(f"--valid-fraction {self.fraction!r}: allowed: a number in (0, 1)")
+        if self.mode == "files" and not self.files:
+            raise ConfigError("--valid: no validation file given")
+        if self.mode == "group" and not self.group:
+            raise ConfigError("--valid-group: missing; give the name of the group to hold out")
+
+
+def _names_note(paths: Sequence[Path]) -> str:
+    names = [p.name for p in paths[:INFO_NAMES_MAX]]
+    more = len(paths) - len(names)
+    return ", ".join(names) + (f" ... and {more} more" if more > 0 else "")
+
+
+def split_recordings(paths: Sequence[Path], split: ValidationSplit) -> tuple[list[Path], list[Path], str]:
+    """``(training paths, validation paths, how they were chosen)``; the order of ``paths`` is kept in each.
+
+    :class:`ConfigError` when the split leaves no training recording, or a group holds no recording.
+    """
+    from workmate.experiments.evaluate import parse_group_by
+
+    paths = list(paths)
+    n = len(paths)
+    if split.mode == "last":
+        if n == 1:
+            return paths, [], "none (one recording)"
+        return paths[:-1], paths[-1:], f"the last recording ({paths[-1].name})"
+    if split.mode == "files":
+        held = {q.resolve() for q in split.files}
+        train = [p for p in paths if p.resolve() not in held]
+        valid, how = list(split.files), f"{len(split.files)} given recording(s) (--valid)"
+    elif split.mode == "fraction":
+        if n < 2:
+            raise ConfigError(f"--valid-fraction: {n} recording given; holding some out for validation needs at least "
+                              "2 (or give --valid FILES)")  # fmt: skip
+        k = min(max(1, round(split.fraction * n)), n - 1)
+        rng = np.random.default_rng([split.seed, 13])
+        chosen = set(int(i) for i in rng.choice(n, size=k, replace=False))
+        train = [p for i, p in enumerate(paths) if i not in chosen]
+        valid = [p for i, p in enumerate(paths) if i in chosen]
+        how = f"a seeded {100 * split.fraction:g} % of the recordings ({k} of {n}, seed {split.seed})"
+    else:
+        groups = parse_group_by(split.group_by).groups(paths)
+        names = sorted(set(groups))
+        if split.group not in names:
+            raise ConfigError(f"--valid-group {split.group!r}: no recording in that group under --group-by "
+                              f"{split.group_by}; groups: {', '.join(names)}")  # fmt: skip
+        train = [p for p, g in zip(paths, groups, strict=True) if g != split.group]
+        valid = [p for p, g in zip(paths, groups, strict=True) if g == split.group]
+        how = f"group {split.group} under --group-by {split.group_by} ({len(valid)} recording(s))"
+    if not train:
+        raise ConfigError(f"validation split {how}: leaves no training recording; give more recordings or hold out "
+                          "fewer")  # fmt: skip
+    return train, valid, how
+
+
 def train_motion_from_recordings(
-    paths: Sequence[Path], *, features: str = "full", epochs: int = DEFAULT_MOTION_EPOCHS, seed: int = 0
+    paths: Sequence[Path],
+    *,
+    features: str = "full",
+    epochs: int = DEFAULT_MOTION_EPOCHS,
+    seed: int = 0,
+    split: ValidationSplit | None = None,
+    hidden: int = 60,
+    lr: float = 1e-2,
+    window: int = 90,
+    batch_size: int = 32,
+    patience: int | None = None,
+    augment_scale: float = 0.0,
+    announce: Callable[[str], None] | None = None,
 ) -> MotionModel:
-    """Train the LSTM on a user's recordings, every frame labelled with its motion; with several files the last
-    one is the validation set (``workmate train motion --recording ...``).
+    """Train the LSTM on a user's recordings, every frame labelled with its motion (``workmate train motion
+    --recording ...``).
+
+    ``split`` chooses the validation recordings (:func:`split_recordings`); None: the last of several files (the
+    behaviour before issue 13, which :func:`workmate.experiments.evaluate.cross_validate_motion` keeps).
+    ``patience``: early stopping on the validation loss (``select="loss"`` of
+    :func:`~workmate.recognition.motion.train_motion_model`); the other hyperparameters go to it unchanged.
+    ``info`` records the recordings, the split, the features and the hyperparameters beside the trainer's own.
+    ``announce``: called with the model's description once the recordings are checked, just before training.
+    Every recording goes through the recognizer's frame path (:class:`StreamCleaner` under the default
+    :class:`GapPolicy`, then :class:`FeatureExtractor`), so that training sees what run time sees.
 
     Refuses (:class:`ConfigError`, naming the file) a recording without motion labels, one in which no frame is
     both labelled and seen (every joint the features use valid in the frame: not all NaN, all (0, 0, 0) or all
     unlabelled), and training frames of fewer than two motions: such a "model" would only guess.
     """
-    from workmate.perception.features import extract_features, feature_spec
     from workmate.perception.files import load_recording
 
     spec = feature_spec(features)
-    recs = [load_recording(p) for p in paths]
+    train_paths, valid_paths, how = split_recordings(paths, split or ValidationSplit("last"))
+    recs = [load_recording(p) for p in [*train_paths, *valid_paths]]
     unlabelled = [r.source for r in recs if r.motion is None]
     if unlabelled:
         raise ConfigError(
@@ -339,32 +443,75 @@ def train_motion_from_recordings(
         )
     motions = tuple(sorted({m for r in recs for m in (r.motion or ()) if m}))
     index = {m: i for i, m in enumerate(motions)}
-    seqs = [
-        (extract_features(r.frames(), spec), np.array([index.get(m, -1) for m in (r.motion or ())], dtype=np.int64))
-        for r in recs
-    ]
+    # the recognizer's frame path: StreamCleaner (default GapPolicy), then the feature extractor on its frames
+    seqs, kept = [], []
+    for r in recs:
+        cleaner, extractor = StreamCleaner(GapPolicy()), FeatureExtractor(spec)
+        xs, ks = [], []
+        for k, frame in enumerate(r.frames()):
+            cleaned = cleaner.step(frame)
+            if cleaned is not None:
+                xs.append(extractor.step(cleaned.frame))
+                ks.append(k)
+        idx = np.array(ks, dtype=np.int64)
+        labels = np.array([index.get(m, -1) for m in (r.motion or ())], dtype=np.int64)
+        seqs.append((np.array(xs, dtype=np.float64).reshape(len(xs), spec.dim), labels[idx]))
+        kept.append(idx)
     needed = spec.required_joints  # with the body frame's reference joints for body features
     usable = []
-    for r, (_, y) in zip(recs, seqs, strict=True):
+    for r, (_, y), idx in zip(recs, seqs, kept, strict=True):
         # seen: every joint the features use is valid in the frame itself (the extractor holds the others at
         # their last position, or zero before the first sight, which would teach nothing)
         seen = np.ones(len(r), dtype=bool)
         for joint in needed:
             seen &= r.valid[:, r.joints.index(joint)] if joint in r.joints else False
-        labelled = y >= 0
-        usable.append(labelled & seen)
+        labelled = np.array([index.get(m, -1) >= 0 for m in (r.motion or ())], dtype=bool)
+        usable.append((y >= 0) & seen[idx])
         if not usable[-1].any():
             raise ConfigError(
-                f"{r.source}: no frame is both labelled and seen ({len(y)} frames: {int((~labelled).sum())} "
-                f"unlabelled, {int((~seen).sum())} without every feature joint seen: {', '.join(needed)}); a training "
-                "recording needs labelled frames in which the tracker saw those joints"
+                f"{r.source}: no frame is both labelled and seen ({len(r)} frames: {int((~labelled).sum())} "
+                f"unlabelled, {int((~seen).sum())} without every feature joint seen: {', '.join(needed)}; {len(y)} "
+                "accepted by the frame policy); a training recording needs labelled frames in which the tracker saw "
+                "those joints"
             )
-    train = seqs[:-1] if len(seqs) > 1 else seqs
+    n_train = len(train_paths)
+    train = seqs[:n_train]
     taught = sorted({motions[i] for (_, y), ok in zip(train, usable, strict=False) for i in y[ok]})
     if len(taught) < 2:
         raise ConfigError(
-            f"{', '.join(r.source for r in recs[: len(train)])}: the labelled, seen frames show {len(taught)} motion "
+            f"{', '.join(r.source for r in recs[:n_train])}: the labelled, seen frames show {len(taught)} motion "
             f"({', '.join(taught)}); a motion classifier needs frames of at least 2 motions"
         )
-    valid = seqs[-1:] if len(seqs) > 1 else None
-    return train_motion_model(seqs[:-1] if valid else seqs, motions, spec.names, epochs=epochs, seed=seed, valid=valid)
+    valid = seqs[n_train:] or None
+    description = (
+        f"{n_train} training recording(s), {len(valid_paths)} validation; validation: {how}; {features} features; "
+        f"seed {seed}"
+    )
+    if announce is not None:
+        announce(description)
+    model = train_motion_model(
+        train,
+        motions,
+        spec.names,
+        epochs=epochs,
+        seed=seed,
+        valid=valid,
+        hidden=hidden,
+        lr=lr,
+        window=window,
+        batch_size=batch_size,
+        select="accuracy" if patience is None else "loss",
+        patience=patience,
+        augment_scale=augment_scale,
+        description=description,
+    )
+    info = dict(model.info)
+    info.update(
+        features=features,
+        validation=how,
+        n_train_recordings=n_train,
+        n_valid_recordings=len(valid_paths),
+        train_recordings=_names_note(train_paths),
+        valid_recordings=_names_note(valid_paths),
+    )
+    return replace(model, info=info)
