@@ -612,6 +612,8 @@ def train_motion(
         paths = _recordings("--recording", recording) if recording else []
         valid_paths = _recordings("--valid", valid) if valid else []
         inputs = [("--recording", p) for p in paths] + [("--valid", p) for p in valid_paths]
+        for option, p in inputs:
+            check_input(option, p, "recording")  # readable
         _claim("train motion", [Output("--out", out, "motion model")], force, inputs).prepare()
         from workmate.experiments import recognition as rc
         from workmate.recognition.motion import save_motion_model
