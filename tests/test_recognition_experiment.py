@@ -132,6 +132,18 @@ def test_card_task_experiment_smoke() -> None:
     for a, table in zip(doc["accuracy"], doc["per_class"], strict=True):
         assert float(np.dot(table["recall"], support)) / n_test == pytest.approx(a, abs=1e-12)
     assert len(doc["per_class"][0]["f05"]) == 12
+    # the project's baselines beside the LSTM, on the LSTM's protocol: a share of actor B's clips at each fraction
+    from workmate.recognition.baselines import BASELINES
+
+    assert set(doc["baselines"]) == set(BASELINES) == {"nearest_neighbour", "window_logistic"}
+    for name in BASELINES:
+        assert len(doc["baselines"][name]) == 3
+        for a in doc["baselines"][name]:
+            assert 0.0 <= a <= 1.0 and a * n_test == pytest.approx(round(a * n_test), abs=1e-9)
+    assert doc["lstm_below_baselines"] == r.losses()
+    table = ct.format_table(r)
+    for name in BASELINES:
+        assert name in table and f"{100 * r.baselines[name][0]:.1f}%" in table
 
 
 @pytest.mark.skipif(find_card_task_data() is None, reason="card-task recordings (shared/data/card_task) not present")
@@ -143,8 +155,53 @@ def test_card_task_over_seeds_gives_mean_and_std() -> None:
     np.testing.assert_allclose(r.accuracy_mean, acc.mean(axis=0))
     np.testing.assert_allclose(r.accuracy_std, acc.std(axis=0))
     assert r.cpu and "CPU:" in ct.format_seeds_table(r)
+    for name in ("nearest_neighbour", "window_logistic"):
+        b = np.array(r.baselines[name])
+        assert b.shape == (2, 3) and ((b >= 0) & (b <= 1)).all()
+        np.testing.assert_allclose(r.baselines_mean[name], b.mean(axis=0))
+        np.testing.assert_allclose(r.baselines_std[name], b.std(axis=0))
+        assert name in ct.format_seeds_table(r)
     with pytest.raises(ConfigError, match="seeds"):
         ct.run_card_task_seeds(ct.CardTaskConfig(), 0)
+
+
+def _card_result(lstm: list[float], baselines: dict[str, list[float]]) -> ct.CardTaskResult:
+    n = len(load_task("card_task").actions)
+    table = {"precision": [1.0] * n, "recall": [1.0] * n, "f05": [1.0] * n}
+    return ct.CardTaskResult(
+        observed=[0.3, 0.5, 1.0], accuracy=lstm, nn_reference=list(ct.NN_REFERENCE), baselines=baselines,
+        per_class=[table] * 3, classes=list(load_task("card_task").actions), object_accuracy=[0.5] * 3,
+        object_clips=59, object_beta=1.0, pr_accuracy=0.5, pr_accuracy_paper_reference=0.2, chains=30, model_info={},
+    )  # fmt: skip
+
+
+def test_card_task_table_says_where_the_lstm_is_below_a_baseline() -> None:
+    r = _card_result([0.5, 0.8, 0.9], {"nearest_neighbour": [0.6, 0.8, 0.85], "window_logistic": [0.4, 0.7, 0.95]})
+    table = ct.format_table(r)
+    below = [line.strip() for line in table.splitlines() if "below" in line]
+    assert below == [
+        "the LSTM is below nearest_neighbour at 30 % seen (0.500 < 0.600)",
+        "the LSTM is below window_logistic at 100 % seen (0.900 < 0.950)",
+    ]  # equal (0.8 = 0.8 at 50 %) is not below
+    assert r.to_json()["lstm_below_baselines"] == [x.removeprefix("the LSTM is ") for x in below]
+    assert "60.0%" in table and "95.0%" in table  # the baselines' figures are printed
+    never = _card_result([0.9, 0.9, 0.9], {"nearest_neighbour": [0.6, 0.8, 0.9], "window_logistic": [0.4, 0.7, 0.9]})
+    assert "below" not in ct.format_table(never) and never.to_json()["lstm_below_baselines"] == []
+
+
+def test_card_task_seeds_table_compares_the_lstm_mean_with_each_baseline_mean() -> None:
+    base = {"nearest_neighbour": [[0.6, 0.7, 0.8], [0.8, 0.7, 0.8]], "window_logistic": [[0.1, 0.1, 0.1]] * 2}
+    r = ct.CardTaskSeedsResult(
+        seeds=[0, 1], features="start", observed=[0.3, 0.5, 1.0], accuracy=[[0.5, 0.8, 0.9], [0.7, 0.8, 0.9]],
+        accuracy_mean=[0.6, 0.8, 0.9], accuracy_std=[0.1, 0.0, 0.0], nn_reference=list(ct.NN_REFERENCE),
+        baselines=base, baselines_mean={k: np.mean(v, axis=0).tolist() for k, v in base.items()},
+        baselines_std={k: np.std(v, axis=0).tolist() for k, v in base.items()}, pr_accuracy=[0.5, 0.5],
+        best_epoch=[3, 4], valid_accuracy=[0.99, 0.98], cpu="test CPU",
+    )  # fmt: skip
+    below = [line.strip() for line in ct.format_seeds_table(r).splitlines() if "below" in line]
+    assert below == ["the LSTM (mean) is below nearest_neighbour at 30 % seen (0.600 < 0.700)"]
+    assert r.to_json()["lstm_below_baselines"] == ["below nearest_neighbour at 30 % seen (0.600 < 0.700)"]
+    assert "70.0 ±" in ct.format_seeds_table(r)  # the baseline's mean is printed
 
 
 def test_card_task_features_are_displacements_by_default() -> None:

@@ -22,7 +22,13 @@ Three results:
 1. **Action classification** of actor B's 121 test clips by the LSTM trained on actor A's train split (epoch
    chosen on actor A's validation split, never on actor B): accuracy and per-class precision, recall and F0.5
    after seeing 30 %, 50 % and 100 % of each clip (the streaming posterior at that frame), side by side with
-   the 1-nearest-neighbour reference of the data set's README (0.405 / 0.529 / 0.860).
+   the 1-nearest-neighbour reference of the data set's README (0.405 / 0.529 / 0.860) and the project's own
+   baselines (:mod:`workmate.recognition.baselines`: 1-NN and window logistic regression) on exactly the LSTM's
+   protocol: fitted on the LSTM's training clips (actor A's train split *with* the ``augment_copies`` warped
+   copies, the same clips from the same seed; the LSTM's validation split is not used, and the LSTM's per-window
+   ``augment_scale`` is not applied, the baselines have no windows), on the same features, tested on actor B's
+   121 clips with the prediction at the same frame ceil(f T) - 1 of each clip (:meth:`predict_prefixes`). The
+   tables say where the LSTM is below a baseline.
 2. **Target-object estimation** on actor B's "take" clips: the Bayesian filter, fed the classifier's motion
    posterior (action posteriors summed per motion), the wrist and its velocity, with each object placed where
    actor A's train clips of taking it end (the place the training data shows). The filter's ``beta`` is chosen
@@ -47,6 +53,7 @@ import numpy.typing as npt
 from workmate.errors import ConfigError
 from workmate.perception.card_task import CardClip, CardTaskData, load_card_task
 from workmate.perception.features import FeatureSpec, extract_features, feature_spec
+from workmate.recognition.baselines import BASELINES, make_baseline
 from workmate.recognition.motion import MotionClassifier, MotionModel, train_motion_model
 from workmate.recognition.objects import ObjectFilter, ObjectFilterConfig
 from workmate.recognition.plan_inference import PlanInference, PlanInferenceConfig
@@ -106,6 +113,18 @@ def warped_clip(clip: CardClip, speed: float, size: float) -> CardClip:
     return replace(clip, clip_id=f"{clip.clip_id}~warped", xyz=xyz)
 
 
+def card_training_clips(data: CardTaskData, cfg: CardTaskConfig) -> list[CardClip]:
+    """The clips the LSTM trains on: actor A's train split and its ``augment_copies`` warped copies, drawn from
+    their own generator (seed ``[cfg.seed, 5]``), so the same clips whenever it is called with the same seed."""
+    train = list(data.splits["train"])
+    rng = np.random.default_rng([cfg.seed, 5])
+    for _ in range(cfg.augment_copies):
+        for c in data.splits["train"]:
+            speed, size = np.exp(rng.uniform(-1, 1, 2) * np.log1p([WARP_SPEED, WARP_SIZE]))
+            train.append(warped_clip(c, float(speed), float(size)))
+    return train
+
+
 def train_card_model(data: CardTaskData, task: Task, cfg: CardTaskConfig) -> MotionModel:
     """The LSTM over wrist features, classifying the 12 actions; trained on actor A, chosen on actor A's valid."""
     spec = card_features(cfg.features)
@@ -113,14 +132,8 @@ def train_card_model(data: CardTaskData, task: Task, cfg: CardTaskConfig) -> Mot
     def seqs(clips: Sequence[CardClip]) -> list[tuple[FloatArray, npt.NDArray[np.int64]]]:
         return [(_clip_features(c, spec), np.full(len(c), c.action_id, dtype=np.int64)) for c in clips]
 
-    train = list(data.splits["train"])
-    rng = np.random.default_rng([cfg.seed, 5])
-    for _ in range(cfg.augment_copies):
-        for c in data.splits["train"]:
-            speed, size = np.exp(rng.uniform(-1, 1, 2) * np.log1p([WARP_SPEED, WARP_SIZE]))
-            train.append(warped_clip(c, float(speed), float(size)))
     return train_motion_model(
-        seqs(train),
+        seqs(card_training_clips(data, cfg)),
         tuple(task.actions),
         spec.names,
         epochs=cfg.epochs,
@@ -137,6 +150,35 @@ def train_card_model(data: CardTaskData, task: Task, cfg: CardTaskConfig) -> Mot
 def _at_fraction(posteriors: FloatArray, f: float) -> FloatArray:
     k = max(1, int(np.ceil(f * len(posteriors)))) - 1
     return np.asarray(posteriors[k], dtype=np.float64)
+
+
+def baseline_accuracy(data: CardTaskData, cfg: CardTaskConfig) -> dict[str, list[float]]:
+    """Each baseline's accuracy on actor B's test clips after seeing :data:`OBSERVED` of each clip, fitted on the
+    LSTM's training clips (:func:`card_training_clips`, warped copies included) and features."""
+    spec = card_features(cfg.features)
+    train = [(_clip_features(c, spec), c.action_id) for c in card_training_clips(data, cfg)]
+    test = data.splits["test"]
+    test_X = [_clip_features(c, spec) for c in test]
+    truth = np.array([c.action_id for c in test])
+    out = {}
+    for name in BASELINES:
+        b = make_baseline(name).fit(train)
+        preds = [b.predict_prefixes(X) for X in test_X]
+        out[name] = [
+            float(np.mean(np.array([p[max(1, int(np.ceil(f * len(p)))) - 1] for p in preds]) == truth))
+            for f in OBSERVED
+        ]
+    return out
+
+
+def lstm_losses(observed: Sequence[float], lstm: Sequence[float], baselines: dict[str, list[float]]) -> list[str]:
+    """Where the LSTM's accuracy is below a baseline's: one phrase each (empty when it loses nowhere)."""
+    out = []
+    for name, acc in baselines.items():
+        for f, a, c in zip(observed, lstm, acc, strict=True):
+            if a < c:
+                out.append(f"below {name} at {100 * f:.0f} % seen ({a:.3f} < {c:.3f})")
+    return out
 
 
 def _prf(y_true: Sequence[int], y_pred: Sequence[int], n: int) -> dict[str, list[float]]:
@@ -184,6 +226,7 @@ class CardTaskResult:
     observed: list[float]
     accuracy: list[float]
     nn_reference: list[float]
+    baselines: dict[str, list[float]]  # baseline name -> accuracy per observed fraction, the LSTM's protocol
     per_class: list[dict[str, list[float]]]  # one per observed fraction
     classes: list[str]
     object_accuracy: list[float]
@@ -194,8 +237,11 @@ class CardTaskResult:
     chains: int
     model_info: dict[str, Any]
 
+    def losses(self) -> list[str]:
+        return lstm_losses(self.observed, self.accuracy, self.baselines)
+
     def to_json(self) -> dict[str, Any]:
-        return asdict(self)
+        return {**asdict(self), "lstm_below_baselines": self.losses()}
 
 
 def run_card_task(cfg: CardTaskConfig | None = None) -> CardTaskResult:
@@ -257,10 +303,13 @@ def run_card_task(cfg: CardTaskConfig | None = None) -> CardTaskResult:
                     hits += consistent[est.best] >= steps[k] + 1
                     frames += 1
         pr[name] = hits / frames
+    # 4. the baselines on the LSTM's training clips (after the LSTM's path: nothing of it changes)
+    baselines = baseline_accuracy(data, cfg)
     return CardTaskResult(
         observed=list(OBSERVED),
         accuracy=acc,
         nn_reference=list(NN_REFERENCE),
+        baselines=baselines,
         per_class=per_class,
         classes=list(task.actions),
         object_accuracy=[float(v) for v in obj_acc],
@@ -284,13 +333,20 @@ class CardTaskSeedsResult:
     accuracy_mean: list[float]
     accuracy_std: list[float]
     nn_reference: list[float]
+    baselines: dict[str, list[list[float]]]  # baseline name -> per seed (its warped copies), per observed fraction
+    baselines_mean: dict[str, list[float]]
+    baselines_std: dict[str, list[float]]
     pr_accuracy: list[float]
     best_epoch: list[int]
     valid_accuracy: list[float]  # actor A's validation frame accuracy of the chosen epoch, per seed
     cpu: str
 
+    def losses(self) -> list[str]:
+        """Where the LSTM's mean accuracy is below a baseline's mean."""
+        return lstm_losses(self.observed, self.accuracy_mean, self.baselines_mean)
+
     def to_json(self) -> dict[str, Any]:
-        return asdict(self)
+        return {**asdict(self), "lstm_below_baselines": self.losses()}
 
 
 def cpu_name() -> str:
@@ -313,6 +369,7 @@ def run_card_task_seeds(cfg: CardTaskConfig, seeds: int) -> CardTaskSeedsResult:
     used = list(range(cfg.seed, cfg.seed + seeds))
     runs = [run_card_task(replace(cfg, seed=s)) for s in used]
     acc = np.array([r.accuracy for r in runs])
+    base = {name: np.array([r.baselines[name] for r in runs]) for name in runs[0].baselines}
     return CardTaskSeedsResult(
         seeds=used,
         features=cfg.features,
@@ -321,6 +378,9 @@ def run_card_task_seeds(cfg: CardTaskConfig, seeds: int) -> CardTaskSeedsResult:
         accuracy_mean=acc.mean(axis=0).tolist(),
         accuracy_std=acc.std(axis=0).tolist(),
         nn_reference=list(NN_REFERENCE),
+        baselines={k: v.tolist() for k, v in base.items()},
+        baselines_mean={k: v.mean(axis=0).tolist() for k, v in base.items()},
+        baselines_std={k: v.std(axis=0).tolist() for k, v in base.items()},
         pr_accuracy=[r.pr_accuracy for r in runs],
         best_epoch=[int(r.model_info.get("best_epoch", 0)) for r in runs],
         valid_accuracy=[float(r.model_info.get("valid_accuracy", float("nan"))) for r in runs],
@@ -340,6 +400,12 @@ def format_seeds_table(r: CardTaskSeedsResult) -> str:
             f"  {100 * f:5.0f}% {100 * r.accuracy_mean[i]:7.1f} ± {100 * r.accuracy_std[i]:4.1f} %"
             f" {100 * r.nn_reference[i]:8.1f}%   {per}"
         )
+    for name, mean in r.baselines_mean.items():
+        lines.append(f"  {name} (same training clips per seed, mean ± std):")
+        for i, f in enumerate(r.observed):
+            per = " ".join(f"{100 * a[i]:.1f}" for a in r.baselines[name])
+            lines.append(f"  {100 * f:5.0f}% {100 * mean[i]:7.1f} ± {100 * r.baselines_std[name][i]:4.1f} %   {per}")
+    lines.extend(f"  the LSTM (mean) is {x}" for x in r.losses())
     pr = np.array(r.pr_accuracy)
     va = " ".join(f"{100 * a:.1f}" for a in r.valid_accuracy)
     lines.append(f"  actor A's validation frame accuracy (model choice): {va}; best epochs {r.best_epoch}")
@@ -350,11 +416,17 @@ def format_seeds_table(r: CardTaskSeedsResult) -> str:
 def format_table(r: CardTaskResult) -> str:
     lines = [
         "card task, actor A -> actor B (the new person)",
-        f"  {'seen':>6} {'LSTM acc':>9} {'1-NN ref':>9} {'object':>7}",
+        f"  {'seen':>6} {'LSTM acc':>9} {'1-NN ref':>9} {'object':>7}"
+        + "".join(f" {name:>{max(len(name), 8)}}" for name in r.baselines),
     ]
     for i, f in enumerate(r.observed):
         acc, ref, obj = 100 * r.accuracy[i], 100 * r.nn_reference[i], 100 * r.object_accuracy[i]
-        lines.append(f"  {100 * f:5.0f}% {acc:8.1f}% {ref:8.1f}% {obj:6.1f}%")
+        base = "".join(f" {100 * a[i]:>{max(len(name), 8) - 1}.1f}%" for name, a in r.baselines.items())
+        lines.append(f"  {100 * f:5.0f}% {acc:8.1f}% {ref:8.1f}% {obj:6.1f}%{base}")
+    lines.append(
+        "  baselines (right-hand columns): fitted on the LSTM's training clips (warped copies included) and features"
+    )
+    lines.extend(f"  the LSTM is {x}" for x in r.losses())
     lines.append(
         f"  object estimation on {r.object_clips} take clips of actor B (beta {r.object_beta:g}, chosen on A's valid)"
     )
