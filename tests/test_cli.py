@@ -268,6 +268,11 @@ def test_mirrored_constants_match_their_sources() -> None:
     assert f"{DEFAULT_THRESHOLD:.2f}" in THRESHOLD_HELP
     assert _planner_modes() == get_args(PlannerMode)
     assert (MOTION_EPOCHS, TRAJECTORY_EPOCHS) == (DEFAULT_MOTION_EPOCHS, DEFAULT_TRAJECTORY_EPOCHS)
+    from workmate import cli
+    from workmate.experiments import recognition as rc
+
+    recording = (rc.RECORDING_EPOCHS, rc.RECORDING_PATIENCE, rc.RECORDING_AUGMENT_SCALE)
+    assert (cli.RECORDING_EPOCHS, cli.RECORDING_PATIENCE, cli.RECORDING_AUGMENT_SCALE) == recording
 
 
 def _claim_one(out: Any, force: bool = False, inputs: Any = ()) -> Any:

@@ -18,6 +18,7 @@ from workmate.experiments.evaluate import (
     cross_validate_motion,
     evaluate_frames,
     expand_recordings,
+    format_cross_validation,
     labelled_frames,
     majority,
     parse_group_by,
@@ -126,7 +127,7 @@ def test_frames_go_through_the_frame_policy() -> None:
 
 def test_cross_validation_on_people_whose_motions_are_known(people: Path) -> None:
     paths = expand_recordings([people])
-    cv = cross_validate_motion(paths, parse_group_by("name:^(P\\d)_"), features="wrist", epochs=2, seed=0)
+    cv = cross_validate_motion(paths, parse_group_by("name:^(P\\d)_"), features="wrist", epochs=2, seeds=(0,))
     assert [f.group for f in cv.folds] == ["P1", "P2"]
     assert [f.train for f in cv.folds] == [9, 9]
     for fold in cv.folds:
@@ -185,3 +186,25 @@ def test_unscored_is_null_in_json_and_the_model_spec_is_found() -> None:
     assert doc["methods"][0]["frame_accuracy"] is None
     assert doc["methods"][0]["seen_accuracy"] == [None, None, None]
     json.dumps(doc, allow_nan=False)
+
+
+def test_cross_validation_over_seeds_validates_on_people_out_of_training(tmp_path: Path) -> None:
+    rng = np.random.default_rng(1)
+    for person, start in (("P1", 0.0), ("P2", 0.3), ("P3", -0.2)):
+        for label in ("lift", "pull", "push"):
+            for i in range(2):
+                save_recording(synthetic(label, 20, rng, start), tmp_path / f"{person}_{label}{i}.npz")
+    paths = expand_recordings([tmp_path])
+    cv = cross_validate_motion(paths, parse_group_by("person"), seeds=(0, 1), epochs=2)
+    assert [(f.group, f.seed) for f in cv.folds] == [(g, s) for g in ("P1", "P2", "P3") for s in (0, 1)]
+    assert all(f.features.startswith("start frame") for f in cv.folds)  # auto, on a wrist-only recording
+    per_seed = cv.per_seed("lstm")
+    assert per_seed.shape == (2, 4)
+    assert cv.mean("lstm")[1] == pytest.approx(tuple(per_seed[:, 1:].mean(0)))
+    assert cv.std("lstm")[0] == pytest.approx(per_seed[:, 0].std())
+    # the baselines do not depend on the training seed
+    assert cv.std("window_logistic") == (0.0, (0.0, 0.0, 0.0))
+    text = format_cross_validation(cv)
+    assert "3 folds" in text and "2 seed(s) (0, 1)" in text and "+-" in text
+    doc = cv.to_json()
+    assert doc["seeds"] == [0, 1] and set(doc["std_over_seeds"]) == {"lstm", "nearest_neighbour", "window_logistic"}

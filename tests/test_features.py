@@ -146,3 +146,22 @@ def test_the_world_frame_features_are_unchanged() -> None:
     np.testing.assert_array_equal(x[:, :3], np.stack(p))  # type: ignore[arg-type]
     tip = [f.position("hand_tip_right") for f in frames]
     np.testing.assert_allclose(x[1, 3:6], (tip[1] - tip[0]) / 0.05)  # type: ignore[operator]
+
+
+def test_auto_spec_uses_the_joints_a_recording_carries() -> None:
+    from workmate.perception.features import auto_spec, spec_from_names
+
+    joints = ("spine_shoulder", "shoulder_left", "shoulder_right", "wrist_right", "knee_left", "head")
+    spec, why = auto_spec(joints, (1.0, 1.0, 1.0, 0.9, 0.2, 0.6))
+    assert spec.frame == "body"
+    # the body frame's origin gives no position (always 0) but its velocity; JOINTS order; the rare knee left out
+    assert spec.position_joints == ("head", "shoulder_right", "wrist_right", "shoulder_left")
+    assert spec.velocity_joints == ("spine_shoulder", "head", "shoulder_right", "wrist_right", "shoulder_left")
+    assert "knee_left" in why and "body frame" in why
+    assert spec_from_names(spec.names) == spec  # a model file's names rebuild it
+    # no shoulders: displacements from the start, velocities and the wrist's speed
+    wrist, why = auto_spec(("wrist_right", "elbow_right"), (1.0, 1.0))
+    assert wrist.frame == "start" and wrist.speed_joints == ("wrist_right",) and "no spine_shoulder" in why
+    assert spec_from_names(wrist.names) == wrist
+    with pytest.raises(ConfigError, match="no joint is valid"):
+        auto_spec(("wrist_right",), (0.1,))

@@ -143,7 +143,7 @@ def test_the_default_out_is_local_and_the_shipped_folder_is_refused(people: Path
     [
         (["--hidden", "4"], "only with --recording"),
         (["--recording", "X", "--valid-fraction", "0.2", "--valid-group", "P1"], "choose one validation set"),
-        (["--recording", "X", "--group-by", "folder"], "needs --valid-group"),
+        (["--recording", "X", "--group-by", "folder", "--valid-fraction", "0.3"], "not with --valid-fraction"),
         (["--recording", "X", "--group-by", "shoe", "--valid-group", "P1"], "--group-by 'shoe'"),
         (["--recording", "X", "--window", "0"], "--window 0"),
     ],
@@ -183,3 +183,31 @@ def test_training_frames_go_through_the_recognizers_frame_policy(tmp_path: Path)
     assert accepted == n - 5
     model = train_motion_from_recordings([tmp_path / "dup.npz"], features="wrist", epochs=1)
     assert model.info["n_frames"] == accepted
+
+
+def test_groups_split_holds_out_whole_seeded_groups() -> None:
+    ps = [Path(f"/data/P{i % 5}_{i:03d}.npz") for i in range(20)]
+    train, valid, how = split_recordings(ps, ValidationSplit("groups", fraction=0.2, group_by="person", seed=1))
+    held = {p.name.split("_")[0] for p in valid}
+    assert len(held) == 1 and not held & {p.name.split("_")[0] for p in train}
+    assert len(valid) == 4 and "1 of 5 groups" in how
+    again = split_recordings(ps, ValidationSplit("groups", fraction=0.2, group_by="person", seed=1))
+    assert again[1] == valid
+    with pytest.raises(ConfigError, match="at least 2"):
+        split_recordings(ps[:1], ValidationSplit("groups", group_by="person"))
+
+
+def test_group_by_alone_validates_on_a_held_out_person_and_prints_each_epoch(people: Path, tmp_path: Path) -> None:
+    out = tmp_path / "m.npz"
+    done = runner.invoke(app, ["train", "motion", "--recording", str(people), "--group-by", "folder",
+                               "--epochs", "3", "--patience", "2", "--out", str(out)])  # fmt: skip
+    assert done.exit_code == 0, done.output
+    info = load_motion_model(out).info
+    assert "groups under --group-by folder" in str(info["validation"])
+    assert info["n_train_recordings"] == 6 and info["n_valid_recordings"] == 6
+    # one progress line per epoch run, with the validation scores
+    lines = [x for x in done.stderr.splitlines() if x.startswith("epoch ")]
+    assert len(lines) == info["epochs_run"] and "validation accuracy" in lines[0] and "best epoch" in lines[0]
+    # the defaults of training from recordings: auto features, early stopping on the loss, scale augmentation
+    assert str(info["features"]).startswith("auto: start frame") and info["select"] == "loss"
+    assert info["augment_scale"] == 0.2

@@ -54,6 +54,8 @@ Force = Annotated[bool, typer.Option("--force", help=FORCE_HELP)]
 #: The training commands' default epochs, mirrored from workmate.recognition.motion.DEFAULT_MOTION_EPOCHS and
 #: workmate.prediction.training.DEFAULT_TRAJECTORY_EPOCHS without importing them (torch); a test checks they agree.
 MOTION_EPOCHS, TRAJECTORY_EPOCHS = 30, 60
+#: Training from recordings, mirrored from workmate.experiments.recognition.RECORDING_* (a test checks they agree).
+RECORDING_EPOCHS, RECORDING_PATIENCE, RECORDING_AUGMENT_SCALE = 40, 10, 0.2
 THRESHOLD_HELP = "Algorithm 1's threshold, in (0, 1] (default: the paper's 0.70)."
 Threshold = Annotated[float | None, typer.Option(help=THRESHOLD_HELP, show_default=False)]
 
@@ -62,6 +64,8 @@ Threshold = Annotated[float | None, typer.Option(help=THRESHOLD_HELP, show_defau
 SEED_MAX = 2**32 - 1
 #: Trials, subjects, epochs: far beyond any run that finishes, well short of one that never does.
 TRIALS_MAX, SUBJECTS_MAX, EPOCHS_MAX = 10_000, 1_000, 10_000
+#: Training seeds per cross-validation fold.
+SEEDS_MAX = 100
 #: Worker processes: more than 4 per core only adds memory (each worker loads the models).
 JOBS_MAX = 4 * CORES
 #: A time-expanded plan reference at most this fine (Hz): the sensor gives 30 frames a second.
@@ -529,9 +533,13 @@ def train_motion(
     ] = 0,
     subjects: Annotated[int, typer.Option(help="Simulated training subjects (none of S1..S8).")] = 16,
     trials: Annotated[int, typer.Option(help="Trials per training subject.")] = 3,
-    epochs: Annotated[int, typer.Option(help="Training epochs (the best on validation subjects is kept).")] = (
-        MOTION_EPOCHS
-    ),
+    epochs: Annotated[
+        int | None,
+        typer.Option(
+            help=f"Training epochs (the best on validation is kept) [default: {MOTION_EPOCHS}; with --recording "
+            f"{RECORDING_EPOCHS}, stopping early]."
+        ),
+    ] = None,
     recording: Annotated[
         list[str] | None,
         typer.Option(
@@ -548,7 +556,11 @@ def train_motion(
         typer.Option(help="Hold out this seeded share of the recordings (whole recordings) [default: 0.2]."),
     ] = None,
     group_by: Annotated[
-        str | None, typer.Option(help="The group of a recording for --valid-group: name:REGEX, folder or person.")
+        str | None,
+        typer.Option(
+            help="The group (person) of a recording: name:REGEX, folder or person. Alone: a seeded 20 % of the "
+            "groups is held out for validation (people training never sees); with --valid-group, that group."
+        ),
     ] = None,
     valid_group: Annotated[
         str | None, typer.Option(help="Hold out the recordings of this group (see --group-by, default person).")
@@ -561,19 +573,28 @@ def train_motion(
         int | None,
         typer.Option(
             help="Early stopping: stop after this many epochs without a lower validation loss (and keep the "
-            "epoch of the lowest); without it, the epoch of the best validation accuracy is kept."
+            f"epoch of the lowest) [default: {RECORDING_PATIENCE}]."
         ),  # fmt: skip
     ] = None,
     augment_scale: Annotated[
-        float | None, typer.Option(help="Scale augmentation a: features times a factor in [1/(1+a), 1+a] [default: 0].")
+        float | None,
+        typer.Option(
+            help="Scale augmentation a: features times a factor in [1/(1+a), 1+a] "
+            f"[default: {RECORDING_AUGMENT_SCALE:g}; 0: none]."
+        ),
     ] = None,
     features: Annotated[
-        str, typer.Option(help="Feature set: full, wrist, body, body_right or wrist_start (see perception.features).")
-    ] = "full",
+        str | None,
+        typer.Option(
+            help="Feature set: full, wrist, body, body_right, wrist_start, or auto (with --recording: from the joints "
+            "the recordings carry; see perception.features.auto_spec) [default: full; with --recording auto]."
+        ),
+    ] = None,
     force: Force = False,
 ) -> None:
     """Train the LSTM motion classifier (the shipped default: `workmate train motion --seed 0`)."""
     try:
+        epochs = epochs if epochs is not None else RECORDING_EPOCHS if recording else MOTION_EPOCHS
         _training_options(seed, subjects, trials, epochs, None)
         if hidden is not None:
             _int_in("--hidden", hidden, 1, HIDDEN_MAX, "LSTM hidden units")
@@ -600,13 +621,14 @@ def train_motion(
         modes = [name for name in ("--valid", "--valid-fraction", "--valid-group") if recording_only[name] is not None]
         if len(modes) > 1:
             raise ConfigError(f"{modes[1]}: not with {modes[0]}; choose one validation set")
-        if group_by is not None and valid_group is None:
-            raise ConfigError("--group-by: needs --valid-group NAME (the group to hold out for validation)")
+        if group_by is not None and modes and modes[0] != "--valid-group":
+            raise ConfigError(f"--group-by: not with {modes[0]}; alone it holds out whole groups for validation")
         _not_shipped(out)
         from workmate.experiments.evaluate import parse_group_by
-        from workmate.perception.features import FEATURE_SPECS
+        from workmate.perception.features import AUTO, FEATURE_SPECS
 
-        _choice("--features", features, tuple(FEATURE_SPECS))
+        features = features or (AUTO if recording else "full")
+        _choice("--features", features, (*FEATURE_SPECS, AUTO) if recording else tuple(FEATURE_SPECS))
         if group_by is not None:
             parse_group_by(group_by)
         paths = _recordings("--recording", recording) if recording else []
@@ -623,6 +645,8 @@ def train_motion(
                 split = rc.ValidationSplit("files", files=tuple(valid_paths), seed=seed)
             elif valid_group is not None:
                 split = rc.ValidationSplit("group", group_by=group_by or "person", group=valid_group, seed=seed)
+            elif group_by is not None:
+                split = rc.ValidationSplit("groups", group_by=group_by, seed=seed)
             elif valid_fraction is None and len(paths) == 1:
                 split = rc.ValidationSplit("last", seed=seed)  # one recording: nothing to hold out; said below
             else:
@@ -637,15 +661,16 @@ def train_motion(
                 lr=MOTION_LR if lr is None else lr,
                 window=MOTION_WINDOW if window is None else window,
                 batch_size=MOTION_BATCH if batch is None else batch,
-                patience=patience,
-                augment_scale=0.0 if augment_scale is None else augment_scale,
+                patience=RECORDING_PATIENCE if patience is None else patience,
+                augment_scale=RECORDING_AUGMENT_SCALE if augment_scale is None else augment_scale,
                 announce=lambda text: err.print(escape(f"training: {text}")),
+                progress=_epoch_line,
             )
         else:
             cfg = rc.TrainingConfig(
                 seed=seed, subjects=subjects, trials_per_subject=trials, epochs=epochs, features=features
             )
-            model = rc.train_default_motion_model(cfg)
+            model = rc.train_default_motion_model(cfg, progress=_epoch_line)
         save_motion_model(model, out)
     except WorkmateError as exc:
         raise _fail(exc) from None
@@ -660,6 +685,18 @@ def train_motion(
         f"wrote {out}: {info.get('description', '')}; validation accuracy {info.get('valid_accuracy', 'n/a')}{loss}"
         f"{best}"
     )
+
+
+def _epoch_line(report: dict[str, float]) -> None:
+    """One line per training epoch on stderr: the epoch, its training loss and the validation scores."""
+    k, n = int(report["epoch"]), int(report["epochs"])
+    text = f"epoch {k:>{len(str(n))}}/{n}: train loss {report['train_loss']:.4f}"
+    if "valid_accuracy" in report:
+        v_loss = report["valid_loss"]
+        text += f", validation accuracy {report['valid_accuracy']:.3f}"
+        text += "" if v_loss != v_loss else f", loss {v_loss:.4f}"  # NaN: not computed (accuracy selection)
+        text += f" (best epoch {int(report['best_epoch'])})"
+    err.print(escape(text))
 
 
 @evaluate_app.command("motion")
@@ -679,10 +716,15 @@ def evaluate_motion(
         str, typer.Option(help="The group of a recording: name:REGEX (on the file name), folder, or person.")
     ] = "person",
     features: Annotated[
-        str, typer.Option(help="Feature set of the LSTM trained per fold (see perception.features).")
-    ] = "full",
-    epochs: Annotated[int, typer.Option(help="Training epochs per fold.")] = MOTION_EPOCHS,
-    seed: Annotated[int, typer.Option(help="Training seed per fold.")] = 0,
+        str,
+        typer.Option(
+            help="Feature set of the LSTM trained per fold: auto (from the joints the training recordings carry) or "
+            "a built-in set (see perception.features)."
+        ),
+    ] = "auto",
+    epochs: Annotated[int, typer.Option(help="Training epochs per fold, at most (early stopping).")] = RECORDING_EPOCHS,
+    seed: Annotated[int, typer.Option(help="Training seed per fold (the first, with --seeds).")] = 0,
+    seeds: Annotated[int, typer.Option(help="Training seeds per fold: mean and std over them.")] = 1,
     as_json: Annotated[bool, typer.Option("--json", help="Print the results as JSON on stdout.")] = False,
 ) -> None:
     """Frame accuracy, accuracy at 30 / 50 / 100 % seen, per-class precision / recall / F0.5 and the confusion
@@ -690,10 +732,11 @@ def evaluate_motion(
     try:
         _seed(seed)
         _int_in("--epochs", epochs, 1, EPOCHS_MAX)
+        _int_in("--seeds", seeds, 1, SEEDS_MAX, "training seeds")
         from workmate.experiments import evaluate as ev
-        from workmate.perception.features import FEATURE_SPECS
+        from workmate.perception.features import AUTO, FEATURE_SPECS
 
-        _choice("--features", features, tuple(FEATURE_SPECS))
+        _choice("--features", features, (*FEATURE_SPECS, AUTO))
         groups = ev.parse_group_by(group_by)
         if cross_validate and model is not None:
             raise ConfigError("--model: not used with --cross-validate (each fold trains its own model); give one")
@@ -708,7 +751,9 @@ def evaluate_motion(
         if cross_validate:
             groups.groups(paths)  # a file without a group is refused before any training
             say = (lambda g: None) if as_json else (lambda g: err.print(escape(f"fold: holding out {g}")))
-            cv = ev.cross_validate_motion(paths, groups, features=features, epochs=epochs, seed=seed, progress=say)
+            cv = ev.cross_validate_motion(
+                paths, groups, features=features, seeds=range(seed, seed + seeds), epochs=epochs, progress=say
+            )
             typer.echo(json.dumps(cv.to_json(), indent=2) if as_json else ev.format_cross_validation(cv))
             return
         from workmate.recognition.motion import load_motion_model

@@ -795,14 +795,14 @@ TRAINING: list[Case] = [
     train(
         "motion_all_nan.npz",
         "refuse",
-        ("no frame is both labelled and seen", "40 without every feature joint seen", "wrist_right"),
+        ("train_motion_all_nan", "no joint is valid", "wrist_right 0 %"),
         lambda: train_npz(xyz=NAN_XYZ),
         "every joint NaN (was: trained at chance)",
     ),
     train(
         "motion_openpose_zeros.npz",
         "refuse",
-        ("no frame is both labelled and seen", "wrist_right"),
+        ("train_motion_openpose_zeros", "no joint is valid", "wrist_right 0 %"),
         lambda: train_npz(xyz=ZERO_XYZ),
         "every joint (0, 0, 0): OpenPose's not seen",
     ),

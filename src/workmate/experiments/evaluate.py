@@ -302,8 +302,11 @@ def evaluate_frames(
     model: MotionModel | None,
     test: Sequence[LabelledFrames],
     train: Sequence[LabelledFrames] | None = None,
+    *,
+    baselines: Sequence[tuple[str, list[list[str]]]] | None = None,
 ) -> Evaluation:
-    """Score the model (if given) and, with ``train``, the baselines fitted on it, on the ``test`` frames."""
+    """Score the model (if given) and, with ``train``, the baselines fitted on it, on the ``test`` frames
+    (``baselines``: their predictions on ``test`` already made, instead of ``train``)."""
     methods: list[tuple[str, list[list[str]]]] = []
     if model is not None:
         from workmate.recognition.motion import MotionClassifier
@@ -312,7 +315,9 @@ def evaluate_frames(
         methods.append(
             (MODEL, [[model.motions[i] for i in clf.predict(d.X).argmax(1)] if len(d.X) else [] for d in test])
         )
-    if train is not None:
+    if baselines is not None:
+        methods.extend(baselines)
+    elif train is not None:
         methods.extend(_baseline_predictions(train, test))
     if not methods:
         raise ConfigError("nothing to evaluate: give a model, training recordings for the baselines, or both")
@@ -323,19 +328,10 @@ def evaluate_frames(
 
 
 def spec_of_model(model: MotionModel) -> FeatureSpec:
-    """The feature set whose names are the model's: a built-in one, else the one the names spell
-    (``workmate.perception.features.spec_from_names`` where the features module has it); :class:`ConfigError` if
-    neither."""
-    from workmate.perception import features as ft
+    """The feature set the model's feature names spell (:class:`ConfigError` if no extractor makes them)."""
+    from workmate.perception.features import spec_from_names
 
-    for spec in ft.FEATURE_SPECS.values():
-        if tuple(spec.names) == tuple(model.feature_names):
-            return spec
-    from_names: Callable[[Sequence[str]], FeatureSpec] | None = getattr(ft, "spec_from_names", None)
-    if from_names is not None:
-        return from_names(model.feature_names)
-    raise ConfigError(f"the model's features ({', '.join(model.feature_names[:6])}...) are none of the built-in "
-                      f"feature sets ({', '.join(ft.FEATURE_SPECS)})")  # fmt: skip
+    return spec_from_names(model.feature_names)
 
 
 def _load(paths: Sequence[Path], spec: FeatureSpec, policy: GapPolicy | None) -> list[LabelledFrames]:
@@ -363,35 +359,61 @@ class Fold:
     group: str
     train: int  # recordings trained on
     evaluation: Evaluation
+    seed: int = 0
+    features: str = ""  # the feature set trained on (for "auto": what it chose on this fold's training recordings)
 
 
 @dataclass(frozen=True)
 class CrossValidation:
-    """Leave-one-group-out: one :class:`Fold` per group, and the mean of each score over the folds."""
+    """Leave-one-group-out: one :class:`Fold` per group and training seed; scores averaged over the folds of each
+    seed, then mean and standard deviation over the seeds."""
 
     group_by: str
     features: str
     epochs: int
-    seed: int
+    seeds: tuple[int, ...]
     folds: tuple[Fold, ...]
 
+    def per_seed(self, method: str) -> FloatArray:
+        """(seeds, 1 + len(SEEN)): per seed, the frame accuracy and seen accuracies of ``method`` over the folds."""
+        rows = []
+        for seed in self.seeds:
+            scores = [f.evaluation.method(method) for f in self.folds if f.seed == seed]
+            rows.append([np.mean([s.frame_accuracy for s in scores]), *np.mean([s.seen_accuracy for s in scores], 0)])
+        return np.array(rows, dtype=np.float64)
+
     def mean(self, method: str) -> tuple[float, tuple[float, ...]]:
-        """(frame accuracy, seen accuracies) of ``method``, averaged over the folds."""
-        scores = [f.evaluation.method(method) for f in self.folds]
-        return (float(np.mean([s.frame_accuracy for s in scores])),
-                tuple(float(v) for v in np.mean([s.seen_accuracy for s in scores], axis=0)))  # fmt: skip
+        """(frame accuracy, seen accuracies) of ``method``: the mean over seeds of the mean over folds."""
+        m = self.per_seed(method).mean(0)
+        return float(m[0]), tuple(float(v) for v in m[1:])
+
+    def std(self, method: str) -> tuple[float, tuple[float, ...]]:
+        """The standard deviation over seeds (ddof 0; 0 with one seed) of what :meth:`mean` averages."""
+        sd = self.per_seed(method).std(0)
+        return float(sd[0]), tuple(float(v) for v in sd[1:])
+
+    def methods(self) -> list[str]:
+        return [m.method for m in self.folds[0].evaluation.methods] if self.folds else []
 
     def to_json(self) -> dict[str, Any]:
-        methods = [m.method for m in self.folds[0].evaluation.methods] if self.folds else []
+        keys = ("frame_accuracy", "seen_accuracy")
         return {
             "group_by": self.group_by,
             "features": self.features,
             "epochs": self.epochs,
-            "seed": self.seed,
-            "folds": [{"group": f.group, "train_recordings": f.train, **f.evaluation.to_json()} for f in self.folds],
-            "mean": {
-                m: _no_nan(dict(zip(("frame_accuracy", "seen_accuracy"), self.mean(m), strict=True))) for m in methods
-            },
+            "seeds": list(self.seeds),
+            "folds": [
+                {
+                    "group": f.group,
+                    "seed": f.seed,
+                    "features": f.features,
+                    "train_recordings": f.train,
+                    **f.evaluation.to_json(),
+                }
+                for f in self.folds
+            ],  # fmt: skip
+            "mean": {m: _no_nan(dict(zip(keys, self.mean(m), strict=True))) for m in self.methods()},
+            "std_over_seeds": {m: _no_nan(dict(zip(keys, self.std(m), strict=True))) for m in self.methods()},
         }
 
 
@@ -399,39 +421,64 @@ def cross_validate_motion(
     paths: Sequence[Path],
     group_by: GroupBy,
     *,
-    features: str = "full",
-    epochs: int | None = None,
-    seed: int = 0,
+    features: str = "auto",
+    seeds: Sequence[int] = (0,),
     policy: GapPolicy | None = None,
     progress: Callable[[str], None] | None = None,
+    **train_options: Any,
 ) -> CrossValidation:
-    """Leave one group out: train the LSTM and the baselines on the other groups, score on the held-out one."""
-    from workmate.experiments.recognition import train_motion_from_recordings
-    from workmate.perception.features import feature_spec
-    from workmate.recognition.motion import DEFAULT_MOTION_EPOCHS
+    """Leave one group out: train the LSTM (once per seed) and the baselines on the other groups, score on the
+    held-out one.
 
-    spec = feature_spec(features)
-    n_epochs = DEFAULT_MOTION_EPOCHS if epochs is None else epochs
+    The LSTM is trained as ``workmate train motion --recording`` trains it
+    (:func:`~workmate.experiments.recognition.train_motion_from_recordings`, with ``train_options``), its
+    validation recordings (epoch choice, early stopping) a seeded 20 % of the training groups: people neither in
+    training nor in the test (with two groups, one left for training: a seeded 20 % of its recordings).
+    ``features="auto"`` is resolved on each fold's training recordings.
+    """
+    from workmate.experiments.recognition import (
+        RECORDING_EPOCHS,
+        ValidationSplit,
+        recording_features,
+        train_motion_from_recordings,
+    )
+    from workmate.perception.files import load_recording
+
+    seeds = tuple(int(x) for x in seeds)
+    if not seeds:
+        raise ConfigError("--seeds: at least one training seed")
     groups = group_by.groups(paths)
     names = sorted(set(groups))
+    text = group_by.kind + (f":{group_by.pattern}" if group_by.pattern else "")
     if len(names) < 2:
-        raise ConfigError(f"--group-by {group_by.kind}{':' + group_by.pattern if group_by.pattern else ''}: the "
-                          f"recordings form {len(names)} group ({', '.join(names)}); leave-one-group-out needs at "
-                          "least 2")  # fmt: skip
-    frames = _load(paths, spec, policy)
+        raise ConfigError(f"--group-by {text}: the recordings form {len(names)} group ({', '.join(names)}); "
+                          "leave-one-group-out needs at least 2")  # fmt: skip
+    recs = [load_recording(p) for p in paths]
+    cache: dict[tuple[str, ...], list[LabelledFrames]] = {}
     folds = []
     for g in names:
-        if progress is not None:
-            progress(g)
         train_idx = [i for i, x in enumerate(groups) if x != g]
         test_idx = [i for i, x in enumerate(groups) if x == g]
-        model = train_motion_from_recordings(
-            [paths[i] for i in train_idx], features=features, epochs=n_epochs, seed=seed
-        )
-        ev = evaluate_frames(model, [frames[i] for i in test_idx], [frames[i] for i in train_idx])
-        folds.append(Fold(g, len(train_idx), ev))
-    text = group_by.kind + (f":{group_by.pattern}" if group_by.pattern else "")
-    return CrossValidation(text, features, n_epochs, seed, tuple(folds))
+        spec, chosen = recording_features([recs[i] for i in train_idx], features)
+        if spec.names not in cache:
+            cache[spec.names] = [labelled_frames(r, spec, policy) for r in recs]
+        frames = cache[spec.names]
+        test, train = [frames[i] for i in test_idx], [frames[i] for i in train_idx]
+        baselines = _baseline_predictions(train, test)
+        for seed in seeds:
+            if progress is not None:
+                progress(f"{g} (seed {seed})" if len(seeds) > 1 else g)
+            model = train_motion_from_recordings(
+                [paths[i] for i in train_idx],
+                features=features,
+                seed=seed,
+                split=ValidationSplit("groups" if len(names) > 2 else "fraction", group_by=text, seed=seed),
+                **train_options,
+            )
+            ev = evaluate_frames(model, test, baselines=baselines)
+            folds.append(Fold(g, len(train_idx), ev, seed, chosen or features))
+    epochs = int(train_options.get("epochs", RECORDING_EPOCHS))
+    return CrossValidation(text, features, epochs, seeds, tuple(folds))
 
 
 def format_evaluation(ev: Evaluation, title: str = "") -> str:
@@ -458,11 +505,25 @@ def format_evaluation(ev: Evaluation, title: str = "") -> str:
 
 
 def format_cross_validation(cv: CrossValidation) -> str:
-    parts = [format_evaluation(f.evaluation, f"== held out: {f.group} (trained on {f.train} recordings)")
-             for f in cv.folds]  # fmt: skip
-    parts.append(f"== mean over {len(cv.folds)} folds (group by {cv.group_by}, features {cv.features}, "
-                 f"{cv.epochs} epochs, seed {cv.seed})")  # fmt: skip
-    for m in cv.folds[0].evaluation.methods:
-        fa, seen = cv.mean(m.method)
-        parts.append(f"{m.method:<18} {fa:>7.3f}  " + "  ".join(f"{a:>9.3f}" for a in seen))
+    first = cv.seeds[0]
+    parts = [format_evaluation(f.evaluation, f"== held out: {f.group} (trained on {f.train} recordings, "
+                               f"seed {f.seed}, features {f.features})")
+             for f in cv.folds if f.seed == first]  # fmt: skip
+    n_groups = len({f.group for f in cv.folds})
+    seeds = ", ".join(str(s) for s in cv.seeds)
+    parts.append(f"== mean over {n_groups} folds (group by {cv.group_by}, features {cv.features}, up to {cv.epochs} "
+                 f"epochs), then mean +- std over {len(cv.seeds)} seed(s) ({seeds})")  # fmt: skip
+    head = "  ".join(f"{100 * f:>10.0f}% seen" for f in SEEN)
+    parts.append(f"{'method':<18} {'frames':>14}  {head}")
+    for m in cv.methods():
+        (fa, seen), (sfa, sseen) = cv.mean(m), cv.std(m)
+        cells = "  ".join(f"{a:>7.3f}+-{b:.3f}" for a, b in zip(seen, sseen, strict=True))
+        parts.append(f"{m:<18} {fa:>7.3f}+-{sfa:.3f}  {cells}")
+    lstm, below = cv.mean(MODEL)[1], []
+    for m in cv.methods()[1:]:
+        for f, a, c in zip(SEEN, lstm, cv.mean(m)[1], strict=True):
+            if a < c:
+                below.append(f"below {m} at {100 * f:.0f} % seen ({a:.3f} < {c:.3f})")
+    if below:
+        parts.append("the LSTM is, on the mean, " + "; ".join(below))
     return "\n".join(parts)

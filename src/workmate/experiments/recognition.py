@@ -22,13 +22,13 @@ import json
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
 
 from workmate.errors import ConfigError
-from workmate.perception.features import FeatureExtractor, FeatureSpec, feature_spec
+from workmate.perception.features import AUTO, FeatureExtractor, FeatureSpec, auto_spec, feature_spec
 from workmate.perception.stream import GapPolicy, StreamCleaner
 from workmate.recognition.motion import (
     DEFAULT_MOTION_EPOCHS,
@@ -43,6 +43,9 @@ from workmate.sim.sensor import KinectConfig, SensedTrial
 from workmate.sim.trials import LATE_TOOLS, simulate_sensed, training_subjects
 from workmate.sim.worker import SUBJECTS, Subject
 from workmate.task.loader import load_task
+
+if TYPE_CHECKING:
+    from workmate.perception.files import Recording
 
 FloatArray = npt.NDArray[np.float64]
 Sequences = list[tuple[FloatArray, npt.NDArray[np.int64]]]
@@ -116,8 +119,11 @@ def simulated_sequences(
     return out
 
 
-def train_default_motion_model(cfg: TrainingConfig | None = None) -> MotionModel:
-    """Train the LSTM on simulated training subjects, choosing the epoch on validation subjects."""
+def train_default_motion_model(
+    cfg: TrainingConfig | None = None, progress: Callable[[dict[str, float]], None] | None = None
+) -> MotionModel:
+    """Train the LSTM on simulated training subjects, choosing the epoch on validation subjects (``progress``: one
+    call per epoch, as :func:`~workmate.recognition.motion.train_motion_model` makes it)."""
     cfg = cfg or TrainingConfig()
     task = load_task(cfg.task)
     rng = np.random.default_rng([cfg.seed, 0])
@@ -133,6 +139,7 @@ def train_default_motion_model(cfg: TrainingConfig | None = None) -> MotionModel
         epochs=cfg.epochs,
         seed=cfg.seed,
         valid=valid,
+        progress=progress,
         description=(
             f"simulated {cfg.task} in {cfg.scene}: {cfg.subjects} training subjects x {cfg.trials_per_subject} "
             f"trials, {cfg.valid_subjects} validation subjects; none of S1..S8; "
@@ -318,7 +325,7 @@ def write_report(result: RecognitionResult, out: Path) -> Path:
 
 #: The default share of recordings held out for validation by ``workmate train motion --recording``.
 VALID_FRACTION = 0.2
-SPLIT_MODES = ("last", "files", "fraction", "group")
+SPLIT_MODES = ("last", "files", "fraction", "group", "groups")
 #: At most this many file names are listed in a model's info (a set of 800 files is normal).
 INFO_NAMES_MAX = 50
 
@@ -330,7 +337,9 @@ class ValidationSplit:
     ``mode``: ``"fraction"`` (a seeded share ``fraction`` of the recordings, whole recordings, at least one),
     ``"files"`` (exactly ``files``; any of them among the training paths is taken out of training), ``"group"``
     (the recordings whose group under ``group_by`` (:func:`workmate.experiments.evaluate.parse_group_by`) is
-    ``group``), ``"last"`` (the last recording; with one recording, none: the behaviour before issue 13).
+    ``group``), ``"groups"`` (a seeded share ``fraction`` of the groups under ``group_by``, at least one, whole
+    groups: validation on people training never saw, which is what model choice for a new person needs),
+    ``"last"`` (the last recording; with one recording, none: the behaviour before issue 13).
     """
 
     mode: str = "fraction"
@@ -384,6 +393,19 @@ def split_recordings(paths: Sequence[Path], split: ValidationSplit) -> tuple[lis
         train = [p for i, p in enumerate(paths) if i not in chosen]
         valid = [p for i, p in enumerate(paths) if i in chosen]
         how = f"a seeded {100 * split.fraction:g} % of the recordings ({k} of {n}, seed {split.seed})"
+    elif split.mode == "groups":
+        groups = parse_group_by(split.group_by).groups(paths)
+        names = sorted(set(groups))
+        if len(names) < 2:
+            raise ConfigError(f"--group-by {split.group_by}: the recordings form {len(names)} group "
+                              f"({', '.join(names)}); holding a group out for validation needs at least 2")  # fmt: skip
+        k = min(max(1, round(split.fraction * len(names))), len(names) - 1)
+        rng = np.random.default_rng([split.seed, 17])
+        held_groups = sorted(names[int(i)] for i in rng.choice(len(names), size=k, replace=False))
+        train = [p for p, g in zip(paths, groups, strict=True) if g not in held_groups]
+        valid = [p for p, g in zip(paths, groups, strict=True) if g in held_groups]
+        how = (f"{k} of {len(names)} groups under --group-by {split.group_by} ({', '.join(held_groups)}; "
+               f"{len(valid)} recording(s), seed {split.seed})")  # fmt: skip
     else:
         groups = parse_group_by(split.group_by).groups(paths)
         names = sorted(set(groups))
@@ -399,28 +421,56 @@ def split_recordings(paths: Sequence[Path], split: ValidationSplit) -> tuple[lis
     return train, valid, how
 
 
+#: Training from recordings (``workmate train motion --recording``, ``evaluate --cross-validate``): at most this
+#: many epochs, early stopping after RECORDING_PATIENCE without a lower validation loss, windows scaled by a factor
+#: in [1 / (1 + a), 1 + a] with a = RECORDING_AUGMENT_SCALE (a person's size and reach). Chosen on simulated people
+#: placed at random (leave one person out, the validation people held out of training), never on a test set.
+RECORDING_EPOCHS = 40
+RECORDING_PATIENCE = 10
+RECORDING_AUGMENT_SCALE = 0.2
+
+
+def recording_features(recs: Sequence[Recording], features: str) -> tuple[FeatureSpec, str]:
+    """The feature set named ``features`` and, for ``"auto"``, the one :func:`auto_spec` picks from the joints of
+    ``recs`` (each joint's valid share over all their frames) with its reason; "" as the reason otherwise."""
+    if features != AUTO:
+        return feature_spec(features), ""
+    joints = tuple(dict.fromkeys(j for r in recs for j in r.joints))
+    frames = sum(len(r) for r in recs)
+    valid = [sum(int(r.valid[:, r.joints.index(j)].sum()) for r in recs if j in r.joints) / max(frames, 1)
+             for j in joints]  # fmt: skip
+    try:
+        return auto_spec(joints, valid)
+    except ConfigError as exc:
+        more = f" and {len(recs) - 3} more" if len(recs) > 3 else ""
+        raise ConfigError(f"{', '.join(r.source for r in recs[:3])}{more}: {exc}") from None
+
+
 def train_motion_from_recordings(
     paths: Sequence[Path],
     *,
-    features: str = "full",
-    epochs: int = DEFAULT_MOTION_EPOCHS,
+    features: str = AUTO,
+    epochs: int = RECORDING_EPOCHS,
     seed: int = 0,
     split: ValidationSplit | None = None,
     hidden: int = 60,
     lr: float = 1e-2,
     window: int = 90,
     batch_size: int = 32,
-    patience: int | None = None,
-    augment_scale: float = 0.0,
+    patience: int | None = RECORDING_PATIENCE,
+    augment_scale: float = RECORDING_AUGMENT_SCALE,
     announce: Callable[[str], None] | None = None,
+    progress: Callable[[dict[str, float]], None] | None = None,
 ) -> MotionModel:
     """Train the LSTM on a user's recordings, every frame labelled with its motion (``workmate train motion
     --recording ...``).
 
-    ``split`` chooses the validation recordings (:func:`split_recordings`); None: the last of several files (the
-    behaviour before issue 13, which :func:`workmate.experiments.evaluate.cross_validate_motion` keeps).
-    ``patience``: early stopping on the validation loss (``select="loss"`` of
-    :func:`~workmate.recognition.motion.train_motion_model`); the other hyperparameters go to it unchanged.
+    ``features``: a built-in feature set, or ``"auto"`` (the default): :func:`~workmate.perception.features.auto_spec`
+    over the joints the training recordings carry (the whole posture in a body frame when they have the torso and
+    shoulders). ``split`` chooses the validation recordings (:func:`split_recordings`); None: the last of several
+    files. ``patience``: early stopping on the validation loss (``select="loss"`` of
+    :func:`~workmate.recognition.motion.train_motion_model`; None: the epoch of the best validation accuracy, all
+    epochs run); the other hyperparameters go to it unchanged, ``progress`` too (one call per epoch).
     ``info`` records the recordings, the split, the features and the hyperparameters beside the trainer's own.
     ``announce``: called with the model's description once the recordings are checked, just before training.
     Every recording goes through the recognizer's frame path (:class:`StreamCleaner` under the default
@@ -432,9 +482,9 @@ def train_motion_from_recordings(
     """
     from workmate.perception.files import load_recording
 
-    spec = feature_spec(features)
     train_paths, valid_paths, how = split_recordings(paths, split or ValidationSplit("last"))
     recs = [load_recording(p) for p in [*train_paths, *valid_paths]]
+    spec, chosen = recording_features(recs[: len(train_paths)], features)
     unlabelled = [r.source for r in recs if r.motion is None]
     if unlabelled:
         raise ConfigError(
@@ -484,8 +534,8 @@ def train_motion_from_recordings(
         )
     valid = seqs[n_train:] or None
     description = (
-        f"{n_train} training recording(s), {len(valid_paths)} validation; validation: {how}; {features} features; "
-        f"seed {seed}"
+        f"{n_train} training recording(s), {len(valid_paths)} validation; validation: {how}; {features} features"
+        f"{f' ({chosen})' if chosen else ''}; seed {seed}"
     )
     if announce is not None:
         announce(description)
@@ -504,10 +554,11 @@ def train_motion_from_recordings(
         patience=patience,
         augment_scale=augment_scale,
         description=description,
+        progress=progress,
     )
     info = dict(model.info)
     info.update(
-        features=features,
+        features=features if not chosen else f"{features}: {chosen}",
         validation=how,
         n_train_recordings=n_train,
         n_valid_recordings=len(valid_paths),

@@ -132,6 +132,48 @@ def feature_spec(name: str) -> FeatureSpec:
         raise ConfigError(f"unknown feature set {name!r}; allowed: {', '.join(FEATURE_SPECS)}") from None
 
 
+#: The name that asks for :func:`auto_spec` (training from recordings): features from the joints they carry.
+AUTO = "auto"
+#: :func:`auto_spec` uses a joint valid in at least this share of the frames.
+AUTO_MIN_VALID = 0.5
+
+
+def auto_spec(joints: Sequence[str], valid_share: Sequence[float]) -> tuple[FeatureSpec, str]:
+    """The feature set for recordings whose joints are ``joints``, each valid in ``valid_share`` of the frames.
+
+    A joint valid in at least :data:`AUTO_MIN_VALID` of the frames is used; the others (a sensor's occluded legs,
+    keypoints it rarely finds) are left out. With the body frame's reference joints (:data:`BODY_REFERENCE`):
+    the whole posture in the ``body`` frame: the position of every used joint but the frame's origin, and the
+    velocity of every used joint, in the order of :data:`~workmate.perception.frame.JOINTS` (then any other
+    names, sorted), so that where a person stands, which way they face and how tall they are do not count.
+    Without them: the ``start`` frame (displacements from the stream's start, velocities, and the speeds of the
+    wrists). Returns the spec and a sentence saying what was chosen and why; :class:`ConfigError` when no joint
+    is valid often enough.
+    """
+    from workmate.perception.frame import JOINTS
+
+    if len(joints) != len(valid_share):
+        raise ConfigError(f"auto features: {len(joints)} joints but {len(valid_share)} valid shares")
+    share = dict(zip(joints, (float(v) for v in valid_share), strict=True))
+    order = [j for j in JOINTS if j in share] + sorted(j for j in share if j not in JOINTS)
+    used = [j for j in order if share[j] >= AUTO_MIN_VALID]
+    left = [j for j in order if share[j] < AUTO_MIN_VALID]
+    if not used:
+        shares = ", ".join(f"{j} {100 * share[j]:.0f} %" for j in order)
+        raise ConfigError(f"auto features: no joint is valid in {100 * AUTO_MIN_VALID:.0f} % of the frames "
+                          f"({shares}); nothing to learn from")  # fmt: skip
+    dropped = f"; left out (valid in under {100 * AUTO_MIN_VALID:.0f} % of frames): {', '.join(left)}" if left else ""
+    if all(j in used for j in BODY_REFERENCE):
+        spec = FeatureSpec(tuple(j for j in used if j != BODY_ORIGIN), tuple(used), "body")
+        why = f"body frame (the recordings carry {', '.join(BODY_REFERENCE)}) over {len(used)} joints"
+    else:
+        wrists = tuple(j for j in ("wrist_right", "wrist_left") if j in used)
+        spec = FeatureSpec(tuple(used), tuple(used), "start", wrists)
+        lacking = ", ".join(j for j in BODY_REFERENCE if j not in used)
+        why = f"start frame (no {lacking} for a body frame) over {len(used)} joints"
+    return spec, why + dropped
+
+
 _AXES = {"x": "p", "y": "p", "z": "p", "vx": "v", "vy": "v", "vz": "v", "speed": "s", "accel": "s"}
 
 

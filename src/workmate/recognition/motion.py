@@ -27,7 +27,7 @@ hidden state and the posterior therefore stay finite for any input.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
@@ -405,6 +405,7 @@ def train_motion_model(
     augment_scale: float = 0.0,
     threads: int = 1,
     description: str = "",
+    progress: Callable[[dict[str, float]], None] | None = None,
 ) -> MotionModel:
     """Train the motion LSTM on labeled sequences.
 
@@ -429,6 +430,10 @@ def train_motion_model(
     ``augment_scale`` ``a > 0``: each training window's raw features are multiplied by a factor drawn
     log-uniformly in ``[1 / (1 + a), 1 + a]`` (a smaller or larger person, a shorter or longer reach: meant for
     displacement and velocity features, whose zero is "no motion"); 0 (the default) trains on the data as it is.
+
+    ``progress``: called after every epoch with ``epoch``, ``epochs``, ``train_loss`` (the epoch's mean), and with
+    ``valid`` given ``valid_accuracy``, ``valid_loss`` (NaN when ``select="accuracy"``: not computed) and
+    ``best_epoch`` so far; it does not change the training.
 
     Deterministic: torch's RNG is seeded with ``seed`` (inside :func:`torch.random.fork_rng`, so the caller's RNG
     state is untouched), windows come from ``numpy.random.default_rng(seed)``, and torch runs on ``threads`` threads
@@ -541,8 +546,14 @@ def train_motion_model(
                     accuracy, v_loss = validation_scores(candidate, checked_valid)
                     if v_loss < best_loss:
                         best, best_accuracy, best_loss, best_epoch = candidate, accuracy, v_loss, epoch
-                if patience is not None and epoch - best_epoch >= patience:
-                    break  # early stopping: no better validation score for `patience` epochs
+            if progress is not None:
+                report = {"epoch": float(epoch), "epochs": float(epochs), "train_loss": epoch_loss}
+                if checked_valid is not None:
+                    v_loss_now = v_loss if select == "loss" else math.nan
+                    report.update(valid_accuracy=accuracy, valid_loss=v_loss_now, best_epoch=float(best_epoch))
+                progress(report)
+            if checked_valid is not None and patience is not None and epoch - best_epoch >= patience:
+                break  # early stopping: no better validation score for `patience` epochs
         if best is None:
             best = _model_from_torch(lstm, head, motions_t, names_t, mean, std)
             best_epoch = epochs_run
