@@ -209,6 +209,48 @@ def test_scale_augmentation_is_deterministic_and_changes_training(
     assert a.info["augment_scale"] == 0.3
 
 
+def test_speed_augmentation_warps_time_and_scales_velocities(
+    data: tuple[Sequences, Sequences, Sequences],
+) -> None:
+    from workmate.recognition.motion import _warped_window, speed_exponents
+
+    names = ("start:wrist_right.x", "start:wrist_right.vx", "start:wrist_right.speed", "start:wrist_right.accel")
+    assert speed_exponents(names).tolist() == [0.0, 1.0, 1.0, 2.0]
+    # x = t (frames), v = 1, speed = 1, accel = 1: done twice as fast, x steps by 2, v and speed double, accel x4
+    T = 20
+    X = np.stack([np.arange(T, dtype=float), np.ones(T), np.ones(T), np.ones(T)], axis=1)
+    y = (np.arange(T) >= 10).astype(np.int64)
+    zero, one = np.zeros(4), np.ones(4)
+    xw, yw = _warped_window(X, y, 2, 2.0, 5, speed_exponents(names), zero, one)
+    assert xw[:, 0].tolist() == [2.0, 4.0, 6.0, 8.0, 10.0]
+    assert np.allclose(xw[:, 1:], [2.0, 2.0, 4.0])
+    assert yw.tolist() == [0, 0, 0, 0, 1]
+    # a window past the sequence's end is cut, never extrapolated
+    xw, yw = _warped_window(X, y, 15, 2.0, 10, speed_exponents(names), zero, one)
+    assert xw[:, 0].tolist() == [15.0, 17.0, 19.0] and len(yw) == 3
+    # in training: deterministic, recorded, and a change
+    train = data[0][:6]
+    a = train_motion_model(train, MOTIONS, FEATURES, epochs=2, augment_speed=0.25, **FAST)
+    b = train_motion_model(train, MOTIONS, FEATURES, epochs=2, augment_speed=0.25, **FAST)
+    c = train_motion_model(train, MOTIONS, FEATURES, epochs=2, **FAST)
+    assert same_weights(a, b) and not same_weights(a, c)
+    assert a.info["augment_speed"] == 0.25
+
+
+def test_progress_reports_each_epoch_without_changing_training(
+    data: tuple[Sequences, Sequences, Sequences],
+) -> None:
+    train, valid, _ = data
+    seen: list[dict[str, float]] = []
+    a = train_motion_model(train[:4], MOTIONS, FEATURES, epochs=3, valid=valid[:2], select="loss",
+                           progress=seen.append, **FAST)  # fmt: skip
+    b = train_motion_model(train[:4], MOTIONS, FEATURES, epochs=3, valid=valid[:2], select="loss", **FAST)
+    assert same_weights(a, b)
+    assert [r["epoch"] for r in seen] == [1.0, 2.0, 3.0] and all(r["epochs"] == 3 for r in seen)
+    assert all(np.isfinite(r["valid_loss"]) and 0 <= r["valid_accuracy"] <= 1 for r in seen)
+    assert seen[-1]["best_epoch"] == a.info["best_epoch"]
+
+
 def test_ignored_labels_and_class_weights(data: tuple[Sequences, Sequences, Sequences]) -> None:
     train, _, test = data
     # hide every other label: training works on the rest
@@ -242,6 +284,7 @@ def test_ignored_labels_and_class_weights(data: tuple[Sequences, Sequences, Sequ
         ({"select": "best"}, "select"),
         ({"patience": 0}, "patience"),
         ({"augment_scale": -0.1}, "augment_scale"),
+        ({"augment_speed": float("inf")}, "augment_speed"),
     ],
 )
 def test_bad_training_config_raises_config_error(kwargs: dict[str, Any], fragment: str) -> None:

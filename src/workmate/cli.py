@@ -583,6 +583,10 @@ def train_motion(
             f"[default: {RECORDING_AUGMENT_SCALE:g}; 0: none]."
         ),
     ] = None,
+    augment_speed: Annotated[
+        float | None,
+        typer.Option(help="Pace augmentation b: each window done s times as fast, s in [1/(1+b), 1+b] [default: 0]."),
+    ] = None,
     features: Annotated[
         str | None,
         typer.Option(
@@ -608,12 +612,14 @@ def train_motion(
             _int_in("--patience", patience, 1, EPOCHS_MAX, "epochs without a lower validation loss")
         if augment_scale is not None:
             _float_in("--augment-scale", augment_scale, 0.0, AUGMENT_MAX)
+        if augment_speed is not None:
+            _float_in("--augment-speed", augment_speed, 0.0, AUGMENT_MAX)
         if valid_fraction is not None:
             _float_in("--valid-fraction", valid_fraction, 0.0, 1.0, open_lo=True, open_hi=True)
         recording_only = {
             "--valid": valid, "--valid-fraction": valid_fraction, "--group-by": group_by, "--valid-group": valid_group,
             "--hidden": hidden, "--lr": lr, "--window": window, "--batch": batch, "--patience": patience,
-            "--augment-scale": augment_scale,
+            "--augment-scale": augment_scale, "--augment-speed": augment_speed,
         }  # fmt: skip
         given = [name for name, value in recording_only.items() if value is not None]
         if given and not recording:
@@ -663,6 +669,7 @@ def train_motion(
                 batch_size=MOTION_BATCH if batch is None else batch,
                 patience=RECORDING_PATIENCE if patience is None else patience,
                 augment_scale=RECORDING_AUGMENT_SCALE if augment_scale is None else augment_scale,
+                augment_speed=augment_speed or 0.0,
                 announce=lambda text: err.print(escape(f"training: {text}")),
                 progress=_epoch_line,
             )

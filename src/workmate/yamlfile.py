@@ -467,4 +467,3 @@ def with_more(message: str, n_errors: int) -> str:
     """``message`` and how many more problems the document has."""
     more = n_errors - 1
     return message + (f" (and {more} more problem{'s' * (more > 1)})" if more else "")
-

@@ -459,6 +459,7 @@ def train_motion_from_recordings(
     batch_size: int = 32,
     patience: int | None = RECORDING_PATIENCE,
     augment_scale: float = RECORDING_AUGMENT_SCALE,
+    augment_speed: float = 0.0,
     announce: Callable[[str], None] | None = None,
     progress: Callable[[dict[str, float]], None] | None = None,
 ) -> MotionModel:
@@ -553,6 +554,7 @@ def train_motion_from_recordings(
         select="accuracy" if patience is None else "loss",
         patience=patience,
         augment_scale=augment_scale,
+        augment_speed=augment_speed,
         description=description,
         progress=progress,
     )

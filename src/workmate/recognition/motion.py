@@ -385,6 +385,35 @@ def _model_from_torch(
     )
 
 
+def speed_exponents(feature_names: Sequence[str]) -> FloatArray:
+    """Per feature, the power of the speed factor it scales with when a motion is done faster: 0 for positions and
+    displacements, 1 for velocities (``.vx .vy .vz``) and speeds (``.speed``), 2 for accelerations (``.accel``)."""
+    power = {"vx": 1.0, "vy": 1.0, "vz": 1.0, "speed": 1.0, "accel": 2.0}
+    return np.array([power.get(n.rpartition(".")[2], 0.0) for n in feature_names])
+
+
+def _warped_window(
+    X: FloatArray,
+    y: npt.NDArray[np.int64],
+    start: int,
+    speed: float,
+    window: int,
+    exponents: FloatArray,
+    mean: FloatArray,
+    std: FloatArray,
+) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.int64]]:
+    """Up to ``window`` normalized frames of ``X`` from ``start`` done ``speed`` times as fast (see
+    :func:`train_motion_model`, ``augment_speed``), and their labels."""
+    n = min(window, int((len(X) - 1 - start) / speed) + 1)
+    u = start + speed * np.arange(n)
+    i0 = np.minimum(np.floor(u).astype(np.int64), len(X) - 1)
+    i1 = np.minimum(i0 + 1, len(X) - 1)
+    f = (u - i0)[:, None]
+    raw = (X[i0] * (1.0 - f) + X[i1] * f) * speed**exponents
+    labels = y[np.minimum(np.rint(u).astype(np.int64), len(X) - 1)]
+    return _normalize(raw, mean, std).astype(np.float32), labels
+
+
 def train_motion_model(
     sequences: Sequence[LabeledSequence],
     motions: Sequence[str],
@@ -403,6 +432,7 @@ def train_motion_model(
     select: str = "accuracy",
     patience: int | None = None,
     augment_scale: float = 0.0,
+    augment_speed: float = 0.0,
     threads: int = 1,
     description: str = "",
     progress: Callable[[dict[str, float]], None] | None = None,
@@ -430,6 +460,10 @@ def train_motion_model(
     ``augment_scale`` ``a > 0``: each training window's raw features are multiplied by a factor drawn
     log-uniformly in ``[1 / (1 + a), 1 + a]`` (a smaller or larger person, a shorter or longer reach: meant for
     displacement and velocity features, whose zero is "no motion"); 0 (the default) trains on the data as it is.
+    ``augment_speed`` ``b > 0``: each training window is the motion done ``s`` times as fast, ``s`` log-uniform
+    in ``[1 / (1 + b), 1 + b]`` (another person's pace): the sequence's features linearly interpolated at frames
+    ``start + s k``, velocities (``.vx .vy .vz``) and speeds (``.speed``) times ``s``, accelerations
+    (``.accel``) times ``s**2``, each frame labelled as its nearest source frame.
 
     ``progress``: called after every epoch with ``epoch``, ``epochs``, ``train_loss`` (the epoch's mean), and with
     ``valid`` given ``valid_accuracy``, ``valid_loss`` (NaN when ``select="accuracy"``: not computed) and
@@ -459,8 +493,9 @@ def train_motion_model(
     d, M = len(names_t), len(motions_t)
     train = _check_sequences("sequences", sequences, d, M)
     checked_valid = None if valid is None else _check_sequences("valid", valid, d, M)
-    if not (isinstance(augment_scale, int | float) and math.isfinite(augment_scale) and augment_scale >= 0):
-        raise ConfigError(f"augment_scale: {augment_scale!r} given, a finite number >= 0 expected")
+    for what, value in (("augment_scale", augment_scale), ("augment_speed", augment_speed)):
+        if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+            raise ConfigError(f"{what}: {value!r} given, a finite number >= 0 expected")
     if select not in ("accuracy", "loss"):
         raise ConfigError(f"select: {select!r} given, 'accuracy' or 'loss' expected")
     if patience is not None and (isinstance(patience, bool) or not isinstance(patience, int) or patience < 1):
@@ -474,6 +509,8 @@ def train_motion_model(
 
     mean, std = _fit_normalization([X for X, _ in train])
     Z = [_normalize(X, mean, std).astype(np.float32) for X, _ in train]
+    X_raw = [X for X, _ in train]
+    warp_gain = speed_exponents(names_t)
     Y = [y for _, y in train]
     lengths = np.array([len(y) for y in Y])
     n_frames = int(lengths.sum())
@@ -505,7 +542,12 @@ def train_motion_model(
         for epoch in range(1, epochs + 1):
             epochs_run = epoch
             seq_idx = rng.choice(len(Y), size=n_windows, p=p_seq)
-            starts = rng.integers(0, np.maximum(lengths[seq_idx] - window, 0) + 1)
+            if augment_speed > 0:
+                speeds = np.exp(rng.uniform(-1.0, 1.0, n_windows) * math.log1p(augment_speed))
+                spans = np.ceil((window - 1) * speeds).astype(np.int64) + 1  # source frames a window covers
+                starts = rng.integers(0, np.maximum(lengths[seq_idx] - spans, 0) + 1)
+            else:
+                starts = rng.integers(0, np.maximum(lengths[seq_idx] - window, 0) + 1)
             loss_sum, loss_n = 0.0, 0
             for first in range(0, n_windows, batch_size):
                 batch = range(first, min(first + batch_size, n_windows))
@@ -513,6 +555,10 @@ def train_motion_model(
                 yb = np.full((len(batch), window), IGNORE_LABEL, dtype=np.int64)
                 for row, w_i in enumerate(batch):
                     s, t = int(starts[w_i]), int(seq_idx[w_i])
+                    if augment_speed > 0:
+                        xw, yw = _warped_window(X_raw[t], Y[t], s, float(speeds[w_i]), window, warp_gain, mean, std)
+                        xb[row, : len(yw)], yb[row, : len(yw)] = xw, yw
+                        continue
                     n = min(window, int(lengths[t]))
                     xb[row, :n] = Z[t][s : s + n]
                     yb[row, :n] = Y[t][s : s + n]
@@ -582,6 +628,8 @@ def train_motion_model(
     }
     if augment_scale > 0:
         info["augment_scale"] = float(augment_scale)
+    if augment_speed > 0:
+        info["augment_speed"] = float(augment_speed)
     if select != "accuracy" or patience is not None:
         info["select"] = select
         info["patience"] = 0 if patience is None else patience
