@@ -7,6 +7,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import fields
 from functools import lru_cache
+from pathlib import Path
 
 import numpy as np
 
@@ -85,3 +86,54 @@ def calibrated_radius(seed: int = 0, n_subjects: int = 2) -> tuple[float, ...]:
     ]
     r = calibrate_radius(lambda: NetworkPredictor(model, DEFAULT_ADAPTATION), episodes, stride=3)
     return tuple(float(x) for x in r)
+
+
+def export_placed_people(
+    out_dir: Path | str,
+    trials: int = 4,
+    seed: int = 7,
+    min_frames: int = 10,
+    task: str = "desktop_assembly",
+    scene: str = "desktop_cell",
+) -> list[Path]:
+    """Labelled recordings of the eight built-in subjects, each seen by its own camera: a stand-in for a real
+    data set of several people taken by another sensor (``workmate evaluate motion --cross-validate``).
+
+    Each subject does ``trials`` random plans (a third of the tools late); every frame is turned about the vertical
+    by an angle uniform in [-pi, pi) and moved by up to 2 m across and -0.3..0.8 m up, one placement per subject,
+    so that world-frame features cannot carry over from one person to the next. Each run of one motion of at
+    least ``min_frames`` frames is written as ``out_dir/<subject>_<trial>_<frame>_<motion>.npz`` (the person is
+    the file name up to its first ``_``: ``--group-by person``). Deterministic in ``seed``; returns the paths.
+    """
+    from workmate.perception.files import Recording, save_recording
+    from workmate.scene.model import load_scene
+    from workmate.task.loader import load_task
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    the_task, the_scene = load_task(task), load_scene(scene)
+    rng = np.random.default_rng(seed)
+    written = []
+    for si, subject in enumerate(SUBJECTS):
+        yaw = rng.uniform(-np.pi, np.pi)
+        shift = np.array([*rng.uniform(-2.0, 2.0, 2), rng.uniform(-0.3, 0.8)])
+        c, s = np.cos(yaw), np.sin(yaw)
+        R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        for trial in range(trials):
+            plan = int(rng.integers(len(the_task.plans)))
+            sensed = simulate_sensed(the_task, the_scene, subject, plan, (seed, si, trial), KinectConfig(), 0.3)
+            xyz = sensed.xyz @ R.T + shift
+            motion = [str(m) for m in sensed.motion]
+            k = 0
+            while k < len(motion):
+                j = k
+                while j < len(motion) and motion[j] == motion[k]:
+                    j += 1
+                if motion[k] and j - k >= min_frames:
+                    rec = Recording(t=sensed.t[k:j] - sensed.t[k], joints=sensed.joints, xyz=xyz[k:j],
+                                    valid=sensed.valid[k:j], motion=tuple(motion[k:j]))  # fmt: skip
+                    path = out / f"{subject.name}_{trial}_{k}_{motion[k]}.npz"
+                    save_recording(rec, path)
+                    written.append(path)
+                k = j
+    return written
