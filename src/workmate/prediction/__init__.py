@@ -1,5 +1,12 @@
 """Trajectory prediction: the transition network, its RLS-PAA adaptation, baselines, uncertainty radius."""
 
+from workmate.prediction.combined import (
+    DEFAULT_ETA,
+    DEFAULT_LOSS_SPEED,
+    DEFAULT_SHARE,
+    CombinedPredictor,
+    CombinedStats,
+)
 from workmate.prediction.data import (
     LabeledTrajectory,
     TrajectoryLike,
@@ -38,7 +45,12 @@ from workmate.prediction.training import mean_displacement_error, train_trajecto
 
 __all__ = [
     "DEFAULT_ADAPTATION",
+    "DEFAULT_ETA",
+    "DEFAULT_LOSS_SPEED",
+    "DEFAULT_SHARE",
     "DEFAULT_TRAJECTORY_MODEL",
+    "CombinedPredictor",
+    "CombinedStats",
     "ConstantAcceleration",
     "ConstantPosition",
     "ConstantVelocity",

@@ -1,0 +1,532 @@
+"""A combination of predictors that follows the best one on the person at hand, with an online-calibrated radius.
+
+:class:`CombinedPredictor` takes predictors with the same joints, model period ``dt`` and horizon ``H`` (e.g.
+:class:`~workmate.prediction.predictors.ConstantPosition`, :class:`~workmate.prediction.predictors.
+ConstantVelocity` and a :class:`~workmate.prediction.predictors.NetworkPredictor`), forwards every frame to each,
+and predicts, for each horizon step h separately, the weighted mean of their positions at step h. It offers the
+interface of the other predictors (``joints``, ``spec``, ``observe``, ``observe_frame``, ``predict``, ``reset``,
+``clear_history``, ``stats``) and can replace a :class:`NetworkPredictor` anywhere.
+
+Delayed feedback. A prediction anchored at ``t0`` (at most one per model period is kept, as the network does for
+its adaptation) learns its error at step h once the latest fully valid frame reaches ``t0 + h dt``: the truth is
+the observed positions interpolated there as the history is (:func:`~workmate.prediction.data.
+interpolate_valid`). A step whose truth cannot be interpolated (a joint missing over more than ``max_gap``, or the
+frames are gone) is skipped, never learnt from; so is one whose time was passed by more than ``max_gap`` without
+a fully valid frame.
+
+Weights (per step h): exponentially weighted aggregation with fixed share (Herbster & Warmuth 1998),
+``w_{i,h} <- w_{i,h} exp(-eta l_{i,h})`` normalized, then ``w <- (1 - share) w + share / N``. The loss of a
+component is its mean Euclidean error over the joints divided by the scale ``loss_speed * h dt`` (a component
+that is off by ``loss_speed`` m/s of horizon loses 1) and clipped to [0, 1]. A component that made no prediction
+at ``t0`` (or an older one) is given the loss of the mixture of those that did (the "sleeping experts" rule: its
+weight relative to the mixture does not change). Bounds, for losses in [0, 1], N components and T resolved
+predictions at step h:
+
+* EWA against the best fixed component: regret ``<= ln(N) / eta + eta T / 8`` (Cesa-Bianchi & Lugosi 2006,
+  Theorem 2.2). With feedback delayed by d rounds (here about d = h: the error of step h arrives h periods later)
+  it becomes about ``ln(N) / eta + eta (d + 1) T / 8`` (Weinberger & Ordentlich 2002; Joulani, Gyorgy &
+  Szepesvari 2013: delay multiplies the variance term by d + 1).
+* Fixed share against the best *sequence* of components with k switches (Herbster & Warmuth 1998; Cesa-Bianchi
+  & Lugosi 2006, Section 5.2): regret ``<= ((k + 1) ln N + k ln(1 / share) + (T - k - 1) ln(1 / (1 - share))) / eta
+  + eta T / 8`` (the last term again about ``(d + 1)`` times larger with delay).
+* The regret is that of the mixture loss ``sum_i w_i l_i``. The combined *position* does at least as well when no
+  loss is clipped (the mean Euclidean error is convex in the positions: Jensen); a clipped loss breaks that.
+
+Defaults and what they imply: ``loss_speed = 0.5 m/s`` (:data:`DEFAULT_LOSS_SPEED`: a constant-position
+prediction of a hand reaching at 0.5 m/s loses 1; the scale grows with the horizon so that one ``eta`` suits every
+step), ``eta = 2`` (:data:`DEFAULT_ETA`) and ``share = 0.01`` (:data:`DEFAULT_SHARE`). A component better by a
+loss of 0.25 (12 cm at 1 s) gains a factor exp(0.5) per period and recovers from the floor ``share / N`` in
+``ln(N / share) / (eta 0.25)`` periods: 11 for N = 3 (1.1 s, after the h-period delay); the floor costs at most
+``share`` of the mixture weight on the others. The worst-case bounds are loose at these values: per round the
+fixed-share overhead ``ln(1 / (1 - share)) / eta = 0.005`` is small, but ``eta (d + 1) / 8 = 0.25 (h + 1)``
+reaches the loss range (1 per round) from h = 3 on; the bound-optimal ``eta = sqrt(8 share / (d + 1))`` (0.09
+for h = 10) would take tens of seconds to switch. ``eta`` was chosen to follow a change of the best component within a
+couple of seconds (the bound-optimal one would take 27 s for the loss gap above); the tests measure what it
+does (tests/test_combined.py: after 8 s in each of three segments, within 1.2 times + 1 mm of the best).
+
+Radius (per step h): online quantile tracking (adaptive conformal inference, Gibbs & Candes 2021, in the score
+form of Angelopoulos, Candes & Tibshirani 2023, "Conformal PID control"). The score of a resolved prediction at
+step h is, per joint, the distance between the combined position and the truth, as :func:`~workmate.prediction.
+predictors.coverage` counts (per joint); ``miss`` is the share of the joints whose score exceeds the tracker's
+radius ``r_h`` in use when the prediction was made, and ``r_h <- clip(r_h + radius_step_h (miss - (1 -
+coverage)), radius_min_h, radius_max_h)``. Guarantee (any sequence of scores, no assumption on the data): let
+the scores at step h lie in [0, B], r_0 the initial radius, d the largest number of updates of ``r_h`` between a
+prediction and its resolution (at most about h + 1; :attr:`CombinedStats.max_delay` measures it) and T the number
+of resolved predictions at step h. Without active clamps,
+
+    ``| mean miss - (1 - coverage) | <= (max(B, r_0) + (d + 1) radius_step) / (radius_step T)``,
+
+which for ``r_0 <= B`` and d = 0 is ``(B + radius_step) / (radius_step T)``. Proof: the updates telescope,
+``sum miss - (1 - coverage) T = (r_T - r_0) / radius_step``, and r stays in ``[-(d + 1) radius_step, max(r_0, B
++ (d + 1) radius_step)]`` (above B + d radius_step the radius in use is above every score: no miss, r falls;
+below -d radius_step every joint misses, r rises). With the clamps the identity becomes ``sum miss - (1 -
+coverage) T = (r_T - r_0 - C) / radius_step`` with C the sum of the clamp corrections
+(:attr:`CombinedStats.clamp`): the lower clamp (C >= 0) only lowers the miss rate, so ``mean miss <= (1 -
+coverage) + (max(B, r_0) + (d + 1) radius_step) / (radius_step T)`` still holds; the upper clamp can raise it,
+and is never active when ``radius_max >= B + (d + 1) radius_step``. :meth:`CombinedPredictor.miss_rate_bound`
+computes the bound from the run. The radius returned (``Prediction.radius``, which must be non-decreasing in h)
+is the running maximum of ``r`` over h, at least ``r_h``: its coverage is at least that of the tracker.
+
+Radius defaults (per step, tau = h dt): ``radius_step = 0.02 m/s * tau`` (0.02 m at 1 s: after a tenfold jump of
+the error the radius climbs 0.02 m per missed period, 0.4 m in about 2 s; at the default clamps B <= 0.5 m and the
+bound is about 36 / T at 1 s with d = 10: 2 points after 1,800 resolved predictions (3 min at 10 Hz), less in
+practice since the bound is a worst case; going down, the radius falls by only ``radius_step (1 - coverage)`` per
+period, so an initial radius far above the errors takes minutes to come down: start from a calibrated one),
+``radius_min = 0.02 m + 0.05 m/s * tau`` (the radius is learnt from errors up to 1 s late: at rest they are at the
+skeleton's noise and the tracker would shrink to it just before a reach starts; the floor keeps the Kinect V2 joint
+jitter, about 2 cm, plus a hand drifting at 0.05 m/s, and stays below the 8-13 cm calibrated at 1 s so that it does
+not replace the calibration), ``radius_max = min(2 m/s * tau, 0.5 m)`` (an error faster than the ISO 13855 approach
+speed of 2 m/s is a tracking failure, not a prediction error, and a radius of 10-14 cm has already stalled robot
+deliveries: beyond 0.5 m the predicted arm would block most of the shared table). The tracker starts from
+``radius`` if given, else from the first component's ``radius`` (its calibrated radius), clamped.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from workmate.errors import ConfigError
+from workmate.perception.frame import PoseFrame
+from workmate.prediction.data import DEFAULT_MAX_GAP, TIME_EPS
+from workmate.prediction.predictors import (
+    DEFAULT_RADIUS_SPEED,
+    HistoryPredictor,
+    Prediction,
+    PredictionError,
+    Predictor,
+    PredictorStats,
+)
+from workmate.prediction.spec import TrajectorySpec
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+BoolArray = npt.NDArray[np.bool_]
+
+#: Learning rate of the aggregation (per unit loss); see the module docstring.
+DEFAULT_ETA = 2.0
+#: Fixed share: the weight mass spread uniformly after each update (floor share / N per component).
+DEFAULT_SHARE = 0.01
+#: Loss scale (m/s): the loss at step h is the mean error / (loss_speed h dt), clipped to [0, 1].
+DEFAULT_LOSS_SPEED = 0.5
+#: Radius step (m/s): radius_step_h = DEFAULT_RADIUS_STEP_SPEED * h dt.
+DEFAULT_RADIUS_STEP_SPEED = 0.02
+#: Lower clamp of the radius: DEFAULT_RADIUS_FLOOR + DEFAULT_RADIUS_MIN_SPEED * h dt (m).
+DEFAULT_RADIUS_FLOOR = 0.02
+DEFAULT_RADIUS_MIN_SPEED = 0.05
+#: Upper clamp of the radius: min(DEFAULT_RADIUS_SPEED * h dt, DEFAULT_RADIUS_CAP) (m).
+DEFAULT_RADIUS_CAP = 0.5
+
+
+@dataclass
+class CombinedStats:
+    """Per horizon step (arrays of length H; ``component_loss`` is (N, H)), since built or reset."""
+
+    #: Predictions resolved (their loss learnt) and skipped (no truth) at each step.
+    resolved: IntArray
+    skipped: IntArray
+    #: Sum of the miss shares (joints outside the tracker's radius in use) and of those outside the radius returned.
+    misses: FloatArray
+    misses_returned: FloatArray
+    #: Largest score (m) seen, B of the guarantee.
+    max_score: FloatArray
+    #: Largest number of updates of r_h between a prediction and its resolution, d of the guarantee.
+    max_delay: IntArray
+    #: Sum of the clamp corrections (m): clipped minus unclipped radius.
+    clamp: FloatArray
+    #: The tracker's radius at the start (m), r_0 of the guarantee.
+    radius_start: FloatArray
+    #: Cumulative loss of the combined position and of each component (their mixture-filled losses when absent).
+    loss: FloatArray
+    component_loss: FloatArray = field(default_factory=lambda: np.zeros((0, 0)))
+
+    @property
+    def miss_rate(self) -> FloatArray:
+        """Mean miss share per step (NaN where nothing was resolved)."""
+        with np.errstate(invalid="ignore", divide="ignore"):
+            out: FloatArray = np.where(self.resolved > 0, self.misses / np.maximum(self.resolved, 1), np.nan)
+        return out
+
+    def copy(self) -> CombinedStats:
+        return CombinedStats(**{k: np.array(v, copy=True) for k, v in vars(self).items()})
+
+
+class _Buffer(HistoryPredictor):
+    """The combination's own frame buffer: the truth of past predictions, interpolated as the history is."""
+
+    def __init__(self, spec: TrajectorySpec, max_gap: float, owner: CombinedPredictor) -> None:
+        self._owner = owner
+        super().__init__(spec, max_gap=max_gap)
+
+    def _extrapolate(self, t0: float, history: FloatArray, motion: str | None, obj: str | None) -> FloatArray:
+        raise NotImplementedError  # never predicts
+
+    def _after_observe(self) -> None:
+        self._owner._resolve()
+
+    def valid_time(self) -> float | None:
+        """Time (s) of the latest fully valid frame, None if none is kept."""
+        return None if self._anchor is None else self._anchor[1]
+
+    def last_time(self) -> float:
+        """The latest accepted time stamp (s)."""
+        return self._t_last
+
+    def truth(self, tq: FloatArray) -> FloatArray:
+        """Observed positions (Q, J, 3) at increasing times ``tq`` (NaN where not interpolable or gone)."""
+        if self._n == 0 or tq[0] < self._t[0] - TIME_EPS:
+            return np.full((tq.shape[0], self._J, 3), np.nan)
+        return self._interpolate(tq)
+
+    @property
+    def counters(self) -> PredictorStats:
+        return self._stats
+
+
+class _Pending:
+    """A kept prediction: its components' positions, the combined one and the radius in use, per step."""
+
+    __slots__ = ("t0", "positions", "present", "combined", "r_used", "r_out", "count", "done")
+
+    def __init__(
+        self,
+        t0: float,
+        positions: FloatArray,
+        present: BoolArray,
+        combined: FloatArray,
+        r_used: FloatArray,
+        r_out: FloatArray,
+        count: IntArray,
+    ) -> None:
+        self.t0 = t0
+        self.positions = positions  # (N, H, J, 3), NaN for an absent component
+        self.present = present  # (N,)
+        self.combined = combined  # (H, J, 3)
+        self.r_used = r_used  # (H,) the tracker's radius at t0
+        self.r_out = r_out  # (H,) the radius returned at t0
+        self.count = count  # (H,) updates of r_h before t0
+        self.done = 0  # steps 0..done-1 resolved or skipped
+
+
+def _per_step(what: str, value: Any, H: int, default: FloatArray, positive: bool = False) -> FloatArray:
+    if value is None:
+        out: FloatArray = default.copy()
+    else:
+        try:
+            out = np.broadcast_to(np.asarray(value, dtype=np.float64), (H,)).copy()
+        except (TypeError, ValueError):
+            raise ConfigError(f"{what}: {value!r} given, a number or {H} numbers (m) expected") from None
+        if not np.all(np.isfinite(out)) or np.any(out <= 0 if positive else out < 0):
+            raise ConfigError(f"{what}: {value!r} given, finite numbers {'> 0' if positive else '>= 0'} (m) expected")
+    return out
+
+
+def _number(what: str, value: Any, low: float, high: float, closed_low: bool) -> float:
+    ok = not isinstance(value, bool) and isinstance(value, int | float) and math.isfinite(value)
+    ok = ok and (value >= low if closed_low else value > low) and value < high
+    if not ok:
+        bracket = "[" if closed_low else "("
+        raise ConfigError(f"{what}: {value!r} given, a number in {bracket}{low}, {high}) expected")
+    return float(value)
+
+
+class CombinedPredictor:
+    """Weighted mean of ``components`` per horizon step (fixed-share EWA on delayed losses), radius by online
+    quantile tracking (see the module docstring for the rules, the bounds and the defaults).
+
+    ``components``: predictors with the same joints (in the same order), model rate and horizon (a ConfigError
+    names what differs); they are fed every frame by this object and should not be fed otherwise. ``eta``,
+    ``share``: the aggregation; ``loss_speed`` (m/s): the loss scale; ``coverage``: the target share of true
+    positions (per joint) inside the radius; ``radius_step``, ``radius_min``, ``radius_max`` (m, a number or one
+    per step) and ``radius`` (the initial radius, default the first component's): the tracker. ``max_gap`` (s):
+    as for the other predictors, for the truth of the kept predictions. ``spec`` is the first component's.
+    Building does not reset the components; :meth:`reset` does.
+    """
+
+    def __init__(
+        self,
+        components: Sequence[Predictor],
+        *,
+        eta: float = DEFAULT_ETA,
+        share: float = DEFAULT_SHARE,
+        coverage: float = 0.95,
+        radius_step: npt.ArrayLike | None = None,
+        radius_min: npt.ArrayLike | None = None,
+        radius_max: npt.ArrayLike | None = None,
+        radius: npt.ArrayLike | None = None,
+        loss_speed: float = DEFAULT_LOSS_SPEED,
+        max_gap: float = DEFAULT_MAX_GAP,
+    ) -> None:
+        if isinstance(components, str | bytes) or not isinstance(components, Sequence) or not components:
+            raise ConfigError("components: a non-empty sequence of predictors expected")
+        comps = list(components)
+        for i, c in enumerate(comps):
+            missing = [a for a in ("joints", "spec", "observe", "predict", "reset") if not hasattr(c, a)]
+            if missing or not isinstance(c.spec, TrajectorySpec):
+                raise ConfigError(f"components[{i}]: {type(c).__name__} given, a predictor expected (lacks {missing})")
+            if any(c is comps[k] for k in range(i)):
+                raise ConfigError(f"components[{i}]: the same predictor object given twice")
+        s0 = comps[0].spec
+        for i, c in enumerate(comps[1:], start=1):
+            s = c.spec
+            for name, a, b in (("joints", s.joints, s0.joints), ("rate (Hz)", s.rate, s0.rate)):
+                if a != b:
+                    raise ConfigError(f"components[{i}]: {name} {a!r} differ from components[0]'s {b!r}")
+            if s.horizon != s0.horizon:
+                raise ConfigError(f"components[{i}]: horizon {s.horizon} differs from components[0]'s {s0.horizon}")
+            if tuple(c.joints) != tuple(comps[0].joints):
+                raise ConfigError(f"components[{i}]: joints {c.joints!r} differ from components[0]'s {comps[0].joints}")
+        self._components = comps
+        self._spec = s0
+        self.eta = _number("eta", eta, 0.0, math.inf, closed_low=False)
+        self.share = _number("share", share, 0.0, 1.0, closed_low=True)
+        self.coverage = _number("coverage", coverage, 0.0, 1.0, closed_low=False)
+        self.loss_speed = _number("loss_speed (m/s)", loss_speed, 0.0, math.inf, closed_low=False)
+        H = s0.horizon
+        tau = s0.horizon_offsets
+        self.radius_step = _per_step("radius_step", radius_step, H, DEFAULT_RADIUS_STEP_SPEED * tau, positive=True)
+        self.radius_min = _per_step("radius_min", radius_min, H, DEFAULT_RADIUS_FLOOR + DEFAULT_RADIUS_MIN_SPEED * tau)
+        self.radius_max = _per_step(
+            "radius_max", radius_max, H, np.minimum(DEFAULT_RADIUS_SPEED * tau, DEFAULT_RADIUS_CAP)
+        )
+        if np.any(self.radius_min > self.radius_max):
+            raise ConfigError(f"radius_min {self.radius_min} above radius_max {self.radius_max} at some step")
+        start = radius if radius is not None else getattr(comps[0], "radius", None)
+        r0 = _per_step("radius", start, H, DEFAULT_RADIUS_SPEED * tau)
+        self._r_init = np.clip(r0, self.radius_min, self.radius_max)
+        self._N, self._H, self._J = len(comps), H, s0.n_joints
+        self._tau = tau
+        self._scale = self.loss_speed * tau
+        self._buffer = _Buffer(s0, max_gap, self)
+        self.max_gap = self._buffer.max_gap
+        self._pending: deque[_Pending] = deque()
+        self._cached: Prediction | None = None
+        self._reset_state()
+
+    # ------------------------------------------------------------------------------------------------ interface
+
+    @property
+    def spec(self) -> TrajectorySpec:
+        """The first component's spec (joints, model rate and horizon are those of every component)."""
+        return self._spec
+
+    @property
+    def joints(self) -> tuple[str, ...]:
+        """The joints observed and predicted, in the order of ``positions``."""
+        return self._spec.joints
+
+    @property
+    def components(self) -> tuple[Predictor, ...]:
+        return tuple(self._components)
+
+    @property
+    def stats(self) -> PredictorStats:
+        """Counters: frames as the other predictors; ``updates`` the (prediction, step) losses learnt,
+        ``updates_skipped`` those without a truth."""
+        s = PredictorStats(**vars(self._buffer.counters))
+        s.predictions, s.no_prediction = self._n_pred, self._n_none
+        s.updates = int(self._tracking.resolved.sum())
+        s.updates_skipped = int(self._tracking.skipped.sum())
+        return s
+
+    @property
+    def tracking(self) -> CombinedStats:
+        """A copy of the per-step counters of the losses and misses."""
+        return self._tracking.copy()
+
+    @property
+    def weights(self) -> FloatArray:
+        """The components' weights (N, H), each column summing to 1."""
+        return self._w.copy()
+
+    @property
+    def tracker_radius(self) -> FloatArray:
+        """The tracker's radius r_h (H,), m."""
+        return self._r.copy()
+
+    @property
+    def radius(self) -> FloatArray:
+        """The radius (H,) a prediction made now would carry: the running maximum of r over h (m)."""
+        out: FloatArray = np.maximum.accumulate(self._r)
+        return out
+
+    def reset(self) -> None:
+        """Back to the initial state (a new person): uniform weights, the initial radius, zero counters, no frame
+        or kept prediction; every component reset."""
+        self._buffer.reset()
+        for c in self._components:
+            c.reset()
+        self._reset_state()
+
+    def clear_history(self) -> None:
+        """Forget every frame and kept prediction (a new episode of the same person); keep the weights, the
+        radius and the counters. Components without ``clear_history`` are reset."""
+        self._buffer.clear_history()
+        for c in self._components:
+            clear = getattr(c, "clear_history", None)
+            if callable(clear):
+                clear()
+            else:
+                c.reset()
+        self._pending.clear()
+        self._last_stored = -math.inf
+        self._cached, self._cache_valid = None, False
+
+    def observe(self, t: float, positions: npt.ArrayLike, motion: str | None = None, obj: str | None = None) -> None:
+        """A new frame (see :meth:`HistoryPredictor.observe`), forwarded to every component."""
+        P = np.asarray(positions, dtype=np.float64)
+        n_ok = self._buffer.counters.frames - self._buffer.counters.frames_ignored
+        self._buffer.observe(t, P, motion, obj)  # raises on a wrong shape; resolves the kept predictions
+        if self._buffer.counters.frames - self._buffer.counters.frames_ignored != n_ok:
+            self._cache_valid = False
+        for c in self._components:
+            c.observe(t, P, motion, obj)
+
+    def observe_frame(self, frame: PoseFrame, motion: str | None = None, obj: str | None = None) -> None:
+        """:meth:`observe` from a :class:`PoseFrame` (joints picked by name; absent or invalid ones are NaN)."""
+        P = np.full((self._J, 3), np.nan)
+        for j, name in enumerate(self.joints):
+            p = frame.position(name)
+            if p is not None:
+                P[j] = p
+        self.observe(frame.t, P, motion, obj)
+
+    def predict(self) -> Prediction | None:
+        """The combined prediction (the same object until the next frame), or None when no component predicts."""
+        if self._cache_valid:
+            return self._cached
+        self._cached, self._cache_valid = self._combine(), True
+        if self._cached is None:
+            self._n_none += 1
+        else:
+            self._n_pred += 1
+        return self._cached
+
+    def miss_rate_bound(self) -> FloatArray:
+        """The guarantee's bound (H,) on ``|miss rate - (1 - coverage)|`` from this run: ``(max(B, r_0) + (d + 1)
+        radius_step) / (radius_step T)`` with B, d, T, r_0 measured (inf where nothing was resolved). It holds
+        when ``tracking.clamp`` is 0 at that step; with the lower clamp only, it bounds the excess miss rate."""
+        s = self._tracking
+        num = np.maximum(s.max_score, s.radius_start) + (s.max_delay + 1) * self.radius_step
+        with np.errstate(divide="ignore"):
+            out: FloatArray = np.where(s.resolved > 0, num / (self.radius_step * np.maximum(s.resolved, 1)), np.inf)
+        return out
+
+    # ------------------------------------------------------------------------------------------------ internals
+
+    def _reset_state(self) -> None:
+        N, H = self._N, self._H
+        self._w = np.full((N, H), 1.0 / N)
+        self._r = self._r_init.copy()
+        self._tracking = CombinedStats(
+            resolved=np.zeros(H, dtype=np.int64),
+            skipped=np.zeros(H, dtype=np.int64),
+            misses=np.zeros(H),
+            misses_returned=np.zeros(H),
+            max_score=np.zeros(H),
+            max_delay=np.zeros(H, dtype=np.int64),
+            clamp=np.zeros(H),
+            radius_start=self._r.copy(),
+            loss=np.zeros(H),
+            component_loss=np.zeros((N, H)),
+        )
+        self._pending.clear()
+        self._last_stored = -math.inf
+        self._n_pred = self._n_none = 0
+        self._cached = None
+        self._cache_valid = False
+
+    def _combine(self) -> Prediction | None:
+        preds: list[Prediction | None] = []
+        for c in self._components:
+            p = c.predict()
+            if p is not None and p.positions.shape != (self._H, self._J, 3):
+                raise PredictionError(
+                    f"a component predicted positions {p.positions.shape}, ({self._H}, {self._J}, 3) expected"
+                )
+            preds.append(p)
+        t0s = [p.t0 for p in preds if p is not None]
+        if not t0s:
+            return None
+        t0 = max(t0s)
+        present = np.array([p is not None and abs(p.t0 - t0) <= TIME_EPS for p in preds])
+        P = np.full((self._N, self._H, self._J, 3), np.nan)
+        for i, p in enumerate(preds):
+            if present[i] and p is not None:
+                P[i] = p.positions
+        w = np.where(present[:, None], self._w, 0.0)  # (N, H)
+        total = w.sum(axis=0, keepdims=True)
+        w = np.where(total > 0, w / np.where(total > 0, total, 1.0), present[:, None] / present.sum())
+        combined = np.einsum("nh,nhjk->hjk", w, np.where(present[:, None, None, None], P, 0.0))
+        times = t0 + self._tau
+        r_out = self.radius
+        if t0 >= self._last_stored + self._spec.dt * (1.0 - 1e-6):
+            self._pending.append(
+                _Pending(t0, P, present, combined.copy(), self._r.copy(), r_out.copy(), self._tracking.resolved.copy())
+            )
+            self._last_stored = t0
+        combined.setflags(write=False)
+        times.setflags(write=False)
+        r_out.setflags(write=False)
+        return Prediction(t0, times, self.joints, combined, r_out)
+
+    def _resolve(self) -> None:
+        """Learn from the kept predictions whose steps the latest fully valid frame has reached."""
+        if not self._pending:
+            return
+        t_valid = self._buffer.valid_time()
+        t_last = self._buffer.last_time()
+        keep: deque[_Pending] = deque()
+        for e in self._pending:
+            ends = e.t0 + self._tau
+            ready = e.done
+            while ready < self._H and t_valid is not None and t_valid >= ends[ready] - TIME_EPS:
+                ready += 1
+            if ready > e.done:
+                truth = self._buffer.truth(ends[e.done : ready])
+                for k, h in enumerate(range(e.done, ready)):
+                    y = truth[k]
+                    if np.isfinite(y).all():
+                        self._update(e, h, y)
+                    else:
+                        self._tracking.skipped[h] += 1
+                e.done = ready
+            while e.done < self._H and t_last > ends[e.done] + self.max_gap:  # never seen: give up on the step
+                self._tracking.skipped[e.done] += 1
+                e.done += 1
+            if e.done < self._H:
+                keep.append(e)
+        self._pending = keep
+
+    def _update(self, e: _Pending, h: int, y: FloatArray) -> None:
+        s = self._tracking
+        # the aggregation: losses in [0, 1], absent components take the mixture's loss
+        err = np.linalg.norm(e.positions[:, h] - y, axis=2).mean(axis=1)  # (N,), NaN when absent
+        loss = np.where(e.present, np.clip(err / self._scale[h], 0.0, 1.0), 0.0)
+        w = self._w[:, h]
+        wp = np.where(e.present, w, 0.0)
+        mix = float((wp * loss).sum() / wp.sum()) if wp.sum() > 0 else float(loss[e.present].mean())
+        loss = np.where(e.present, loss, mix)
+        w = w * np.exp(-self.eta * (loss - loss.min()))  # shifted: the same after normalization, no underflow
+        w /= w.sum()
+        self._w[:, h] = (1.0 - self.share) * w + self.share / self._N
+        s.component_loss[:, h] += loss
+        # the radius: per-joint scores of the combined position, miss against the radius in use at t0
+        score = np.linalg.norm(e.combined[h] - y, axis=1)  # (J,)
+        s.loss[h] += min(float(score.mean()) / self._scale[h], 1.0)
+        miss = float((score > e.r_used[h]).mean())
+        s.misses[h] += miss
+        s.misses_returned[h] += float((score > e.r_out[h]).mean())
+        s.max_score[h] = max(s.max_score[h], float(score.max()))
+        s.max_delay[h] = max(s.max_delay[h], int(s.resolved[h] - e.count[h]))
+        r = self._r[h] + self.radius_step[h] * (miss - (1.0 - self.coverage))
+        clipped = min(max(r, self.radius_min[h]), self.radius_max[h])
+        s.clamp[h] += clipped - r
+        self._r[h] = clipped
+        s.resolved[h] += 1
