@@ -273,6 +273,9 @@ def test_mirrored_constants_match_their_sources() -> None:
 
     recording = (rc.RECORDING_EPOCHS, rc.RECORDING_PATIENCE, rc.RECORDING_AUGMENT_SCALE)
     assert (cli.RECORDING_EPOCHS, cli.RECORDING_PATIENCE, cli.RECORDING_AUGMENT_SCALE) == recording
+    from workmate.recognition.motion import DEFAULT_MEMBERS
+
+    assert cli.MOTION_MEMBERS == DEFAULT_MEMBERS
 
 
 def _claim_one(out: Any, force: bool = False, inputs: Any = ()) -> Any:

@@ -567,3 +567,31 @@ def test_missing_file_raises_motion_model_error(tmp_path: Path) -> None:
     path = tmp_path / "absent.npz"
     with pytest.raises(MotionModelError, match="absent.npz: no such file"):
         load_motion_model(path)
+
+
+def test_an_ensemble_is_one_lstm_whose_logits_are_the_members_mean(
+    data: tuple[Sequences, Sequences, Sequences],
+) -> None:
+    from workmate.recognition.motion import ensemble_motion_models, train_motion_ensemble
+
+    train, valid, test = data
+    members = [train_motion_model(train[:4], MOTIONS, FEATURES, epochs=1, seed=s, **FAST) for s in (3, 4, 5)]
+    merged = ensemble_motion_models(members)
+    assert merged.hidden == 3 * members[0].hidden
+    X = test[0][0]
+    logs = np.mean([np.log(MotionClassifier(m).predict(X)) for m in members], axis=0)
+    expected = np.exp(logs) / np.exp(logs).sum(axis=1, keepdims=True)
+    assert np.allclose(MotionClassifier(merged).predict(X), expected, atol=1e-9)
+    # members trained on other data cannot be merged
+    other = train_motion_model(train[4:8], MOTIONS, FEATURES, epochs=1, **FAST)
+    with pytest.raises(MotionModelError, match="normalizes"):
+        ensemble_motion_models([members[0], other])
+    # training: member seeds disjoint between seeds, one member is the plain model, info says what was merged
+    ens = train_motion_ensemble(train[:4], MOTIONS, FEATURES, members=3, seed=1, epochs=1, valid=valid[:2], **FAST)
+    assert ens.info["member_seeds"] == "3,4,5" and ens.info["members"] == 3 and ens.info["seed"] == 1
+    assert all(np.array_equal(getattr(ens, k), getattr(merged, k)) for k in ("W_ih", "W_hh", "b", "W_head", "b_head"))
+    assert 0 <= float(ens.info["valid_accuracy"]) <= 1 and "best_epoch" not in ens.info
+    single = train_motion_ensemble(train[:4], MOTIONS, FEATURES, members=1, seed=3, epochs=1, **FAST)
+    assert same_weights(single, members[0])
+    with pytest.raises(ConfigError, match="members"):
+        train_motion_ensemble(train[:4], MOTIONS, FEATURES, members=0)

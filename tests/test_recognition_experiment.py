@@ -196,7 +196,7 @@ def test_card_task_seeds_table_compares_the_lstm_mean_with_each_baseline_mean() 
         accuracy_mean=[0.6, 0.8, 0.9], accuracy_std=[0.1, 0.0, 0.0], nn_reference=list(ct.NN_REFERENCE),
         baselines=base, baselines_mean={k: np.mean(v, axis=0).tolist() for k, v in base.items()},
         baselines_std={k: np.std(v, axis=0).tolist() for k, v in base.items()}, pr_accuracy=[0.5, 0.5],
-        best_epoch=[3, 4], valid_accuracy=[0.99, 0.98], cpu="test CPU",
+        best_epoch=["3", "4"], valid_accuracy=[0.99, 0.98], cpu="test CPU",
     )  # fmt: skip
     below = [line.strip() for line in ct.format_seeds_table(r).splitlines() if "below" in line]
     assert below == ["the LSTM (mean) is below nearest_neighbour at 30 % seen (0.600 < 0.700)"]

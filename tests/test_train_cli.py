@@ -83,7 +83,7 @@ def test_folder_input_default_split_hyperparameters_and_info(people: Path, tmp_p
     out = tmp_path / "m.npz"
     args = ["train", "motion", "--recording", str(people), "--features", "wrist", "--epochs", "2", "--out", str(out),
             "--hidden", "7", "--lr", "0.02", "--window", "12", "--batch", "5", "--patience", "1",
-            "--augment-scale", "0.1", "--seed", "2"]  # fmt: skip
+            "--augment-scale", "0.1", "--seed", "2", "--members", "1"]  # fmt: skip
     done = runner.invoke(app, args)
     assert done.exit_code == 0, done.output
     assert "seeded 20 % of the recordings (2 of 12, seed 2)" in done.stderr
@@ -205,9 +205,13 @@ def test_group_by_alone_validates_on_a_held_out_person_and_prints_each_epoch(peo
     info = load_motion_model(out).info
     assert "groups under --group-by folder" in str(info["validation"])
     assert info["n_train_recordings"] == 6 and info["n_valid_recordings"] == 6
-    # one progress line per epoch run, with the validation scores
-    lines = [x for x in done.stderr.splitlines() if x.startswith("epoch ")]
-    assert len(lines) == info["epochs_run"] and "validation accuracy" in lines[0] and "best epoch" in lines[0]
+    # one progress line per member and epoch run, with the validation scores; three members by default
+    assert info["members"] == 3 and info["member_seeds"] == "0,1,2"
+    runs = [int(e) for e in str(info["best_epochs"]).split(",")]
+    lines = [x for x in done.stderr.splitlines() if x.startswith("member ")]
+    assert lines[0].startswith("member 1/3, epoch 1/3") and "validation accuracy" in lines[0]
+    assert "best epoch" in lines[0]
+    assert len(lines) >= sum(runs) and lines[-1].startswith("member 3/3")
     # the defaults of training from recordings: auto features, early stopping on the loss, scale augmentation
     assert str(info["features"]).startswith("auto: start frame") and info["select"] == "loss"
     assert info["augment_scale"] == 0.2

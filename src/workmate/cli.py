@@ -56,6 +56,8 @@ Force = Annotated[bool, typer.Option("--force", help=FORCE_HELP)]
 MOTION_EPOCHS, TRAJECTORY_EPOCHS = 30, 60
 #: Training from recordings, mirrored from workmate.experiments.recognition.RECORDING_* (a test checks they agree).
 RECORDING_EPOCHS, RECORDING_PATIENCE, RECORDING_AUGMENT_SCALE = 40, 10, 0.2
+#: workmate.recognition.motion.DEFAULT_MEMBERS (a test checks they agree).
+MOTION_MEMBERS = 3
 THRESHOLD_HELP = "Algorithm 1's threshold, in (0, 1] (default: the paper's 0.70)."
 Threshold = Annotated[float | None, typer.Option(help=THRESHOLD_HELP, show_default=False)]
 
@@ -64,8 +66,8 @@ Threshold = Annotated[float | None, typer.Option(help=THRESHOLD_HELP, show_defau
 SEED_MAX = 2**32 - 1
 #: Trials, subjects, epochs: far beyond any run that finishes, well short of one that never does.
 TRIALS_MAX, SUBJECTS_MAX, EPOCHS_MAX = 10_000, 1_000, 10_000
-#: Training seeds per cross-validation fold.
-SEEDS_MAX = 100
+#: Training seeds per cross-validation fold; LSTMs in an ensemble.
+SEEDS_MAX, MEMBERS_MAX = 100, 100
 #: Worker processes: more than 4 per core only adds memory (each worker loads the models).
 JOBS_MAX = 4 * CORES
 #: A time-expanded plan reference at most this fine (Hz): the sensor gives 30 frames a second.
@@ -583,6 +585,10 @@ def train_motion(
             f"[default: {RECORDING_AUGMENT_SCALE:g}; 0: none]."
         ),
     ] = None,
+    members: Annotated[
+        int | None,
+        typer.Option(help=f"LSTMs trained (other seeds) and merged into one model [default: {MOTION_MEMBERS}]."),
+    ] = None,
     augment_speed: Annotated[
         float | None,
         typer.Option(help="Pace augmentation b: each window done s times as fast, s in [1/(1+b), 1+b] [default: 0]."),
@@ -614,12 +620,14 @@ def train_motion(
             _float_in("--augment-scale", augment_scale, 0.0, AUGMENT_MAX)
         if augment_speed is not None:
             _float_in("--augment-speed", augment_speed, 0.0, AUGMENT_MAX)
+        if members is not None:
+            _int_in("--members", members, 1, MEMBERS_MAX, "LSTMs in the ensemble")
         if valid_fraction is not None:
             _float_in("--valid-fraction", valid_fraction, 0.0, 1.0, open_lo=True, open_hi=True)
         recording_only = {
             "--valid": valid, "--valid-fraction": valid_fraction, "--group-by": group_by, "--valid-group": valid_group,
             "--hidden": hidden, "--lr": lr, "--window": window, "--batch": batch, "--patience": patience,
-            "--augment-scale": augment_scale, "--augment-speed": augment_speed,
+            "--augment-scale": augment_scale, "--augment-speed": augment_speed, "--members": members,
         }  # fmt: skip
         given = [name for name, value in recording_only.items() if value is not None]
         if given and not recording:
@@ -670,6 +678,7 @@ def train_motion(
                 patience=RECORDING_PATIENCE if patience is None else patience,
                 augment_scale=RECORDING_AUGMENT_SCALE if augment_scale is None else augment_scale,
                 augment_speed=augment_speed or 0.0,
+                members=MOTION_MEMBERS if members is None else members,
                 announce=lambda text: err.print(escape(f"training: {text}")),
                 progress=_epoch_line,
             )
@@ -697,7 +706,8 @@ def train_motion(
 def _epoch_line(report: dict[str, float]) -> None:
     """One line per training epoch on stderr: the epoch, its training loss and the validation scores."""
     k, n = int(report["epoch"]), int(report["epochs"])
-    text = f"epoch {k:>{len(str(n))}}/{n}: train loss {report['train_loss']:.4f}"
+    text = f"member {int(report['member'])}/{int(report['members'])}, " if "members" in report else ""
+    text += f"epoch {k:>{len(str(n))}}/{n}: train loss {report['train_loss']:.4f}"
     if "valid_accuracy" in report:
         v_loss = report["valid_loss"]
         text += f", validation accuracy {report['valid_accuracy']:.3f}"

@@ -13,9 +13,12 @@ Training for a new person (:class:`CardTaskConfig`): each of actor A's training 
 ``augment_copies`` copies done faster or slower (x 1/1.25 .. 1.25) and larger or smaller about their start
 (x 1/1.3 .. 1.3) (:func:`warped_clip`), each training window's displacements are scaled once more (``augment_scale``),
 and the epoch is chosen on the lowest cross-entropy on actor A's validation clips, with early stopping after
-``patience`` epochs without improvement. Actor A's validation accuracy is near 1 whatever the settings (it is the
-same person), so it cannot rank them for a new person; these settings come from what people differ in (pace,
-size, where they stand), not from actor B.
+``patience`` epochs without improvement. Each seed trains ``members`` LSTMs (seeds ``members * seed + j``) and
+merges them into one (:func:`~workmate.recognition.motion.train_motion_ensemble`: their logits averaged), which
+averages away the spread a single training seed has. Actor A's validation accuracy is near 1 whatever the
+settings (it is the same person), so it cannot rank them for a new person; these settings come from what people
+differ in (pace, size, where they stand), not from actor B. The number of members (3) was set before any run with
+it, not chosen on actor B.
 
 Three results:
 
@@ -54,7 +57,7 @@ from workmate.errors import ConfigError
 from workmate.perception.card_task import CardClip, CardTaskData, load_card_task
 from workmate.perception.features import FeatureSpec, extract_features, feature_spec
 from workmate.recognition.baselines import BASELINES, make_baseline
-from workmate.recognition.motion import MotionClassifier, MotionModel, train_motion_model
+from workmate.recognition.motion import DEFAULT_MEMBERS, MotionClassifier, MotionModel, train_motion_ensemble
 from workmate.recognition.objects import ObjectFilter, ObjectFilterConfig
 from workmate.recognition.plan_inference import PlanInference, PlanInferenceConfig
 from workmate.recognition.recognizer import DEFAULT_REFERENCE_RATE_HZ
@@ -84,6 +87,7 @@ class CardTaskConfig:
     patience: int | None = 10  # early stopping on actor A's validation score
     augment_scale: float = 0.3  # training windows scaled by a factor in [1/1.3, 1.3] (displacement features only)
     augment_copies: int = 2  # extra copies of each training clip (warped_clip): faster or slower, larger or smaller
+    members: int = DEFAULT_MEMBERS  # LSTMs trained per seed and merged (recognition.motion.train_motion_ensemble)
     chains_per_plan: int = 5
     reference_rate_hz: float = DEFAULT_REFERENCE_RATE_HZ  # for the time-expanded plan reference
     data: str | None = None  # path to human_kinect_traj.npz; None: look for shared/ (see perception.card_task)
@@ -132,13 +136,14 @@ def train_card_model(data: CardTaskData, task: Task, cfg: CardTaskConfig) -> Mot
     def seqs(clips: Sequence[CardClip]) -> list[tuple[FloatArray, npt.NDArray[np.int64]]]:
         return [(_clip_features(c, spec), np.full(len(c), c.action_id, dtype=np.int64)) for c in clips]
 
-    return train_motion_model(
+    return train_motion_ensemble(
         seqs(card_training_clips(data, cfg)),
         tuple(task.actions),
         spec.names,
         epochs=cfg.epochs,
         window=40,
         seed=cfg.seed,
+        members=cfg.members,
         valid=seqs(data.splits["valid"]),
         select=cfg.select,
         patience=cfg.patience,
@@ -337,7 +342,7 @@ class CardTaskSeedsResult:
     baselines_mean: dict[str, list[float]]
     baselines_std: dict[str, list[float]]
     pr_accuracy: list[float]
-    best_epoch: list[int]
+    best_epoch: list[str]  # per seed: the chosen epoch, or each member's (comma-separated) for an ensemble
     valid_accuracy: list[float]  # actor A's validation frame accuracy of the chosen epoch, per seed
     cpu: str
 
@@ -382,7 +387,7 @@ def run_card_task_seeds(cfg: CardTaskConfig, seeds: int) -> CardTaskSeedsResult:
         baselines_mean={k: v.mean(axis=0).tolist() for k, v in base.items()},
         baselines_std={k: v.std(axis=0).tolist() for k, v in base.items()},
         pr_accuracy=[r.pr_accuracy for r in runs],
-        best_epoch=[int(r.model_info.get("best_epoch", 0)) for r in runs],
+        best_epoch=[str(r.model_info.get("best_epochs", r.model_info.get("best_epoch", ""))) for r in runs],
         valid_accuracy=[float(r.model_info.get("valid_accuracy", float("nan"))) for r in runs],
         cpu=cpu_name(),
     )
@@ -408,7 +413,7 @@ def format_seeds_table(r: CardTaskSeedsResult) -> str:
     lines.extend(f"  the LSTM (mean) is {x}" for x in r.losses())
     pr = np.array(r.pr_accuracy)
     va = " ".join(f"{100 * a:.1f}" for a in r.valid_accuracy)
-    lines.append(f"  actor A's validation frame accuracy (model choice): {va}; best epochs {r.best_epoch}")
+    lines.append(f"  actor A's validation frame accuracy (model choice): {va}; best epochs {' / '.join(r.best_epoch)}")
     lines.append(f"  plan recognition (time-expanded reference): {100 * pr.mean():.1f} ± {100 * pr.std():.1f} %")
     return "\n".join(lines)
 

@@ -31,10 +31,12 @@ from workmate.errors import ConfigError
 from workmate.perception.features import AUTO, FeatureExtractor, FeatureSpec, auto_spec, feature_spec
 from workmate.perception.stream import GapPolicy, StreamCleaner
 from workmate.recognition.motion import (
+    DEFAULT_MEMBERS,
     DEFAULT_MOTION_EPOCHS,
     MotionModel,
     default_motion_model,
     load_motion_model,
+    train_motion_ensemble,
     train_motion_model,
 )
 from workmate.recognition.recognizer import Recognizer, RecognizerConfig
@@ -460,6 +462,7 @@ def train_motion_from_recordings(
     patience: int | None = RECORDING_PATIENCE,
     augment_scale: float = RECORDING_AUGMENT_SCALE,
     augment_speed: float = 0.0,
+    members: int = DEFAULT_MEMBERS,
     announce: Callable[[str], None] | None = None,
     progress: Callable[[dict[str, float]], None] | None = None,
 ) -> MotionModel:
@@ -472,6 +475,8 @@ def train_motion_from_recordings(
     files. ``patience``: early stopping on the validation loss (``select="loss"`` of
     :func:`~workmate.recognition.motion.train_motion_model`; None: the epoch of the best validation accuracy, all
     epochs run); the other hyperparameters go to it unchanged, ``progress`` too (one call per epoch).
+    ``members``: LSTMs trained (seeds ``members * seed + j``) and merged into one
+    (:func:`~workmate.recognition.motion.train_motion_ensemble`); 1 trains a single one with ``seed``.
     ``info`` records the recordings, the split, the features and the hyperparameters beside the trainer's own.
     ``announce``: called with the model's description once the recordings are checked, just before training.
     Every recording goes through the recognizer's frame path (:class:`StreamCleaner` under the default
@@ -540,10 +545,11 @@ def train_motion_from_recordings(
     )
     if announce is not None:
         announce(description)
-    model = train_motion_model(
+    model = train_motion_ensemble(
         train,
         motions,
         spec.names,
+        members=members,
         epochs=epochs,
         seed=seed,
         valid=valid,

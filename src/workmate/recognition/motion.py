@@ -31,7 +31,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -641,6 +641,100 @@ def train_motion_model(
         info["n_valid_frames"] = int(sum(len(y) for _, y in checked_valid))
         info["valid_accuracy"] = best_accuracy
     return replace(best, info=info)
+
+
+def ensemble_motion_models(
+    models: Sequence[MotionModel], info: dict[str, str | int | float] | None = None
+) -> MotionModel:
+    """K motion models as one: their logits averaged (a geometric mean of their posteriors, renormalized).
+
+    Exact, and the file format does not change: the result is one LSTM of K H hidden units whose gate rows are the
+    members' stacked gate by gate (i of every member, then f, g, o), whose recurrent matrix is block-diagonal (a
+    member never sees another's state) and whose head is the members' heads side by side, divided by K. The
+    members must share motions, feature names and normalization (they do when trained on the same data);
+    :class:`MotionModelError` names what differs. ``info``: the result's (default: the first member's).
+    """
+    if not models:
+        raise MotionModelError("ensemble: no model given")
+    first = models[0]
+    for k, m in enumerate(models[1:], start=1):
+        if m.motions != first.motions or m.feature_names != first.feature_names:
+            raise MotionModelError(f"ensemble: model {k} has other motions or features than model 0")
+        if m.hidden != first.hidden:
+            raise MotionModelError(f"ensemble: model {k} has {m.hidden} hidden units, model 0 {first.hidden}")
+        if not (
+            np.array_equal(m.feature_mean, first.feature_mean) and np.array_equal(m.feature_std, first.feature_std)
+        ):
+            raise MotionModelError(f"ensemble: model {k} normalizes its features otherwise than model 0 (another "
+                                   "training set?); members must be trained on the same data")  # fmt: skip
+    K, H = len(models), first.hidden
+    if K == 1:
+        return first if info is None else replace(first, info=info)
+
+    def gates(a: FloatArray) -> list[FloatArray]:
+        return [a[g * H : (g + 1) * H] for g in range(4)]
+
+    W_ih = np.concatenate([np.concatenate([gates(m.W_ih)[g] for m in models]) for g in range(4)])
+    b = np.concatenate([np.concatenate([gates(m.b)[g] for m in models]) for g in range(4)])
+    W_hh = np.zeros((4 * K * H, K * H))
+    for g in range(4):
+        for k, m in enumerate(models):
+            W_hh[(g * K + k) * H : (g * K + k + 1) * H, k * H : (k + 1) * H] = gates(m.W_hh)[g]
+    W_head = np.concatenate([m.W_head for m in models], axis=1) / K
+    b_head = np.mean([m.b_head for m in models], axis=0)
+    return MotionModel(first.motions, first.feature_names, first.feature_mean, first.feature_std, W_ih, W_hh, b,
+                       W_head, b_head, dict(first.info) if info is None else info)  # fmt: skip
+
+
+#: Members of an ensemble trained by :func:`train_motion_ensemble` where not given (training from recordings,
+#: the card task): three seeds' worth of variance reduction for three times the training (chosen a priori).
+DEFAULT_MEMBERS = 3
+
+
+def train_motion_ensemble(
+    sequences: Sequence[LabeledSequence],
+    motions: Sequence[str],
+    feature_names: Sequence[str],
+    *,
+    members: int = DEFAULT_MEMBERS,
+    seed: int = 0,
+    progress: Callable[[dict[str, float]], None] | None = None,
+    **options: Any,
+) -> MotionModel:
+    """:func:`train_motion_model` ``members`` times, seeds ``members * seed + j`` (j < members: disjoint between
+    seeds, and seed s itself when ``members`` is 1), each with its own epoch choice, merged by
+    :func:`ensemble_motion_models`. The training seed's spread is what an ensemble averages away. ``info``: the
+    first member's, with ``members``, ``member_seeds`` and ``best_epochs`` (comma-separated), and, given ``valid``,
+    the ensemble's own ``valid_accuracy`` (and ``valid_loss``). ``progress`` reports carry ``member`` (1-based) and
+    ``members``."""
+    if isinstance(members, bool) or not isinstance(members, int) or not 1 <= members <= 100:
+        raise ConfigError(f"members: {members!r} given, an int in 1..100 expected")
+    trained = []
+    for j in range(members):
+        report = None
+        if progress is not None:
+
+            def report(r: dict[str, float], j: int = j) -> None:
+                progress({**r, "member": float(j + 1), "members": float(members)})
+
+        trained.append(train_motion_model(sequences, motions, feature_names, seed=members * seed + j,
+                                          progress=report, **options))  # fmt: skip
+    if members == 1:
+        return trained[0]
+    info = {k: v for k, v in trained[0].info.items() if k not in ("best_epoch", "epochs_run", "valid_loss")}
+    info.update(
+        members=members,
+        member_seeds=",".join(str(members * seed + j) for j in range(members)),
+        best_epochs=",".join(str(m.info.get("best_epoch", "")) for m in trained),
+        seed=seed,
+    )
+    merged = ensemble_motion_models(trained, info)
+    valid = options.get("valid")
+    if valid is not None:
+        accuracy, loss = validation_scores(merged, valid)
+        info.update(valid_accuracy=accuracy, valid_loss=loss)
+        merged = replace(merged, info=info)
+    return merged
 
 
 def save_motion_model(model: MotionModel, path: str | Path) -> None:
