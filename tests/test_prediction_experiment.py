@@ -52,6 +52,8 @@ def test_rls_choice_and_evaluation_on_a_small_set() -> None:
         err = np.linalg.norm(np.stack([q.positions for q in preds]) - np.stack(truths), axis=-1)  # (n, H, J)
         ade[name] = float(np.nanmean(err))  # the 10 steps of 0.1 s: the 1 s ADE
         assert res.predictors[name].ade_1s == pytest.approx(ade[name], rel=1e-12)
+        wrist = predictor.joints.index(pr.WRIST)  # the wrist's own error, reported beside the all-joint mean
+        assert res.predictors[name].wrist_ade_1s == pytest.approx(float(np.nanmean(err[:, :, wrist])), rel=1e-12)
     assert ade["network_rls"] != ade["network"]  # the adapter did adapt
     assert res.adaptation_gain == pytest.approx(1 - ade["network_rls"] / ade["network"], rel=1e-9)
 

@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from workmate.errors import DataNotFoundError
+from workmate.prediction.combined import CombinedPredictor
 from workmate.prediction.data import LabeledTrajectory, make_samples
 from workmate.prediction.modelfile import default_trajectory_model, load_trajectory_model
 from workmate.prediction.net import TrajectoryModel
@@ -56,7 +57,9 @@ from workmate.prediction.rls import RLSConfig
 from workmate.prediction.spec import TrajectorySpec
 from workmate.prediction.training import DEFAULT_TRAJECTORY_EPOCHS, train_trajectory_model
 
-PREDICTORS = ("constant_position", "constant_velocity", "constant_acceleration", "network", "network_rls")
+PREDICTORS = ("constant_position", "constant_velocity", "constant_acceleration", "network", "network_rls", "combined")
+#: The joint whose errors are reported on their own (the one that reaches the robot first).
+WRIST = "wrist_right"
 #: The upstream card-task paper (arXiv:1909.05089): adaptation lowers the new actor's error by more than 28 %.
 UPSTREAM_ADAPTATION_GAIN = 0.28
 
@@ -181,12 +184,17 @@ def train_from_recordings(
 
 @dataclass(frozen=True)
 class PredictorResult:
+    """Errors averaged over every predicted joint (for the simulated set: shoulder, elbow and wrist), the share of
+    true positions inside the radius, and the right wrist's own ADE / FDE at 1 s (NaN where it is not predicted)."""
+
     ade_05s: float
     fde_05s: float
     ade_1s: float
     fde_1s: float
     coverage: float
     predictions: int
+    wrist_ade_1s: float = float("nan")
+    wrist_fde_1s: float = float("nan")
 
 
 @dataclass(frozen=True)
@@ -211,6 +219,11 @@ def _factories(
         "constant_acceleration": lambda: ConstantAcceleration(spec, radius=r("constant_acceleration")),
         "network": lambda: NetworkPredictor(model, radius=r("network")),
         "network_rls": lambda: NetworkPredictor(model, rls, radius=r("network_rls")),
+        # constant position, constant velocity and the adapted network, weighted online per horizon step, its
+        # radius tracked online on the person at hand from the one calibrated here
+        "combined": lambda: CombinedPredictor(
+            [ConstantPosition(spec), ConstantVelocity(spec), NetworkPredictor(model, rls)], radius=r("combined")
+        ),
     }
 
 
@@ -227,7 +240,7 @@ def _run_groups(
     for group in groups:
         predictor = factory()
         for episode in group:
-            if isinstance(predictor, HistoryPredictor):
+            if isinstance(predictor, HistoryPredictor | CombinedPredictor):
                 predictor.clear_history()
             p, t = run_predictor(predictor, episode, stride=stride)
             preds += p
@@ -264,7 +277,9 @@ def evaluate(
     for name, factory in _factories(model, radius, rls).items():
         preds, truths = _run_groups(factory, groups, stride)
         d = displacement_errors(preds, truths)
-        results[name] = PredictorResult(d.ade_05s, d.fde_05s, d.ade_1s, d.fde_1s, coverage(preds, truths), d.n)
+        w = displacement_errors(preds, truths, [WRIST]) if WRIST in model.spec.joints else None
+        results[name] = PredictorResult(d.ade_05s, d.fde_05s, d.ade_1s, d.fde_1s, coverage(preds, truths), d.n,
+                                        *((w.ade_1s, w.fde_1s) if w is not None else ()))  # fmt: skip
     gain = 1.0 - results["network_rls"].ade_1s / results["network"].ade_1s
     radii = {k: [float(x) for x in v] for k, v in radius.items()}
     return DataSetResult(results, gain, radii, {"lam": rls.lam, "F0": rls.F0})
@@ -374,12 +389,16 @@ def format_table(result: PredictionResult) -> str:
         lines.append(title)
         lines.append(
             f"  {'predictor':<22} {'ADE 0.5s':>9} {'FDE 0.5s':>9} {'ADE 1s':>8} {'FDE 1s':>8} {'in radius':>9}"
+            f"  {'wrist ADE 1s':>12} {'vs const. pos.':>14}"
         )
+        base = r.predictors["constant_position"].wrist_ade_1s
         for name, p in r.predictors.items():
+            rel = f"{100 * (p.wrist_ade_1s / base - 1):+13.1f}%" if base == base and base > 0 else ""
             lines.append(
                 f"  {name:<22} {100 * p.ade_05s:7.2f}cm {100 * p.fde_05s:7.2f}cm {100 * p.ade_1s:6.2f}cm "
-                f"{100 * p.fde_1s:6.2f}cm {100 * p.coverage:8.1f}%"
+                f"{100 * p.fde_1s:6.2f}cm {100 * p.coverage:8.1f}%  {100 * p.wrist_ade_1s:10.2f}cm {rel}"
             )
+        lines.append("  (ADE / FDE averaged over every predicted joint; the wrist's own ADE at 1 s beside it)")
         lines.append(
             f"  adaptation gain (1 s ADE, adapted vs frozen network): {100 * r.adaptation_gain:.1f} % "
             f"(RLS lam {r.rls['lam']:g}, F0 {r.rls['F0']:g}, chosen on validation)"
