@@ -460,6 +460,9 @@ def experiment_card_task(
     features: Annotated[
         str, typer.Option(help="Wrist features: start (displacement from the clip's start; default) or wrist.")
     ] = "start",
+    members: Annotated[
+        int, typer.Option(help="LSTMs trained per seed and merged into one (1: a single LSTM).")
+    ] = MOTION_MEMBERS,
     force: Force = False,
 ) -> None:
     """Real recordings: actor A trains, actor B (a new person) is recognized."""
@@ -473,7 +476,8 @@ def experiment_card_task(
 
         _int_in("--seeds", seeds, 1, 100, "training seeds")
         _choice("--features", features, ("start", "wrist", "wrist_start"))
-        cfg = ct.CardTaskConfig(seed=seed, features=features, data=None if data is None else str(data))
+        _int_in("--members", members, 1, MEMBERS_MAX, "LSTMs in the ensemble")
+        cfg = ct.CardTaskConfig(seed=seed, features=features, members=members, data=None if data is None else str(data))
         result: ct.CardTaskResult | ct.CardTaskSeedsResult
         result = ct.run_card_task(cfg) if seeds == 1 else ct.run_card_task_seeds(cfg, seeds)
     except DataNotFoundError as exc:
