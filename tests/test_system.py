@@ -178,6 +178,8 @@ def test_bad_settings_are_clear_errors(setup: tuple) -> None:
         SystemConfig(mode="psychic")  # type: ignore[arg-type]
     with pytest.raises(ConfigError, match="switch_after"):
         SystemConfig(switch_after=0.0)
+    with pytest.raises(ConfigError, match="predictor.*allowed: network, combined"):
+        SystemConfig(predictor="oracle")
     system = CollaborativeSystem(task, scene, SystemConfig(mode="oracle", prediction=False))
     with pytest.raises(ConfigError, match="belief"):
         system.step(0.0, system.q_rest, [])
@@ -273,3 +275,20 @@ def test_the_step_never_raises_on_bad_frames_and_keeps_its_log(setup: tuple) -> 
         assert not np.isnan(out.safety.min_distance)  # a glitch's capsules are left out, not NaN distances
         q = q + out.u / 30
     assert len(system.log.t) == n
+
+
+def test_the_combined_predictor_runs_in_the_loop_with_its_radius_tracked_online(
+    setup: tuple, recorded: tuple[Episode, Path]
+) -> None:
+    from workmate.prediction import CombinedPredictor
+
+    task, scene = setup
+    _, path = recorded
+    system = CollaborativeSystem(task, scene, SystemConfig(predictor="combined"), radius=RADIUS)
+    assert isinstance(system.predictor, CombinedPredictor)
+    res = replay(system, load_recording(path))
+    assert res.finished and len(res.deliveries) == 3
+    predictor = system.predictor
+    assert int(predictor.tracking.resolved.sum()) > 100  # it learnt from what it saw
+    assert not np.allclose(predictor.radius, RADIUS)  # its radius is no longer the one it was given
+    assert np.all(np.diff(predictor.radius) >= 0)

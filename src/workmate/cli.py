@@ -1119,6 +1119,13 @@ def episode(
     plan: Annotated[str, typer.Option(help="The plan the worker follows (a name from `workmate task show`).")] = "P1",
     mode: Annotated[str, typer.Option(help="Planner: reactive, oracle or proposed.")] = "proposed",
     prediction: Annotated[bool, typer.Option(help="Trajectory prediction on or off.")] = True,
+    predictor: Annotated[
+        str,
+        typer.Option(
+            help="network (the paper's, RLS-adapted) or combined (constant position, constant velocity and the "
+            "network weighted online, radius tracked online)."
+        ),
+    ] = "network",
     threshold: Threshold = None,
     seed: Annotated[int, typer.Option(help="Seed of the worker and the sensor.")] = 0,
     motion_model: Annotated[Path | None, typer.Option(help="A motion model file (default: the shipped one).")] = None,
@@ -1167,7 +1174,8 @@ def episode(
 
         by_name = {s.name: s for s in SUBJECTS}
         outs.prepare()
-        cfg = EpisodeConfig(mode=mode, prediction=prediction, **_given(threshold=threshold))  # type: ignore[arg-type]
+        _choice("--predictor", predictor, ("network", "combined"))
+        cfg = EpisodeConfig(mode=mode, prediction=prediction, predictor=predictor, **_given(threshold=threshold))  # type: ignore[arg-type]
         ep = Episode(
             t,
             cell,
@@ -1220,6 +1228,13 @@ def run_recording(
         typer.Option(help="The predictor's 95 % radius (m), at every horizon step (default: the shipped model's)."),
     ] = None,
     prediction: Annotated[bool, typer.Option(help="Trajectory prediction on or off.")] = True,
+    predictor: Annotated[
+        str,
+        typer.Option(
+            help="network (the paper's, RLS-adapted) or combined (constant position, constant velocity and the "
+            "network weighted online, radius tracked online)."
+        ),
+    ] = "network",
     threshold: Threshold = None,
     latency: Annotated[
         float, typer.Option(help="Seconds from capture to arrival, for a recording without received times.")
@@ -1234,6 +1249,7 @@ def run_recording(
     person: the recorded one does not react to the robot)."""
     try:
         _threshold(threshold)
+        _choice("--predictor", predictor, ("network", "combined"))
         _float_in("--latency", latency, 0.0, LATENCY_MAX_S, unit="s")
         if radius is not None:
             _float_in("--radius", radius, 0.0, RADIUS_MAX_M, open_lo=True, unit="m")
@@ -1270,7 +1286,7 @@ def run_recording(
         system = CollaborativeSystem(
             t,
             cell,
-            SystemConfig(prediction=prediction, **_given(threshold=threshold)),
+            SystemConfig(prediction=prediction, predictor=predictor, **_given(threshold=threshold)),
             motion_model=load_motion_model(model) if model else None,
             trajectory_model=traj,
             radius=r,

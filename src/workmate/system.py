@@ -65,7 +65,14 @@ from workmate.errors import ConfigError
 from workmate.perception.files import MAX_COORDINATE_M
 from workmate.perception.frame import PoseFrame, finite_rows
 from workmate.planning import DEFAULT_THRESHOLD, Belief, Decision, Planner, PlannerConfig, PlannerMode
-from workmate.prediction import DEFAULT_ADAPTATION, NetworkPredictor, Prediction
+from workmate.prediction import (
+    DEFAULT_ADAPTATION,
+    CombinedPredictor,
+    ConstantPosition,
+    ConstantVelocity,
+    NetworkPredictor,
+    Prediction,
+)
 from workmate.prediction.modelfile import default_trajectory_model
 from workmate.recognition.motion import default_motion_model
 from workmate.recognition.plan_inference import PlanInferenceConfig
@@ -101,23 +108,31 @@ def loop_recognizer_config() -> RecognizerConfig:
     )
 
 
+#: The trajectory predictors a system can run (:attr:`SystemConfig.predictor`).
+PREDICTORS = ("network", "combined")
+
+
 @dataclass(frozen=True)
 class SystemConfig:
     """Settings of a :class:`CollaborativeSystem` (SI units).
 
     ``mode``: the planner's (reactive, oracle, proposed); ``prediction``: trajectory prediction on or off;
-    ``threshold``: Algorithm 1's. ``control_hz``: the rate the system is stepped at (its period is the ``dt`` of
-    the controllers). ``receive_clearance`` (m): how far the TCP must be from the handover point before a tool set
-    down there is reported ready (ASSUMED: people keep clear of a moving industrial arm). ``stale_after`` (s): no
-    worker frame received for this long makes perception stale for the safety controller. ``switch_margin`` (m)
-    and ``switch_after`` (s): the worker changes to another tracked body only once it has been this much nearer
-    the worker's place for this long (see :class:`WorkerSelector`). ``recognizer``: None for
-    :func:`loop_recognizer_config`.
+    ``threshold``: Algorithm 1's. ``predictor``: ``"network"`` (the paper's: the transition network adapted by
+    RLS-PAA, its radius the calibrated one) or ``"combined"`` (:class:`~workmate.prediction.combined.
+    CombinedPredictor` over constant position, constant velocity and that network, weighted online per horizon step
+    on the person at hand, its radius tracked online from the calibrated one). ``control_hz``: the rate the system
+    is stepped at (its period is the ``dt`` of the controllers). ``receive_clearance`` (m): how far the TCP must be
+    from the handover point before a tool set down there is reported ready (ASSUMED: people keep clear of a moving
+    industrial arm). ``stale_after`` (s): no worker frame received for this long makes perception stale for the
+    safety controller. ``switch_margin`` (m) and ``switch_after`` (s): the worker changes to another tracked body
+    only once it has been this much nearer the worker's place for this long (see :class:`WorkerSelector`).
+    ``recognizer``: None for :func:`loop_recognizer_config`.
     """
 
     mode: PlannerMode = "proposed"
     prediction: bool = True
     threshold: float = DEFAULT_THRESHOLD
+    predictor: str = "network"
     control_hz: float = 30.0
     receive_clearance: float = 0.3
     stale_after: float = 0.2
@@ -136,6 +151,8 @@ class SystemConfig:
             if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
                 raise ConfigError(f"{what}.{name}: {v!r} given, a finite number > 0 expected")
         PlannerConfig(self.mode, self.threshold)  # checks the threshold
+        if self.predictor not in PREDICTORS:
+            raise ConfigError(f"{what}.predictor: {self.predictor!r} given; allowed: {', '.join(PREDICTORS)}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -353,7 +370,7 @@ class CollaborativeSystem:
                 cfg.recognizer if cfg.recognizer is not None else loop_recognizer_config(),
                 handover=scene.handover,
             )
-        self.predictor: NetworkPredictor | None = None
+        self.predictor: NetworkPredictor | CombinedPredictor | None = None
         if cfg.prediction:
             if radius is None:
                 raise ConfigError(
@@ -362,7 +379,13 @@ class CollaborativeSystem:
                     "shipped desktop model: workmate.sim.trials.calibrated_radius())"
                 )
             net = trajectory_model if trajectory_model is not None else default_trajectory_model()
-            self.predictor = NetworkPredictor(net, DEFAULT_ADAPTATION, radius=np.asarray(radius, dtype=np.float64))
+            r = np.asarray(radius, dtype=np.float64)
+            network = NetworkPredictor(net, DEFAULT_ADAPTATION, radius=r)
+            if cfg.predictor == "combined":
+                spec = net.spec
+                self.predictor = CombinedPredictor([ConstantPosition(spec), ConstantVelocity(spec), network], radius=r)
+            else:
+                self.predictor = network
         self.selector = WorkerSelector(scene.human_base, cfg.switch_margin, cfg.switch_after, cfg.stale_after)
         self.log = log if log is not None else SystemLog(plans=tuple(p.name for p in task.plans))
         self.done: list[str] = []  # robot actions whose tool is down
