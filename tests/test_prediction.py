@@ -742,3 +742,24 @@ def test_samples_validation() -> None:
         LabeledTrajectory(t, JOINTS, np.zeros((3, 3, 3)), (None,) * 2, (None,) * 3)
     with pytest.raises(ConfigError, match="no joint"):
         make_samples([LabeledTrajectory(t, ("a", "b", "c"), np.zeros((3, 3, 3)), (None,) * 3, (None,) * 3)])
+
+
+def test_the_hand_rides_on_the_predicted_wrist_into_the_predicted_capsules() -> None:
+    from workmate.control.safety import _predicted_capsules
+    from workmate.prediction.predictors import Prediction, with_rigid_joints
+
+    H = 3
+    joints = ("shoulder_right", "elbow_right", "wrist_right")
+    positions = np.zeros((H, 3, 3))
+    positions[:, 2] = [[0.1 * h, 0.0, 1.0] for h in range(1, H + 1)]  # the wrist moves along x
+    pred = Prediction(0.0, 0.1 * np.arange(1, H + 1), joints, positions, np.full(H, 0.05))
+    tip = np.array([0.0, 0.15, 0.0])
+    out = with_rigid_joints(pred, "wrist_right", {"hand_tip_right": tip, "thumb_right": np.array([np.nan, 0, 0])})
+    assert out.joints == (*joints, "hand_tip_right")  # a non-finite offset is left out
+    np.testing.assert_allclose(out.positions[:, 3], positions[:, 2] + tip)
+    assert np.array_equal(out.radius, pred.radius)
+    names = _predicted_capsules(out).names
+    assert {f"hand_right@{h}" for h in range(H)} <= set(names)
+    assert not any(n.startswith("hand_right") for n in _predicted_capsules(pred).names)
+    # no anchor, nothing to carry: the prediction as it was
+    assert with_rigid_joints(pred, "wrist_left", {"hand_tip_left": tip}) is pred

@@ -74,6 +74,7 @@ from workmate.prediction import (
     Prediction,
 )
 from workmate.prediction.modelfile import default_trajectory_model
+from workmate.prediction.predictors import with_rigid_joints
 from workmate.recognition.motion import default_motion_model
 from workmate.recognition.plan_inference import PlanInferenceConfig
 from workmate.recognition.recognizer import DEFAULT_REFERENCE_RATE_HZ, RecognitionStep, Recognizer, RecognizerConfig
@@ -108,6 +109,8 @@ def loop_recognizer_config() -> RecognizerConfig:
     )
 
 
+#: The hand joints the safety controller's predicted arm carries rigidly on the predicted wrist.
+HAND_JOINTS = ("hand_right", "hand_tip_right", "thumb_right")
 #: The trajectory predictors a system can run (:attr:`SystemConfig.predictor`).
 PREDICTORS = ("network", "combined")
 
@@ -386,6 +389,7 @@ class CollaborativeSystem:
                 self.predictor = CombinedPredictor([ConstantPosition(spec), ConstantVelocity(spec), network], radius=r)
             else:
                 self.predictor = network
+        self._hand_offset: dict[str, FloatArray] = {}  # the worker's hand joints minus the wrist, last seen (m)
         self.selector = WorkerSelector(scene.human_base, cfg.switch_margin, cfg.switch_after, cfg.stale_after)
         self.log = log if log is not None else SystemLog(plans=tuple(p.name for p in task.plans))
         self.done: list[str] = []  # robot actions whose tool is down
@@ -439,7 +443,9 @@ class CollaborativeSystem:
         decision = self._plan(t, q_, belief, finished_human)
         cmd = self.eff.step(q_, t, self.dt)
         pred = self.predictor.predict() if self.predictor is not None else None
-        sc = self.safety.step(q_, cmd.u_ref, humans, pred, t, self.dt, perception_stale=stale)
+        # the safety controller sees the predicted arm with the hand carried at its last seen offset from the wrist
+        carried = None if pred is None else with_rigid_joints(pred, "wrist_right", self._hand_offset)
+        sc = self.safety.step(q_, cmd.u_ref, humans, carried, t, self.dt, perception_stale=stale)
         log = self.log
         if sc.mode in ("slowing", "stopped") and (not log.safety_mode or log.safety_mode[-1] != sc.mode):
             self._event(t, f"safety: {sc.reason}")  # a fail-safe or protective stop begins
@@ -468,6 +474,7 @@ class CollaborativeSystem:
                 self.recognizer.new_person()
             if self.predictor is not None:
                 self.predictor.reset()
+            self._hand_offset.clear()
         for a in frames:
             received = t if a.received is None else float(a.received)
             self._latest[a.body] = (a.frame, received)
@@ -505,6 +512,10 @@ class CollaborativeSystem:
                     self._mcap.plan_posterior(t, self.log.plans, est.plan.posterior)
         if self.predictor is not None:
             self.predictor.observe(frame.t, _select(frame, self.predictor.joints), motion, obj)
+            wrist, *hand = _select(frame, ("wrist_right", *HAND_JOINTS))
+            for name, p in zip(HAND_JOINTS, hand, strict=True):
+                if np.isfinite(wrist).all() and np.isfinite(p).all():
+                    self._hand_offset[name] = p - wrist
 
     def _belief(self, belief: Belief | None) -> Belief | None:
         mode = self.config.mode

@@ -625,3 +625,23 @@ def coverage(predictions: Sequence[Prediction], truths: Sequence[npt.ArrayLike])
     if not ok.any():
         raise PredictionError("no true position given (every truth is NaN)")
     return float((E[ok] <= np.broadcast_to(R, E.shape)[ok]).mean())
+
+
+def with_rigid_joints(pred: Prediction, anchor: str, offsets: dict[str, FloatArray]) -> Prediction:
+    """``pred`` with more joints carried rigidly by ``anchor``: each of ``offsets`` (joint -> its position minus
+    the anchor's, m, as last seen) added to the anchor's predicted positions, with the same radius.
+
+    The hand (its tip and thumb) is not predicted by the trajectory models, which stop at the wrist; carried at
+    its last seen offset from the wrist it still enters the predicted capsules, where it reaches first. A joint
+    already predicted, or a non-finite offset, is left out; so is everything when ``anchor`` is not predicted.
+    """
+    if anchor not in pred.joints:
+        return pred
+    extra = [(j, np.asarray(o, dtype=np.float64)) for j, o in offsets.items() if j not in pred.joints]
+    extra = [(j, o) for j, o in extra if o.shape == (3,) and np.isfinite(o).all()]
+    if not extra:
+        return pred
+    a = pred.positions[:, pred.joints.index(anchor)]
+    positions = np.concatenate([pred.positions, np.stack([a + o for _, o in extra], axis=1)], axis=1)
+    positions.setflags(write=False)
+    return Prediction(pred.t0, pred.times, (*pred.joints, *(j for j, _ in extra)), positions, pred.radius)
