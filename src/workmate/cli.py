@@ -746,6 +746,9 @@ def evaluate_motion(
     epochs: Annotated[int, typer.Option(help="Training epochs per fold, at most (early stopping).")] = RECORDING_EPOCHS,
     seed: Annotated[int, typer.Option(help="Training seed per fold (the first, with --seeds).")] = 0,
     seeds: Annotated[int, typer.Option(help="Training seeds per fold: mean and std over them.")] = 1,
+    members: Annotated[
+        int, typer.Option(help="LSTMs trained per fold and seed, merged into one (1: a single LSTM).")
+    ] = MOTION_MEMBERS,
     as_json: Annotated[bool, typer.Option("--json", help="Print the results as JSON on stdout.")] = False,
 ) -> None:
     """Frame accuracy, accuracy at 30 / 50 / 100 % seen, per-class precision / recall / F0.5 and the confusion
@@ -754,6 +757,7 @@ def evaluate_motion(
         _seed(seed)
         _int_in("--epochs", epochs, 1, EPOCHS_MAX)
         _int_in("--seeds", seeds, 1, SEEDS_MAX, "training seeds")
+        _int_in("--members", members, 1, MEMBERS_MAX, "LSTMs in the ensemble")
         from workmate.experiments import evaluate as ev
         from workmate.perception.features import AUTO, FEATURE_SPECS
 
@@ -773,7 +777,13 @@ def evaluate_motion(
             groups.groups(paths)  # a file without a group is refused before any training
             say = (lambda g: None) if as_json else (lambda g: err.print(escape(f"fold: holding out {g}")))
             cv = ev.cross_validate_motion(
-                paths, groups, features=features, seeds=range(seed, seed + seeds), epochs=epochs, progress=say
+                paths,
+                groups,
+                features=features,
+                seeds=range(seed, seed + seeds),
+                epochs=epochs,
+                members=members,
+                progress=say,
             )
             typer.echo(json.dumps(cv.to_json(), indent=2) if as_json else ev.format_cross_validation(cv))
             return
