@@ -215,3 +215,25 @@ def test_group_by_alone_validates_on_a_held_out_person_and_prints_each_epoch(peo
     # the defaults of training from recordings: auto features, early stopping on the loss, scale augmentation
     assert str(info["features"]).startswith("auto: start frame") and info["select"] == "loss"
     assert info["augment_scale"] == 0.2
+
+
+def test_train_trajectory_from_a_folder_of_wrist_only_recordings_names_what_it_left_out(tmp_path: Path) -> None:
+    from workmate.prediction.modelfile import load_trajectory_model
+
+    rng = np.random.default_rng(3)
+    folder = tmp_path / "wrist"
+    folder.mkdir()
+    for i in range(4):
+        save_recording(synthetic("push" if i % 2 else "lift", 60, rng, 0.1 * i), folder / f"P{i}_reach.npz")
+    save_recording(synthetic("pull", 10, rng, 0.0), folder / "P9_short.npz")  # 0.5 s: no sample
+    out = tmp_path / "t.npz"
+    done = runner.invoke(app, ["train", "trajectory", "--recording", str(folder), "--epochs", "1",
+                               "--valid-fraction", "0.2", "--out", str(out)])  # fmt: skip
+    assert done.exit_code == 0, done.output
+    model = load_trajectory_model(out)
+    assert model.spec.joints == ("wrist_right",)  # the wrist alone is enough for a model
+    assert model.info["skipped_recordings"] == 1 and "seeded 20 %" in str(model.info["validation"])
+    assert "P9_short.npz" in done.stderr and "left out" in done.stderr
+    assert "shoulder_right, elbow_right" in done.stderr  # the joints the recordings lack, said
+    refused = runner.invoke(app, ["train", "trajectory", "--valid-fraction", "0.2", "--out", str(out), "--force"])
+    assert refused.exit_code == 2 and "only with --recording" in refused.stderr

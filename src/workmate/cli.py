@@ -493,13 +493,11 @@ def experiment_card_task(
         err.print(escape(f"wrote {ct.write_report(result, cfg, out)}"))
 
 
-def _training_options(seed: int, subjects: int, trials: int, epochs: int, recording: list[Path] | None) -> None:
+def _training_options(seed: int, subjects: int, trials: int, epochs: int) -> None:
     _seed(seed)
     _int_in("--subjects", subjects, 1, SUBJECTS_MAX, "simulated training subjects")
     _int_in("--trials", trials, 1, TRIALS_MAX, "trials per training subject")
     _int_in("--epochs", epochs, 1, EPOCHS_MAX)
-    for p in recording or ():
-        check_input("--recording", p, "recording")
 
 
 #: The trainer's hyperparameter defaults (workmate.recognition.motion.train_motion_model), mirrored without
@@ -609,7 +607,7 @@ def train_motion(
     """Train the LSTM motion classifier (the shipped default: `workmate train motion --seed 0`)."""
     try:
         epochs = epochs if epochs is not None else RECORDING_EPOCHS if recording else MOTION_EPOCHS
-        _training_options(seed, subjects, trials, epochs, None)
+        _training_options(seed, subjects, trials, epochs)
         if hidden is not None:
             _int_in("--hidden", hidden, 1, HIDDEN_MAX, "LSTM hidden units")
         if lr is not None:
@@ -659,16 +657,7 @@ def train_motion(
         from workmate.recognition.motion import save_motion_model
 
         if paths:
-            if valid_paths:
-                split = rc.ValidationSplit("files", files=tuple(valid_paths), seed=seed)
-            elif valid_group is not None:
-                split = rc.ValidationSplit("group", group_by=group_by or "person", group=valid_group, seed=seed)
-            elif group_by is not None:
-                split = rc.ValidationSplit("groups", group_by=group_by, seed=seed)
-            elif valid_fraction is None and len(paths) == 1:
-                split = rc.ValidationSplit("last", seed=seed)  # one recording: nothing to hold out; said below
-            else:
-                split = rc.ValidationSplit("fraction", fraction=valid_fraction or rc.VALID_FRACTION, seed=seed)
+            split = _validation_split(paths, valid_paths, valid_fraction, group_by, valid_group, seed)
             model = rc.train_motion_from_recordings(
                 paths,
                 features=features,
@@ -705,6 +694,29 @@ def train_motion(
         f"wrote {out}: {info.get('description', '')}; validation accuracy {info.get('valid_accuracy', 'n/a')}{loss}"
         f"{best}"
     )
+
+
+def _validation_split(
+    paths: Sequence[Path],
+    valid_paths: Sequence[Path],
+    valid_fraction: float | None,
+    group_by: str | None,
+    valid_group: str | None,
+    seed: int,
+) -> Any:
+    """The validation split of a training command (see ``train motion --help``): files, a group, a share of the
+    groups, a share of the recordings (default), or none for a single recording."""
+    from workmate.experiments import recognition as rc
+
+    if valid_paths:
+        return rc.ValidationSplit("files", files=tuple(valid_paths), seed=seed)
+    if valid_group is not None:
+        return rc.ValidationSplit("group", group_by=group_by or "person", group=valid_group, seed=seed)
+    if group_by is not None:
+        return rc.ValidationSplit("groups", group_by=group_by, seed=seed)
+    if valid_fraction is None and len(paths) == 1:
+        return rc.ValidationSplit("last", seed=seed)  # one recording: nothing to hold out; said in the info
+    return rc.ValidationSplit("fraction", fraction=valid_fraction or rc.VALID_FRACTION, seed=seed)
 
 
 def _epoch_line(report: dict[str, float]) -> None:
@@ -808,21 +820,57 @@ def train_trajectory(
         TRAJECTORY_EPOCHS
     ),
     recording: Annotated[
-        list[Path] | None,
-        typer.Option(help="Train on these recordings (.npz/.csv; labels optional) instead; the last validates."),
+        list[str] | None,
+        typer.Option(
+            help="Train on labelled or unlabelled recordings (.npz/.csv) instead: files, folders or globs; repeatable."
+        ),
     ] = None,
+    valid: Annotated[
+        list[str] | None,
+        typer.Option(help="Validation recordings (files, folders, globs); taken out of the training set."),
+    ] = None,
+    valid_fraction: Annotated[
+        float | None,
+        typer.Option(help="Hold out this seeded share of the recordings (whole recordings) [default: 0.2]."),
+    ] = None,
+    group_by: Annotated[
+        str | None,
+        typer.Option(help="The group (person) of a recording; alone: a seeded 20 % of the groups validates."),
+    ] = None,
+    valid_group: Annotated[str | None, typer.Option(help="Hold out the recordings of this group.")] = None,
     force: Force = False,
 ) -> None:
     """Train the trajectory transition network (the shipped default: `workmate train trajectory --seed 0`)."""
     try:
-        _training_options(seed, subjects, trials, epochs, recording)
-        inputs = [("--recording", p) for p in recording or ()]
+        _training_options(seed, subjects, trials, epochs)
+        chosen = {"--valid": valid, "--valid-fraction": valid_fraction, "--group-by": group_by,
+                  "--valid-group": valid_group}  # fmt: skip
+        given = [name for name, value in chosen.items() if value is not None]
+        if given and not recording:
+            raise ConfigError(f"{given[0]}: only with --recording")
+        modes = [name for name in ("--valid", "--valid-fraction", "--valid-group") if chosen[name] is not None]
+        if len(modes) > 1:
+            raise ConfigError(f"{modes[1]}: not with {modes[0]}; choose one validation set")
+        if valid_fraction is not None:
+            _float_in("--valid-fraction", valid_fraction, 0.0, 1.0, open_lo=True, open_hi=True)
+        if group_by is not None:
+            from workmate.experiments.evaluate import parse_group_by
+
+            parse_group_by(group_by)
+        paths = _recordings("--recording", recording) if recording else []
+        valid_paths = _recordings("--valid", valid) if valid else []
+        inputs = [("--recording", p) for p in paths] + [("--valid", p) for p in valid_paths]
+        for option, p in inputs:
+            check_input(option, p, "recording")
         _claim("train trajectory", [Output("--out", out, "trajectory model")], force, inputs).prepare()
         from workmate.experiments import prediction as pr
         from workmate.prediction.modelfile import save_trajectory_model
 
-        if recording:
-            model = pr.train_from_recordings(recording, epochs=epochs, seed=seed)
+        if paths:
+            split = _validation_split(paths, valid_paths, valid_fraction, group_by, valid_group, seed)
+            model = pr.train_from_recordings(
+                paths, epochs=epochs, seed=seed, split=split, announce=lambda t: err.print(escape(f"training: {t}"))
+            )
         else:
             cfg = pr.PredictionConfig(seed=seed, train_subjects=subjects, trials_per_subject=trials, epochs=epochs)
             model = pr.train_desktop_trajectory_model(cfg)

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -131,23 +131,40 @@ def train_desktop_trajectory_model(cfg: PredictionConfig | None = None) -> Traje
 
 
 def train_from_recordings(
-    paths: Sequence[Path], *, epochs: int = DEFAULT_TRAJECTORY_EPOCHS, seed: int = 0
+    paths: Sequence[Path],
+    *,
+    epochs: int = DEFAULT_TRAJECTORY_EPOCHS,
+    seed: int = 0,
+    split: Any = None,
+    announce: Callable[[str], None] | None = None,
 ) -> TrajectoryModel:
-    """Train the network on a user's recordings (the default arm joints; the motion and object labels the files
-    carry, if any, become the label inputs). With several files the last one is the validation set.
+    """Train the network on a user's recordings (the motion and object labels the files carry, if any, become the
+    label inputs).
 
-    Refuses (:class:`ConfigError`, naming the file) a recording that gives no training sample: none of its frames
-    has the model's joints seen with a full history before and horizon after (all NaN, all (0, 0, 0), too short,
-    or too gappy); such a model would predict nothing it learned.
+    Joints: those of the default arm (shoulder, elbow, wrist) that are valid in at least half of the recordings'
+    frames, the wrist always among them (a sensor that gives the wrist alone trains a wrist-only model).
+    ``split``: a :class:`workmate.experiments.recognition.ValidationSplit` (None: with several files the last one
+    validates). A recording that gives no sample (none of its frames has the joints seen with a full history
+    before and horizon after: all NaN, all (0, 0, 0), too short or too gappy) is left out and named in
+    ``announce`` and the model's info (``skipped_recordings``); when none gives a sample, :class:`ConfigError`
+    naming the first.
     """
     from workmate.errors import ConfigError
+    from workmate.experiments.recognition import ValidationSplit, split_recordings
     from workmate.perception.files import load_recording
     from workmate.prediction.data import DEFAULT_MAX_GAP
+    from workmate.prediction.spec import DEFAULT_JOINTS, DEFAULT_REFERENCE
 
-    recs = [load_recording(p) for p in paths]
+    train_paths, valid_paths, how = split_recordings(paths, split or ValidationSplit("last"))
+    recs = [load_recording(p) for p in [*train_paths, *valid_paths]]
     motions = tuple(sorted({m for r in recs for m in (r.motion or ()) if m}))
     objects = tuple(sorted({o for r in recs for o in (r.object or ()) if o}))
-    n = len(recs)
+    frames = sum(len(r) for r in recs)
+    share = {j: sum(int(r.valid[:, r.joints.index(j)].sum()) for r in recs if j in r.joints) / frames
+             for j in DEFAULT_JOINTS}  # fmt: skip
+    joints = tuple(j for j in DEFAULT_JOINTS if share[j] >= 0.5)
+    if DEFAULT_REFERENCE not in joints:
+        joints = DEFAULT_JOINTS  # nothing to choose from: the sample check below says what is missing
     episodes = [
         LabeledTrajectory(
             t=r.t,
@@ -158,28 +175,39 @@ def train_from_recordings(
         )
         for r in recs
     ]
-    spec = TrajectorySpec(motions=motions, objects=objects)
-    train = make_samples(episodes[: n - 1] if n > 1 else episodes, spec)
-    valid = make_samples(episodes[-1:], spec) if n > 1 else None
-    counts = [int((train.source == i).sum()) for i in range(len(episodes[: n - 1] if n > 1 else episodes))]
-    if valid is not None:
-        counts.append(len(valid.X))
+    spec = TrajectorySpec(joints=joints, motions=motions, objects=objects)
+    counts = [len(make_samples([e], spec).X) for e in episodes]
     span = (spec.history + spec.horizon) / spec.rate
-    for r, count in zip(recs, counts, strict=True):
-        if count == 0:
-            raise ConfigError(
-                f"{r.source}: no training sample in {len(r)} frames; a sample needs the joints "
-                f"{', '.join(spec.joints)} seen at a frame, with {spec.history} samples of history before it and "
-                f"{spec.horizon} of horizon after it at {spec.rate:g} Hz ({span:g} s), and no gap in them longer "
-                f"than {DEFAULT_MAX_GAP:g} s (all NaN, all (0, 0, 0), too short or too gappy?)"
-            )
-    return train_trajectory_model(
-        train,
-        valid=valid,
+    empty = [r.source for r, c in zip(recs, counts, strict=True) if c == 0]
+    n_train = len(train_paths)
+    train_eps = [e for e, c in zip(episodes[:n_train], counts[:n_train], strict=True) if c > 0]
+    valid_eps = [e for e, c in zip(episodes[n_train:], counts[n_train:], strict=True) if c > 0]
+    if not train_eps:
+        first = recs[counts.index(0)]
+        raise ConfigError(
+            f"{first.source}: no training sample in {len(first)} frames; a sample needs the joints "
+            f"{', '.join(spec.joints)} seen at a frame, with {spec.history} samples of history before it and "
+            f"{spec.horizon} of horizon after it at {spec.rate:g} Hz ({span:g} s), and no gap in them longer "
+            f"than {DEFAULT_MAX_GAP:g} s (all NaN, all (0, 0, 0), too short or too gappy?)"
+            + (f"; {len(empty)} recording(s) gave none" if len(empty) > 1 else "")
+        )
+    left = [j for j in DEFAULT_JOINTS if j not in joints]
+    note = (f"{len(train_eps)} training recording(s), {len(valid_eps)} validation; validation: {how}; joints "
+            f"{', '.join(joints)}" + (f" (left out, valid in under half the frames: {', '.join(left)})" if left else "")
+            + (f"; {len(empty)} recording(s) gave no sample and were left out: {', '.join(empty[:5])}"
+               + (" ..." if len(empty) > 5 else "") if empty else ""))  # fmt: skip
+    if announce is not None:
+        announce(note)
+    model = train_trajectory_model(
+        make_samples(train_eps, spec),
+        valid=make_samples(valid_eps, spec) if valid_eps else None,
         epochs=epochs,
         seed=seed,
-        description=f"recordings: {', '.join(str(p) for p in paths)}; seed {seed}",
+        description=f"recordings: {note}; seed {seed}",
     )
+    info = dict(model.info)
+    info.update(skipped_recordings=len(empty), validation=how)
+    return replace(model, info=info)
 
 
 @dataclass(frozen=True)
