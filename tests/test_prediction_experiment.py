@@ -120,3 +120,22 @@ def test_cli_train_trajectory_from_recordings(tmp_path: Path) -> None:
     assert res.exit_code == 0, res.output
     model = load_trajectory_model(out)
     assert set(model.spec.motions) == set(task.motions) and model.spec.objects == ()
+
+
+def test_evaluate_trajectory_on_recordings_every_predictor_per_joint(tmp_path: Path) -> None:
+    from workmate.sim.trials import export_placed_people
+
+    paths = export_placed_people(tmp_path / "people", trials=1, min_frames=90)  # runs of 3 s and more
+    s1 = [str(p) for p in paths if p.name.startswith("S1_")][:3]
+    s2 = [str(p) for p in paths if p.name.startswith("S2_")][:2]
+    done = runner.invoke(app, ["evaluate", "trajectory", *s1, "--calibrate", *s2, "--json"])
+    assert done.exit_code == 0, done.output
+    doc = json.loads(done.stdout)
+    assert set(doc["predictors"]) == set(pr.PREDICTORS)
+    for p in doc["predictors"].values():
+        assert set(p["joint_ade_1s"]) == {"shoulder_right", "elbow_right", "wrist_right"}
+        assert p["wrist_ade_1s"] == p["joint_ade_1s"]["wrist_right"] and 0 <= p["coverage"] <= 1
+    text = runner.invoke(app, ["evaluate", "trajectory", *s1, "--calibrate", *s2]).stdout
+    assert "combined" in text and "ADE at 1 s per joint" in text and "vs const. pos." in text
+    missing = runner.invoke(app, ["evaluate", "trajectory", *s1])
+    assert missing.exit_code == 2 and "--calibrate" in missing.stderr

@@ -808,6 +808,51 @@ def evaluate_motion(
     typer.echo(json.dumps(result.to_json(), indent=2) if as_json else ev.format_evaluation(result))
 
 
+@evaluate_app.command("trajectory")
+def evaluate_trajectory(
+    recordings: Annotated[
+        list[str], typer.Argument(help="Recordings of the people to predict (.npz/.csv): files, folders, globs.")
+    ],
+    calibrate: Annotated[
+        list[str],
+        typer.Option(help="Held-out recordings (files, folders, globs) for the radii and the RLS setting; required."),
+    ],
+    model: Annotated[Path | None, typer.Option(help="The trajectory model (default: the shipped desktop one).")] = None,
+    group_by: Annotated[
+        str | None,
+        typer.Option(help="One stream per group (person): name:REGEX, folder or person; default: one stream."),
+    ] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the results as JSON on stdout.")] = False,
+) -> None:
+    """Every predictor side by side on your recordings: ADE / FDE at 0.5 and 1 s (all joints, the wrist, each
+    joint), the share of true positions inside each radius, the wrist against constant position, the
+    adaptation gain."""
+    try:
+        check_input("--model", model, "trajectory model")
+        from workmate.experiments import evaluate as ev
+
+        paths = ev.expand_recordings(recordings)
+        calib = _recordings("--calibrate", calibrate)
+        groups = ev.parse_group_by(group_by).groups(paths) if group_by is not None else None
+        for option, p in [*(("recordings", q) for q in paths), *(("--calibrate", q) for q in calib)]:
+            check_input(option, p, "recording")
+        _claim("evaluate trajectory", [])
+        from dataclasses import asdict
+
+        from workmate.experiments import prediction as pr
+        from workmate.prediction.modelfile import default_trajectory_model, load_trajectory_model
+
+        net = load_trajectory_model(model) if model is not None else default_trajectory_model()
+        result = pr.evaluate_recordings(net, paths, calib, groups=groups)
+    except WorkmateError as exc:
+        raise _fail(exc) from None
+    if as_json:
+        typer.echo(json.dumps(ev._no_nan(asdict(result)), indent=2))
+    else:
+        title = f"{len(paths)} recording(s), radii and RLS from {len(calib)} held-out recording(s)"
+        typer.echo("\n".join(pr.format_dataset(title, result)))
+
+
 @train_app.command("trajectory")
 def train_trajectory(
     out: Annotated[Path, typer.Option(help="Where to write the model (.npz, weights only).")] = Path(

@@ -27,8 +27,9 @@ one (the upstream authors report more than 28 % on the card task).
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, field, replace
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -130,6 +131,48 @@ def train_desktop_trajectory_model(cfg: PredictionConfig | None = None) -> Traje
     )
 
 
+def recording_episode(rec: Any) -> LabeledTrajectory:
+    """A :class:`~workmate.perception.files.Recording` as a trajectory episode: invalid joints NaN, its labels
+    (None where it has none)."""
+    return LabeledTrajectory(
+        t=rec.t,
+        joints=rec.joints,
+        positions=np.where(rec.valid[..., None], rec.xyz, np.nan),
+        motion=tuple(rec.motion) if rec.motion else (None,) * len(rec),
+        object=tuple(rec.object) if rec.object else (None,) * len(rec),
+    )
+
+
+def evaluate_recordings(
+    model: TrajectoryModel,
+    paths: Sequence[Path],
+    calibration: Sequence[Path],
+    *,
+    groups: Sequence[str] | None = None,
+) -> DataSetResult:
+    """Every predictor of :data:`PREDICTORS` on a user's recordings (``workmate evaluate trajectory``): the RLS
+    setting chosen and each radius calibrated on the ``calibration`` recordings (other people's, or earlier ones
+    of the same person; never the test), then each predictor run over ``paths`` as one stream per group
+    (``groups``: one name per path, e.g. the person; None: all of them one stream, in the order given, as one
+    person seen over several recordings), its history cleared between recordings. Predictions at the model's
+    rate: every ``round(model period / median frame period)``-th frame."""
+    from workmate.errors import ConfigError
+    from workmate.perception.files import load_recording
+
+    if not calibration:
+        raise ConfigError("--calibrate: no recording given; the radii and the RLS setting need held-out recordings")
+    test = [recording_episode(load_recording(p)) for p in paths]
+    calib = [recording_episode(load_recording(p)) for p in calibration]
+    dts = np.concatenate([np.diff(e.t) for e in test + calib if len(e.t) > 1])
+    if not len(dts):
+        raise ConfigError("the recordings have one frame each; prediction needs a stream")
+    stride = max(1, round(model.spec.dt / float(np.median(dts))))
+    names = list(groups) if groups is not None else ["all"] * len(test)
+    order = list(dict.fromkeys(names))
+    streams = [[e for e, g in zip(test, names, strict=True) if g == name] for name in order]
+    return evaluate(model, calib, streams, None, stride)
+
+
 def train_from_recordings(
     paths: Sequence[Path],
     *,
@@ -165,16 +208,7 @@ def train_from_recordings(
     joints = tuple(j for j in DEFAULT_JOINTS if share[j] >= 0.5)
     if DEFAULT_REFERENCE not in joints:
         joints = DEFAULT_JOINTS  # nothing to choose from: the sample check below says what is missing
-    episodes = [
-        LabeledTrajectory(
-            t=r.t,
-            joints=r.joints,
-            positions=np.where(r.valid[..., None], r.xyz, np.nan),
-            motion=tuple(r.motion) if r.motion else (None,) * len(r),
-            object=tuple(r.object) if r.object else (None,) * len(r),
-        )
-        for r in recs
-    ]
+    episodes = [recording_episode(r) for r in recs]
     spec = TrajectorySpec(joints=joints, motions=motions, objects=objects)
     counts = [len(make_samples([e], spec).X) for e in episodes]
     span = (spec.history + spec.horizon) / spec.rate
@@ -223,6 +257,7 @@ class PredictorResult:
     predictions: int
     wrist_ade_1s: float = float("nan")
     wrist_fde_1s: float = float("nan")
+    joint_ade_1s: dict[str, float] = field(default_factory=dict)  # per joint, the 1 s ADE
 
 
 @dataclass(frozen=True)
@@ -306,8 +341,10 @@ def evaluate(
         preds, truths = _run_groups(factory, groups, stride)
         d = displacement_errors(preds, truths)
         w = displacement_errors(preds, truths, [WRIST]) if WRIST in model.spec.joints else None
+        per_joint = {j: displacement_errors(preds, truths, [j]).ade_1s for j in model.spec.joints}
+        wrist = (w.ade_1s, w.fde_1s) if w is not None else (math.nan, math.nan)
         results[name] = PredictorResult(d.ade_05s, d.fde_05s, d.ade_1s, d.fde_1s, coverage(preds, truths), d.n,
-                                        *((w.ade_1s, w.fde_1s) if w is not None else ()))  # fmt: skip
+                                        *wrist, per_joint)  # fmt: skip
     gain = 1.0 - results["network_rls"].ade_1s / results["network"].ade_1s
     radii = {k: [float(x) for x in v] for k, v in radius.items()}
     return DataSetResult(results, gain, radii, {"lam": rls.lam, "F0": rls.F0})
@@ -405,6 +442,35 @@ def run_prediction(cfg: PredictionConfig | None = None) -> tuple[PredictionResul
     return PredictionResult(sim, card, note), figure
 
 
+def format_dataset(title: str, r: DataSetResult) -> list[str]:
+    """One data set's table: every predictor's errors (all joints, then the wrist and each joint at 1 s), the
+    share inside its radius, the wrist's change against constant position, and the adaptation gain."""
+    lines: list[str] = []
+    lines.append(title)
+    lines.append(
+        f"  {'predictor':<22} {'ADE 0.5s':>9} {'FDE 0.5s':>9} {'ADE 1s':>8} {'FDE 1s':>8} {'in radius':>9}"
+        f"  {'wrist ADE 1s':>12} {'vs const. pos.':>14}"
+    )
+    base = r.predictors["constant_position"].wrist_ade_1s
+    for name, p in r.predictors.items():
+        rel = f"{100 * (p.wrist_ade_1s / base - 1):+13.1f}%" if base == base and base > 0 else ""
+        lines.append(
+            f"  {name:<22} {100 * p.ade_05s:7.2f}cm {100 * p.fde_05s:7.2f}cm {100 * p.ade_1s:6.2f}cm "
+            f"{100 * p.fde_1s:6.2f}cm {100 * p.coverage:8.1f}%  {100 * p.wrist_ade_1s:10.2f}cm {rel}"
+        )
+    lines.append("  (ADE / FDE averaged over every predicted joint; the wrist's own ADE at 1 s beside it)")
+    lines.append(
+        f"  adaptation gain (1 s ADE, adapted vs frozen network): {100 * r.adaptation_gain:.1f} % "
+        f"(RLS lam {r.rls['lam']:g}, F0 {r.rls['F0']:g}, chosen on validation)"
+    )
+    joints = list(next(iter(r.predictors.values())).joint_ade_1s)
+    if len(joints) > 1:
+        lines.append("  ADE at 1 s per joint: " + ", ".join(joints))
+        for name, p in r.predictors.items():
+            lines.append(f"  {name:<22} " + " ".join(f"{100 * p.joint_ade_1s[j]:7.2f}cm" for j in joints))
+    return lines
+
+
 def format_table(result: PredictionResult) -> str:
     lines = []
     sets: list[tuple[str, DataSetResult]] = [("simulated (S1..S8, new people)", result.simulated)]
@@ -414,23 +480,7 @@ def format_table(result: PredictionResult) -> str:
             ("card task, actor B, shuffled clips", result.card_task["shuffled"]),
         ]
     for title, r in sets:
-        lines.append(title)
-        lines.append(
-            f"  {'predictor':<22} {'ADE 0.5s':>9} {'FDE 0.5s':>9} {'ADE 1s':>8} {'FDE 1s':>8} {'in radius':>9}"
-            f"  {'wrist ADE 1s':>12} {'vs const. pos.':>14}"
-        )
-        base = r.predictors["constant_position"].wrist_ade_1s
-        for name, p in r.predictors.items():
-            rel = f"{100 * (p.wrist_ade_1s / base - 1):+13.1f}%" if base == base and base > 0 else ""
-            lines.append(
-                f"  {name:<22} {100 * p.ade_05s:7.2f}cm {100 * p.fde_05s:7.2f}cm {100 * p.ade_1s:6.2f}cm "
-                f"{100 * p.fde_1s:6.2f}cm {100 * p.coverage:8.1f}%  {100 * p.wrist_ade_1s:10.2f}cm {rel}"
-            )
-        lines.append("  (ADE / FDE averaged over every predicted joint; the wrist's own ADE at 1 s beside it)")
-        lines.append(
-            f"  adaptation gain (1 s ADE, adapted vs frozen network): {100 * r.adaptation_gain:.1f} % "
-            f"(RLS lam {r.rls['lam']:g}, F0 {r.rls['F0']:g}, chosen on validation)"
-        )
+        lines.extend(format_dataset(title, r))
     if result.card_task is None:
         lines.append(f"card task skipped: {result.card_task_note}")
     else:
