@@ -65,14 +65,8 @@ from workmate.errors import ConfigError
 from workmate.perception.files import MAX_COORDINATE_M
 from workmate.perception.frame import PoseFrame, finite_rows
 from workmate.planning import DEFAULT_THRESHOLD, Belief, Decision, Planner, PlannerConfig, PlannerMode
-from workmate.prediction import (
-    DEFAULT_ADAPTATION,
-    CombinedPredictor,
-    ConstantPosition,
-    ConstantVelocity,
-    NetworkPredictor,
-    Prediction,
-)
+from workmate.prediction import DEFAULT_ADAPTATION, NetworkPredictor, Prediction
+from workmate.prediction.combined import CombinedPredictor, combined_predictor
 from workmate.prediction.modelfile import default_trajectory_model
 from workmate.prediction.predictors import with_rigid_joints
 from workmate.recognition.motion import default_motion_model
@@ -385,8 +379,7 @@ class CollaborativeSystem:
             r = np.asarray(radius, dtype=np.float64)
             network = NetworkPredictor(net, DEFAULT_ADAPTATION, radius=r)
             if cfg.predictor == "combined":
-                spec = net.spec
-                self.predictor = CombinedPredictor([ConstantPosition(spec), ConstantVelocity(spec), network], radius=r)
+                self.predictor = combined_predictor(net, DEFAULT_ADAPTATION, r)
             else:
                 self.predictor = network
         self._hand_offset: dict[str, FloatArray] = {}  # the worker's hand joints minus the wrist, last seen (m)

@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from workmate.errors import DataNotFoundError
-from workmate.prediction.combined import CombinedPredictor
+from workmate.prediction.combined import CombinedPredictor, combined_predictor
 from workmate.prediction.data import LabeledTrajectory, make_samples
 from workmate.prediction.modelfile import default_trajectory_model, load_trajectory_model
 from workmate.prediction.net import TrajectoryModel
@@ -282,11 +282,9 @@ def _factories(
         "constant_acceleration": lambda: ConstantAcceleration(spec, radius=r("constant_acceleration")),
         "network": lambda: NetworkPredictor(model, radius=r("network")),
         "network_rls": lambda: NetworkPredictor(model, rls, radius=r("network_rls")),
-        # constant position, constant velocity and the adapted network, weighted online per horizon step, its
-        # radius tracked online on the person at hand from the one calibrated here
-        "combined": lambda: CombinedPredictor(
-            [ConstantPosition(spec), ConstantVelocity(spec), NetworkPredictor(model, rls)], radius=r("combined")
-        ),
+        # constant position, constant velocity, the frozen and the adapted network, weighted online per horizon
+        # step, its radius tracked online on the person at hand from the one calibrated here
+        "combined": lambda: combined_predictor(model, rls, r("combined")),
     }
 
 

@@ -95,14 +95,19 @@ import numpy.typing as npt
 from workmate.errors import ConfigError
 from workmate.perception.frame import PoseFrame
 from workmate.prediction.data import DEFAULT_MAX_GAP, TIME_EPS
+from workmate.prediction.net import TrajectoryModel
 from workmate.prediction.predictors import (
     DEFAULT_RADIUS_SPEED,
+    ConstantPosition,
+    ConstantVelocity,
     HistoryPredictor,
+    NetworkPredictor,
     Prediction,
     PredictionError,
     Predictor,
     PredictorStats,
 )
+from workmate.prediction.rls import RLSConfig
 from workmate.prediction.spec import TrajectorySpec
 
 FloatArray = npt.NDArray[np.float64]
@@ -530,3 +535,19 @@ class CombinedPredictor:
         s.clamp[h] += clipped - r
         self._r[h] = clipped
         s.resolved[h] += 1
+
+
+def combined_predictor(
+    model: TrajectoryModel, adapt: RLSConfig, radius: npt.ArrayLike | None = None
+) -> CombinedPredictor:
+    """The combination the system and the experiments run: constant position, constant velocity, the network
+    frozen and the network adapted by ``adapt`` (an RLSConfig). The frozen network is the guard of adaptation: where
+    the adapted one does worse than its own start on a person, the weights move to the frozen one."""
+    spec = model.spec
+    components = [
+        ConstantPosition(spec),
+        ConstantVelocity(spec),
+        NetworkPredictor(model),
+        NetworkPredictor(model, adapt),
+    ]
+    return CombinedPredictor(components, radius=radius)
