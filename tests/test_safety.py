@@ -287,3 +287,22 @@ def test_predicted_samples_beyond_the_horizon_do_not_constrain() -> None:
     long = SafetyController(MODEL, SafetyParams(prediction_horizon=1.0)).step(Q0, np.zeros(6), far, pred, 0.0, DT)
     assert short.n_constraints == 0 and short.mode == "free"
     assert long.n_constraints > 0
+
+
+def test_a_predicted_hand_at_the_fixed_base_never_triggers_the_protective_stop() -> None:
+    """A seen hand touching the base (no command moves it away) stops the robot; the same hand only predicted
+    there does not: its rows carry no authority and are left out, as a seen one outside D is."""
+    ctrl = SafetyController(MODEL)
+    robot, _ = robot_capsules(MODEL, Q0)
+    base = robot.p[0] + np.array([robot.radius[0] + 0.02, 0.0, 0.05])  # 2 cm off the base capsule's surface
+    H = hand(base)
+    far = far_humans()
+    seen = ctrl.constraints(Q0, H, np.zeros((1, 3)), np.zeros((1, 3)))
+    predicted = ctrl.constraints(Q0, far, np.zeros((len(far), 3)), np.zeros((len(far), 3)), predicted=H)
+    assert seen.inside is not None and seen.inside.any()
+    assert predicted.inside is not None and not predicted.inside.any() and predicted.S.size > 0
+    lb, ub = ctrl.box(Q0, DT)
+    u_ref = np.full(6, 0.1)
+    assert ctrl.project(u_ref, seen, lb, ub)[0] is None  # a protective stop
+    u, _, _ = ctrl.project(u_ref, predicted, lb, ub)
+    assert u is not None and np.abs(u).max() > 0.0

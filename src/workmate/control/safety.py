@@ -157,7 +157,8 @@ class Constraints:
     S: FloatArray  # (m,)
     phi0: FloatArray  # (m,) D^2 - d^2 - k_v * (-n^T v_h): phi at u = 0, m^2
     min_distance: float
-    inside: npt.NDArray[np.bool_] | None = None  # (m,): the pair is already closer than D = d_min + margin
+    #: (m,): a pair with a current (seen) human already closer than D = d_min + margin; never a predicted one
+    inside: npt.NDArray[np.bool_] | None = None
 
 
 def _zero_constraints(min_distance: float) -> Constraints:
@@ -248,7 +249,9 @@ class SafetyController:
         L = -P.k_v * nJ
         S = d**2 - D**2 - P.eta - P.k_v * nv
         phi0 = D**2 - d**2 + P.k_v * nv
-        return Constraints(L=L, S=S, phi0=phi0, min_distance=min_d, inside=d < D)
+        # a predicted capsule at a robot part no command moves (the fixed base) is no reason for a protective stop:
+        # it is where the person may be, not where they are, and stopping there freezes the tool in their path
+        return Constraints(L=L, S=S, phi0=phi0, min_distance=min_d, inside=(d < D) & (jj < n_cur))
 
     def project(
         self, u_ref: FloatArray, c: Constraints, lb: FloatArray, ub: FloatArray
@@ -270,9 +273,9 @@ class SafetyController:
                 if np.all(u1 >= lb - 1e-12) and np.all(u1 <= ub + 1e-12):
                     return np.clip(u1, lb, ub), n_active, False
         # Rows with no authority (L ~ 0: e.g. a human at the fixed base) cannot be changed by any command. Where
-        # the pair is already inside D the robot stops (a protective stop: nothing else is left); otherwise the
-        # row is left out, since a violation there comes only from the human's own approach, which no command
-        # (stopping included) can counter.
+        # a seen human is already inside D the robot stops (a protective stop: nothing else is left); otherwise
+        # (a predicted human included) the row is left out, since a violation there comes only from the human's
+        # own approach, which no command (stopping included) can counter.
         norm = np.linalg.norm(c.L, axis=1)
         weak = norm < 1e-9
         inside = c.inside if c.inside is not None else np.ones(c.S.size, dtype=bool)
