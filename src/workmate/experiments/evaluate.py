@@ -15,7 +15,8 @@ seen so far) give one motion per frame. Scores, per method (:class:`MethodScore`
 
 Cross-validation (:func:`cross_validate_motion`): leave one group out; the LSTM is trained on the other groups by
 :func:`workmate.experiments.recognition.train_motion_from_recordings` (the path of ``workmate train motion
---recording``), the baselines on the same recordings' frames, and all three are scored on the held-out group.
+--recording``, validated on a seeded 20 % of those groups), the baselines on the same recordings' frames, and all
+three are scored on the held-out group; over several training seeds, mean and standard deviation.
 
 Groups (:func:`parse_group_by`): ``name:REGEX`` takes the first capture group (or the whole match) of REGEX
 searched in the file name; ``folder`` the name of the folder holding the file; ``person`` is ``folder`` when the
