@@ -237,3 +237,23 @@ def test_train_trajectory_from_a_folder_of_wrist_only_recordings_names_what_it_l
     assert "shoulder_right, elbow_right" in done.stderr  # the joints the recordings lack, said
     refused = runner.invoke(app, ["train", "trajectory", "--valid-fraction", "0.2", "--out", str(out), "--force"])
     assert refused.exit_code == 2 and "only with --recording" in refused.stderr
+
+
+def test_a_recording_with_nothing_to_teach_is_left_out_and_named(people: Path, tmp_path: Path) -> None:
+    import shutil
+
+    folder = tmp_path / "set"
+    shutil.copytree(people, folder)
+    n = 24
+    blind = Recording(t=np.arange(n) / RATE, joints=("wrist_right",), xyz=np.full((n, 1, 3), np.nan),
+                      valid=np.zeros((n, 1), bool), motion=("push",) * n)  # fmt: skip
+    save_recording(blind, folder / "P1" / "P1_blind.npz")
+    out = tmp_path / "m.npz"
+    done = runner.invoke(app, ["train", "motion", "--recording", str(folder), "--features", "wrist", "--epochs", "1",
+                               "--members", "1", "--out", str(out)])  # fmt: skip
+    assert done.exit_code == 0, done.output
+    assert "1 recording(s) left out" in done.stderr
+    assert "P1_blind.npz: no frame is both labelled and seen" in done.stderr
+    info = load_motion_model(out).info
+    assert info["skipped_recordings"] == 1
+    assert info["n_train_recordings"] + info["n_valid_recordings"] == 12

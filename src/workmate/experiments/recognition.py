@@ -19,6 +19,7 @@ The default model shipped in the package (``workmate/recognition/models/desktop_
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -513,34 +514,54 @@ def train_motion_from_recordings(
         labels = np.array([index.get(m, -1) for m in (r.motion or ())], dtype=np.int64)
         seqs.append((np.array(xs, dtype=np.float64).reshape(len(xs), spec.dim), labels[idx]))
         kept.append(idx)
-    needed = spec.required_joints  # with the body frame's reference joints for body features
-    usable = []
+    reference = [j for j in spec.required_joints if j not in spec.joints]  # the body frame's, for body features
+    usable, refused = [], []
     for r, (_, y), idx in zip(recs, seqs, kept, strict=True):
-        # seen: every joint the features use is valid in the frame itself (the extractor holds the others at
-        # their last position, or zero before the first sight, which would teach nothing)
+        # seen: the frame's reference joints valid and at least half of the feature joints (the extractor holds
+        # the others at their last position, or zero before the first sight, which would teach nothing)
+        def valid_in(joint: str, r: Recording = r) -> npt.NDArray[np.bool_]:
+            return r.valid[:, r.joints.index(joint)] if joint in r.joints else np.zeros(len(r), dtype=bool)
+
         seen = np.ones(len(r), dtype=bool)
-        for joint in needed:
-            seen &= r.valid[:, r.joints.index(joint)] if joint in r.joints else False
+        for joint in reference:
+            seen &= valid_in(joint)
+        n_valid = np.sum([valid_in(j) for j in spec.joints], axis=0)
+        seen &= n_valid >= max(1, math.ceil(len(spec.joints) / 2))
         labelled = np.array([index.get(m, -1) >= 0 for m in (r.motion or ())], dtype=bool)
         usable.append((y >= 0) & seen[idx])
         if not usable[-1].any():
-            raise ConfigError(
+            refused.append(
                 f"{r.source}: no frame is both labelled and seen ({len(r)} frames: {int((~labelled).sum())} "
-                f"unlabelled, {int((~seen).sum())} without every feature joint seen: {', '.join(needed)}; {len(y)} "
-                "accepted by the frame policy); a training recording needs labelled frames in which the tracker saw "
-                "those joints"
+                f"unlabelled, {int((~seen).sum())} without {'the body frame joints and ' if reference else ''}half "
+                f"the feature joints seen: {', '.join(spec.required_joints)}; {len(y)} accepted by the frame policy)"
             )
+    if all(not u.any() for u in usable):
+        more = f" ({len(refused)} recordings had none)" if len(refused) > 1 else ""
+        raise ConfigError(f"{refused[0]}; a training recording needs labelled frames in which the tracker saw those "
+                          f"joints{more}")  # fmt: skip
+    # a recording with nothing to teach is left out, and said (a set of 800 files may hold a bad one)
+    keep = [i for i, u in enumerate(usable) if u.any()]
     n_train = len(train_paths)
+    if refused and announce is not None:
+        announce(
+            f"{len(refused)} recording(s) left out: " + " | ".join(refused[:5]) + (" ..." if len(refused) > 5 else "")
+        )
+    seqs = [seqs[i] for i in keep]
+    usable = [usable[i] for i in keep]
+    n_valid_kept = sum(1 for i in keep if i >= n_train)
+    n_train = len(keep) - n_valid_kept
     train = seqs[:n_train]
+    if not train:
+        raise ConfigError(f"every training recording was left out: {refused[0]}")
     taught = sorted({motions[i] for (_, y), ok in zip(train, usable, strict=False) for i in y[ok]})
     if len(taught) < 2:
         raise ConfigError(
-            f"{', '.join(r.source for r in recs[:n_train])}: the labelled, seen frames show {len(taught)} motion "
-            f"({', '.join(taught)}); a motion classifier needs frames of at least 2 motions"
+            f"{', '.join(r.source for r in recs[: len(train_paths)])}: the labelled, seen frames show {len(taught)} "
+            f"motion ({', '.join(taught)}); a motion classifier needs frames of at least 2 motions"
         )
     valid = seqs[n_train:] or None
     description = (
-        f"{n_train} training recording(s), {len(valid_paths)} validation; validation: {how}; {features} features"
+        f"{n_train} training recording(s), {n_valid_kept} validation; validation: {how}; {features} features"
         f"{f' ({chosen})' if chosen else ''}; seed {seed}"
     )
     if announce is not None:
@@ -569,7 +590,8 @@ def train_motion_from_recordings(
         features=features if not chosen else f"{features}: {chosen}",
         validation=how,
         n_train_recordings=n_train,
-        n_valid_recordings=len(valid_paths),
+        n_valid_recordings=n_valid_kept,
+        skipped_recordings=len(refused),
         train_recordings=_names_note(train_paths),
         valid_recordings=_names_note(valid_paths),
     )
