@@ -139,3 +139,14 @@ def test_evaluate_trajectory_on_recordings_every_predictor_per_joint(tmp_path: P
     assert "combined" in text and "ADE at 1 s per joint" in text and "vs const. pos." in text
     missing = runner.invoke(app, ["evaluate", "trajectory", *s1])
     assert missing.exit_code == 2 and "--calibrate" in missing.stderr
+
+
+def test_fast_predictions_are_those_whose_true_wrist_moves_faster_than_half_a_metre_per_second() -> None:
+    spec = default_trajectory_model().spec
+    w = spec.joints.index(pr.WRIST)
+    slow, fast = np.zeros((spec.horizon, spec.n_joints, 3)), np.zeros((spec.horizon, spec.n_joints, 3))
+    fast[1, w, 0] = 0.6 * spec.dt  # 0.6 m/s over the first step
+    slow[1, w, 0] = 0.4 * spec.dt
+    gap = fast.copy()
+    gap[0, w] = np.nan  # a missing truth is not fast
+    assert pr._fast([slow, fast, gap], spec) == [1]

@@ -258,6 +258,10 @@ class PredictorResult:
     wrist_ade_1s: float = float("nan")
     wrist_fde_1s: float = float("nan")
     joint_ade_1s: dict[str, float] = field(default_factory=dict)  # per joint, the 1 s ADE
+    #: The share inside the radius over the predictions made while the wrist moves faster than FAST_WRIST (m/s,
+    #: its true speed over the first two horizon steps), and how many those were.
+    fast_coverage: float = float("nan")
+    fast_predictions: int = 0
 
 
 @dataclass(frozen=True)
@@ -309,6 +313,21 @@ def _run_groups(
     return preds, truths
 
 
+#: Wrist speed (m/s) above which a prediction counts as made during fast motion (its coverage is reported apart).
+FAST_WRIST = 0.5
+
+
+def _fast(truths: Sequence[Any], spec: TrajectorySpec) -> list[int]:
+    """Indices of the predictions whose true wrist moves faster than FAST_WRIST over the first two horizon steps."""
+    w = spec.joints.index(WRIST)
+    out = []
+    for i, t in enumerate(truths):
+        y = np.asarray(t)
+        if len(y) > 1 and np.isfinite(y[:2, w]).all() and np.linalg.norm(y[1, w] - y[0, w]) / spec.dt > FAST_WRIST:
+            out.append(i)
+    return out
+
+
 def choose_rls(model: TrajectoryModel, validation: Sequence[LabeledTrajectory], stride: int) -> RLSConfig:
     """The RLS-PAA setting of :data:`RLS_GRID` with the lowest 1 s ADE on the validation episodes (run as one
     stream, as a deployed predictor would)."""
@@ -340,9 +359,11 @@ def evaluate(
         d = displacement_errors(preds, truths)
         w = displacement_errors(preds, truths, [WRIST]) if WRIST in model.spec.joints else None
         per_joint = {j: displacement_errors(preds, truths, [j]).ade_1s for j in model.spec.joints}
+        fast = _fast(truths, model.spec) if WRIST in model.spec.joints else []
+        fast_cov = coverage([preds[i] for i in fast], [truths[i] for i in fast]) if fast else math.nan
         wrist = (w.ade_1s, w.fde_1s) if w is not None else (math.nan, math.nan)
         results[name] = PredictorResult(d.ade_05s, d.fde_05s, d.ade_1s, d.fde_1s, coverage(preds, truths), d.n,
-                                        *wrist, per_joint)  # fmt: skip
+                                        *wrist, per_joint, fast_cov, len(fast))  # fmt: skip
     gain = 1.0 - results["network_rls"].ade_1s / results["network"].ade_1s
     radii = {k: [float(x) for x in v] for k, v in radius.items()}
     return DataSetResult(results, gain, radii, {"lam": rls.lam, "F0": rls.F0})
@@ -457,6 +478,12 @@ def format_dataset(title: str, r: DataSetResult) -> list[str]:
             f"{100 * p.fde_1s:6.2f}cm {100 * p.coverage:8.1f}%  {100 * p.wrist_ade_1s:10.2f}cm {rel}"
         )
     lines.append("  (ADE / FDE averaged over every predicted joint; the wrist's own ADE at 1 s beside it)")
+    counts = {p.fast_predictions for p in r.predictors.values()}
+    if counts and max(counts) > 0:
+        cov = ", ".join(f"{n} {100 * p.fast_coverage:.1f} %" for n, p in r.predictors.items())
+        lines.append(
+            f"  in radius while the wrist moves faster than {FAST_WRIST:g} m/s ({max(counts)} predictions): {cov}"
+        )
     lines.append(
         f"  adaptation gain (1 s ADE, adapted vs frozen network): {100 * r.adaptation_gain:.1f} % "
         f"(RLS lam {r.rls['lam']:g}, F0 {r.rls['F0']:g}, chosen on validation)"
