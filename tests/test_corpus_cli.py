@@ -143,6 +143,27 @@ CASES: list[tuple[str, tuple[str, ...], tuple[str, ...]]] = [
     ("evaluate-seed-negative", ("evaluate", "motion", "rec.npz", "--model", "rec.npz", "--seed", "-1"), ("--seed",)),
     ("evaluate-no-group", ("evaluate", "motion", "rec.npz", "--cross-validate", "--group-by", "name:^([AB])_"),
      ("rec.npz", "--group-by")),
+    ("evaluate-seeds-zero", ("evaluate", "motion", "rec.npz", "--cross-validate", "--seeds", "0"), ("--seeds",)),
+    ("evaluate-members-zero", ("evaluate", "motion", "rec.npz", "--cross-validate", "--members", "0"), ("--members",)),
+    # evaluate trajectory, train trajectory from recordings
+    ("evaluate-trajectory-no-calibrate", ("evaluate", "trajectory", "rec.npz"), ("--calibrate",)),
+    ("evaluate-trajectory-calibrate-missing", ("evaluate", "trajectory", "rec.npz", "--calibrate", "nope.npz"),
+     ("--calibrate", "nope.npz")),
+    ("evaluate-trajectory-model-missing", ("evaluate", "trajectory", "rec.npz", "--calibrate", "rec.npz", "--model",
+                                           "nope.npz"), ("--model", "no such file")),  # fmt: skip
+    ("evaluate-trajectory-empty-folder", ("evaluate", "trajectory", "folder", "--calibrate", "rec.npz"),
+     ("folder", "no recording")),
+    ("evaluate-trajectory-group-by-unknown", ("evaluate", "trajectory", "rec.npz", "--calibrate", "rec.npz",
+                                              "--group-by", "age"), ("--group-by", "folder")),  # fmt: skip
+    ("train-trajectory-valid-without-recording", ("train", "trajectory", "--valid-fraction", "0.2"),
+     ("--valid-fraction", "--recording")),
+    ("train-trajectory-two-splits", ("train", "trajectory", "--recording", "rec.npz", "--valid-fraction", "0.2",
+                                     "--valid-group", "P1"), ("--valid-group", "choose one")),  # fmt: skip
+    ("train-trajectory-fraction-one", ("train", "trajectory", "--recording", "rec.npz", "--valid-fraction", "1"),
+     ("--valid-fraction",)),
+    ("train-motion-augment-speed-negative", ("train", "motion", "--recording", "rec.npz", "--augment-speed", "-1"),
+     ("--augment-speed",)),
+    ("train-motion-members-huge", ("train", "motion", "--recording", "rec.npz", "--members", "1000"), ("--members",)),
     # skeleton importers: joint maps, camera-to-scene transforms, keypoint files
     ("import-skeleton-unknown", ("import", "azure", "skeleton/az32.npz", "out.npz"), ("SKELETON", "azure_kinect")),
     ("recognize-skeleton-unknown", ("recognize", "rec.npz", "--skeleton", "kinect3"), ("--skeleton", "coco17")),
