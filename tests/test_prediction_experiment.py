@@ -150,3 +150,22 @@ def test_fast_predictions_are_those_whose_true_wrist_moves_faster_than_half_a_me
     gap = fast.copy()
     gap[0, w] = np.nan  # a missing truth is not fast
     assert pr._fast([slow, fast, gap], spec) == [1]
+
+
+def test_long_recordings_are_checked_one_by_one_against_constant_position() -> None:
+    from workmate.prediction.predictors import Prediction
+
+    H = 10
+    times = 0.1 * np.arange(1, H + 1)
+
+    def run(offsets: list[float]) -> tuple[list[Prediction], list[np.ndarray], list[tuple[int, int, float]]]:
+        preds = [Prediction(0.0, times, (pr.WRIST,), np.full((H, 1, 3), off), np.ones(H)) for off in offsets]
+        truths = [np.zeros((H, 1, 3)) for _ in offsets]
+        return preds, truths, [(0, 2, 40.0), (2, 4, 40.0), (4, 6, 10.0)]  # two long recordings, one short
+
+    still = run([0.10, 0.10, 0.10, 0.10, 0.10, 0.10])
+    combined = run([0.101, 0.101, 0.12, 0.12, 5.0, 5.0])  # +1 %, +20 %, and a short recording far off
+    out = pr._long_recordings({"combined": combined, "constant_position": still})
+    assert out["recordings"] == 2 and out["within"] == 1  # the short one is not checked
+    assert out["worst_excess"] == pytest.approx(np.sqrt(3) * 0.02)  # (0.12 - 0.10) per axis, 3 axes
+    assert out["worst_excess_relative"] == pytest.approx(0.2)

@@ -270,6 +270,10 @@ class DataSetResult:
     adaptation_gain: float
     radius: dict[str, list[float]]
     rls: dict[str, float]
+    #: Per recording of at least LONG_RECORDING_S: the combined predictor's wrist ADE at 1 s against constant
+    #: position's (``recordings``, ``within`` the bound max(2 %, 1 mm) above it, the ``worst_excess`` in m and
+    #: relative); empty when no recording is that long or the wrist is not predicted.
+    long_recordings: dict[str, float] = field(default_factory=dict)
 
 
 def _factories(
@@ -297,9 +301,13 @@ RLS_GRID = tuple((lam, F0) for lam in (0.99, 0.999) for F0 in (0.01, 0.1, 1.0))
 
 
 def _run_groups(
-    factory: Callable[[], Predictor], groups: Sequence[Sequence[LabeledTrajectory]], stride: int
+    factory: Callable[[], Predictor],
+    groups: Sequence[Sequence[LabeledTrajectory]],
+    stride: int,
+    spans: list[tuple[int, int, float]] | None = None,
 ) -> tuple[list[Prediction], list[Any]]:
-    """One predictor per group, its history cleared between the group's episodes (an adapter keeps learning)."""
+    """One predictor per group, its history cleared between the group's episodes (an adapter keeps learning).
+    ``spans``: filled with each episode's (first prediction, end, duration in s)."""
     preds: list[Prediction] = []
     truths: list[Any] = []
     for group in groups:
@@ -308,9 +316,40 @@ def _run_groups(
             if isinstance(predictor, HistoryPredictor | CombinedPredictor):
                 predictor.clear_history()
             p, t = run_predictor(predictor, episode, stride=stride)
+            if spans is not None:
+                spans.append((len(preds), len(preds) + len(p), float(episode.t[-1] - episode.t[0])))
             preds += p
             truths += t
     return preds, truths
+
+
+#: Recordings at least this long (s) are checked one by one: the combined predictor's wrist ADE at 1 s must stay
+#: within max(LONG_RELATIVE, LONG_ABSOLUTE m) of constant position's.
+LONG_RECORDING_S, LONG_RELATIVE, LONG_ABSOLUTE = 30.0, 0.02, 0.001
+
+
+def _long_recordings(
+    runs: dict[str, tuple[list[Prediction], list[Any], list[tuple[int, int, float]]]],
+) -> dict[str, float]:
+    out: dict[str, float] = {}
+    checked = within = 0
+    worst, worst_rel = -math.inf, -math.inf
+    combined, still = runs["combined"], runs["constant_position"]
+    for (a, b, duration), (c, e, _) in zip(combined[2], still[2], strict=True):
+        if duration < LONG_RECORDING_S or b <= a or e <= c:
+            continue
+        ade = {
+            "combined": displacement_errors(combined[0][a:b], combined[1][a:b], [WRIST]).ade_1s,
+            "constant_position": displacement_errors(still[0][c:e], still[1][c:e], [WRIST]).ade_1s,
+        }
+        excess = ade["combined"] - ade["constant_position"]
+        checked += 1
+        within += excess <= max(LONG_RELATIVE * ade["constant_position"], LONG_ABSOLUTE)
+        worst, worst_rel = max(worst, excess), max(worst_rel, excess / ade["constant_position"])
+    if checked:
+        out = {"recordings": float(checked), "within": float(within), "worst_excess": worst,
+               "worst_excess_relative": worst_rel}  # fmt: skip
+    return out
 
 
 #: Wrist speed (m/s) above which a prediction counts as made during fast motion (its coverage is reported apart).
@@ -354,8 +393,11 @@ def evaluate(
     rls = rls or choose_rls(model, calibration, stride)
     radius = {name: calibrate_radius(f, calibration, stride=stride) for name, f in _factories(model, None, rls).items()}
     results = {}
+    runs: dict[str, tuple[list[Prediction], list[Any], list[tuple[int, int, float]]]] = {}
     for name, factory in _factories(model, radius, rls).items():
-        preds, truths = _run_groups(factory, groups, stride)
+        spans: list[tuple[int, int, float]] = []
+        preds, truths = _run_groups(factory, groups, stride, spans)
+        runs[name] = (preds, truths, spans)
         d = displacement_errors(preds, truths)
         w = displacement_errors(preds, truths, [WRIST]) if WRIST in model.spec.joints else None
         per_joint = {j: displacement_errors(preds, truths, [j]).ade_1s for j in model.spec.joints}
@@ -366,7 +408,8 @@ def evaluate(
                                         *wrist, per_joint, fast_cov, len(fast))  # fmt: skip
     gain = 1.0 - results["network_rls"].ade_1s / results["network"].ade_1s
     radii = {k: [float(x) for x in v] for k, v in radius.items()}
-    return DataSetResult(results, gain, radii, {"lam": rls.lam, "F0": rls.F0})
+    long = _long_recordings(runs) if WRIST in model.spec.joints else {}
+    return DataSetResult(results, gain, radii, {"lam": rls.lam, "F0": rls.F0}, long)
 
 
 Figure = tuple[list[Prediction], LabeledTrajectory]
@@ -488,6 +531,13 @@ def format_dataset(title: str, r: DataSetResult) -> list[str]:
         f"  adaptation gain (1 s ADE, adapted vs frozen network): {100 * r.adaptation_gain:.1f} % "
         f"(RLS lam {r.rls['lam']:g}, F0 {r.rls['F0']:g}, chosen on validation)"
     )
+    if r.long_recordings:
+        lr = r.long_recordings
+        lines.append(
+            f"  recordings of {LONG_RECORDING_S:g} s or more: the combined wrist ADE within max(2 %, 1 mm) of constant "
+            f"position's on {int(lr['within'])} of {int(lr['recordings'])}; worst {100 * lr['worst_excess']:+.2f} cm "
+            f"({100 * lr['worst_excess_relative']:+.1f} %)"
+        )
     joints = list(next(iter(r.predictors.values())).joint_ade_1s)
     if len(joints) > 1:
         lines.append("  ADE at 1 s per joint: " + ", ".join(joints))
