@@ -527,6 +527,25 @@ def _recordings(option: str, items: Sequence[str]) -> list[Path]:
         raise DataNotFoundError(f"{option} {exc}") from None
 
 
+#: The validation-set options of the training commands (``train motion``, ``train trajectory`` with --recording).
+ValidOption = Annotated[
+    list[str] | None, typer.Option(help="Validation recordings (files, folders, globs); taken out of the training set.")
+]
+ValidFractionOption = Annotated[
+    float | None, typer.Option(help="Hold out this seeded share of the recordings (whole recordings) [default: 0.2].")
+]
+GroupByOption = Annotated[
+    str | None,
+    typer.Option(
+        help="The group (person) of a recording: name:REGEX, folder or person. Alone: a seeded 20 % of the groups is "
+        "held out for validation (people training never sees); with --valid-group, that group."
+    ),
+]
+ValidGroupOption = Annotated[
+    str | None, typer.Option(help="Hold out the recordings of this group (see --group-by, default person).")
+]
+
+
 @train_app.command("motion")
 def train_motion(
     out: Annotated[
@@ -551,24 +570,10 @@ def train_motion(
             ".npz/.csv below) or globs; repeatable."
         ),
     ] = None,
-    valid: Annotated[
-        list[str] | None,
-        typer.Option(help="Validation recordings (files, folders, globs); taken out of the training set."),
-    ] = None,
-    valid_fraction: Annotated[
-        float | None,
-        typer.Option(help="Hold out this seeded share of the recordings (whole recordings) [default: 0.2]."),
-    ] = None,
-    group_by: Annotated[
-        str | None,
-        typer.Option(
-            help="The group (person) of a recording: name:REGEX, folder or person. Alone: a seeded 20 % of the "
-            "groups is held out for validation (people training never sees); with --valid-group, that group."
-        ),
-    ] = None,
-    valid_group: Annotated[
-        str | None, typer.Option(help="Hold out the recordings of this group (see --group-by, default person).")
-    ] = None,
+    valid: ValidOption = None,
+    valid_fraction: ValidFractionOption = None,
+    group_by: GroupByOption = None,
+    valid_group: ValidGroupOption = None,
     hidden: Annotated[int | None, typer.Option(help=f"LSTM hidden units [default: {MOTION_HIDDEN}].")] = None,
     lr: Annotated[float | None, typer.Option(help=f"Adam learning rate [default: {MOTION_LR:g}].")] = None,
     window: Annotated[int | None, typer.Option(help=f"Training window, frames [default: {MOTION_WINDOW}].")] = None,
@@ -624,8 +629,6 @@ def train_motion(
             _float_in("--augment-speed", augment_speed, 0.0, AUGMENT_MAX)
         if members is not None:
             _int_in("--members", members, 1, MEMBERS_MAX, "LSTMs in the ensemble")
-        if valid_fraction is not None:
-            _float_in("--valid-fraction", valid_fraction, 0.0, 1.0, open_lo=True, open_hi=True)
         recording_only = {
             "--valid": valid, "--valid-fraction": valid_fraction, "--group-by": group_by, "--valid-group": valid_group,
             "--hidden": hidden, "--lr": lr, "--window": window, "--batch": batch, "--patience": patience,
@@ -634,19 +637,12 @@ def train_motion(
         given = [name for name, value in recording_only.items() if value is not None]
         if given and not recording:
             raise ConfigError(f"{given[0]}: only with --recording (the simulated default model is trained as shipped)")
-        modes = [name for name in ("--valid", "--valid-fraction", "--valid-group") if recording_only[name] is not None]
-        if len(modes) > 1:
-            raise ConfigError(f"{modes[1]}: not with {modes[0]}; choose one validation set")
-        if group_by is not None and modes and modes[0] != "--valid-group":
-            raise ConfigError(f"--group-by: not with {modes[0]}; alone it holds out whole groups for validation")
+        _check_split_options(valid, valid_fraction, group_by, valid_group)
         _not_shipped(out)
-        from workmate.experiments.evaluate import parse_group_by
         from workmate.perception.features import AUTO, FEATURE_SPECS
 
         features = features or (AUTO if recording else "full")
         _choice("--features", features, (*FEATURE_SPECS, AUTO) if recording else tuple(FEATURE_SPECS))
-        if group_by is not None:
-            parse_group_by(group_by)
         paths = _recordings("--recording", recording) if recording else []
         valid_paths = _recordings("--valid", valid) if valid else []
         inputs = [("--recording", p) for p in paths] + [("--valid", p) for p in valid_paths]
@@ -694,6 +690,24 @@ def train_motion(
         f"wrote {out}: {info.get('description', '')}; validation accuracy {info.get('valid_accuracy', 'n/a')}{loss}"
         f"{best}"
     )
+
+
+def _check_split_options(
+    valid: object, valid_fraction: float | None, group_by: str | None, valid_group: str | None
+) -> None:
+    """One validation set at most; --group-by alone or with --valid-group; the fraction in (0, 1); a known rule."""
+    chosen = {"--valid": valid, "--valid-fraction": valid_fraction, "--valid-group": valid_group}
+    modes = [name for name, value in chosen.items() if value is not None]
+    if len(modes) > 1:
+        raise ConfigError(f"{modes[1]}: not with {modes[0]}; choose one validation set")
+    if group_by is not None and modes and modes[0] != "--valid-group":
+        raise ConfigError(f"--group-by: not with {modes[0]}; alone it holds out whole groups for validation")
+    if valid_fraction is not None:
+        _float_in("--valid-fraction", valid_fraction, 0.0, 1.0, open_lo=True, open_hi=True)
+    if group_by is not None:
+        from workmate.experiments.evaluate import parse_group_by
+
+        parse_group_by(group_by)
 
 
 def _validation_split(
@@ -870,19 +884,10 @@ def train_trajectory(
             help="Train on labelled or unlabelled recordings (.npz/.csv) instead: files, folders or globs; repeatable."
         ),
     ] = None,
-    valid: Annotated[
-        list[str] | None,
-        typer.Option(help="Validation recordings (files, folders, globs); taken out of the training set."),
-    ] = None,
-    valid_fraction: Annotated[
-        float | None,
-        typer.Option(help="Hold out this seeded share of the recordings (whole recordings) [default: 0.2]."),
-    ] = None,
-    group_by: Annotated[
-        str | None,
-        typer.Option(help="The group (person) of a recording; alone: a seeded 20 % of the groups validates."),
-    ] = None,
-    valid_group: Annotated[str | None, typer.Option(help="Hold out the recordings of this group.")] = None,
+    valid: ValidOption = None,
+    valid_fraction: ValidFractionOption = None,
+    group_by: GroupByOption = None,
+    valid_group: ValidGroupOption = None,
     force: Force = False,
 ) -> None:
     """Train the trajectory transition network (the shipped default: `workmate train trajectory --seed 0`)."""
@@ -893,15 +898,7 @@ def train_trajectory(
         given = [name for name, value in chosen.items() if value is not None]
         if given and not recording:
             raise ConfigError(f"{given[0]}: only with --recording")
-        modes = [name for name in ("--valid", "--valid-fraction", "--valid-group") if chosen[name] is not None]
-        if len(modes) > 1:
-            raise ConfigError(f"{modes[1]}: not with {modes[0]}; choose one validation set")
-        if valid_fraction is not None:
-            _float_in("--valid-fraction", valid_fraction, 0.0, 1.0, open_lo=True, open_hi=True)
-        if group_by is not None:
-            from workmate.experiments.evaluate import parse_group_by
-
-            parse_group_by(group_by)
+        _check_split_options(valid, valid_fraction, group_by, valid_group)
         paths = _recordings("--recording", recording) if recording else []
         valid_paths = _recordings("--valid", valid) if valid else []
         inputs = [("--recording", p) for p in paths] + [("--valid", p) for p in valid_paths]
