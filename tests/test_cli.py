@@ -276,6 +276,9 @@ def test_mirrored_constants_match_their_sources() -> None:
     from workmate.recognition.motion import DEFAULT_MEMBERS
 
     assert cli.MOTION_MEMBERS == DEFAULT_MEMBERS
+    from workmate.system import PREDICTORS
+
+    assert cli.PREDICTOR_NAMES == PREDICTORS
 
 
 def _claim_one(out: Any, force: bool = False, inputs: Any = ()) -> Any:

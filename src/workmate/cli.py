@@ -58,6 +58,15 @@ MOTION_EPOCHS, TRAJECTORY_EPOCHS = 30, 60
 RECORDING_EPOCHS, RECORDING_PATIENCE, RECORDING_AUGMENT_SCALE = 40, 10, 0.2
 #: workmate.recognition.motion.DEFAULT_MEMBERS (a test checks they agree).
 MOTION_MEMBERS = 3
+#: The trajectory predictors of workmate.system.PREDICTORS (a test checks they agree), and the option naming one.
+PREDICTOR_NAMES = ("network", "combined")
+PredictorOption = Annotated[
+    str,
+    typer.Option(
+        help="network (the paper's, RLS-adapted) or combined (constant position, constant velocity and the network "
+        "weighted online, radius tracked online)."
+    ),
+]
 THRESHOLD_HELP = "Algorithm 1's threshold, in (0, 1] (default: the paper's 0.70)."
 Threshold = Annotated[float | None, typer.Option(help=THRESHOLD_HELP, show_default=False)]
 
@@ -1219,13 +1228,7 @@ def episode(
     plan: Annotated[str, typer.Option(help="The plan the worker follows (a name from `workmate task show`).")] = "P1",
     mode: Annotated[str, typer.Option(help="Planner: reactive, oracle or proposed.")] = "proposed",
     prediction: Annotated[bool, typer.Option(help="Trajectory prediction on or off.")] = True,
-    predictor: Annotated[
-        str,
-        typer.Option(
-            help="network (the paper's, RLS-adapted) or combined (constant position, constant velocity and the "
-            "network weighted online, radius tracked online)."
-        ),
-    ] = "network",
+    predictor: PredictorOption = "network",
     threshold: Threshold = None,
     seed: Annotated[int, typer.Option(help="Seed of the worker and the sensor.")] = 0,
     motion_model: Annotated[Path | None, typer.Option(help="A motion model file (default: the shipped one).")] = None,
@@ -1274,7 +1277,7 @@ def episode(
 
         by_name = {s.name: s for s in SUBJECTS}
         outs.prepare()
-        _choice("--predictor", predictor, ("network", "combined"))
+        _choice("--predictor", predictor, PREDICTOR_NAMES)
         cfg = EpisodeConfig(mode=mode, prediction=prediction, predictor=predictor, **_given(threshold=threshold))  # type: ignore[arg-type]
         ep = Episode(
             t,
@@ -1328,13 +1331,7 @@ def run_recording(
         typer.Option(help="The predictor's 95 % radius (m), at every horizon step (default: the shipped model's)."),
     ] = None,
     prediction: Annotated[bool, typer.Option(help="Trajectory prediction on or off.")] = True,
-    predictor: Annotated[
-        str,
-        typer.Option(
-            help="network (the paper's, RLS-adapted) or combined (constant position, constant velocity and the "
-            "network weighted online, radius tracked online)."
-        ),
-    ] = "network",
+    predictor: PredictorOption = "network",
     threshold: Threshold = None,
     latency: Annotated[
         float, typer.Option(help="Seconds from capture to arrival, for a recording without received times.")
@@ -1349,7 +1346,7 @@ def run_recording(
     person: the recorded one does not react to the robot)."""
     try:
         _threshold(threshold)
-        _choice("--predictor", predictor, ("network", "combined"))
+        _choice("--predictor", predictor, PREDICTOR_NAMES)
         _float_in("--latency", latency, 0.0, LATENCY_MAX_S, unit="s")
         if radius is not None:
             _float_in("--radius", radius, 0.0, RADIUS_MAX_M, open_lo=True, unit="m")
