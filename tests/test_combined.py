@@ -10,7 +10,7 @@ import pytest
 
 from workmate.errors import ConfigError
 from workmate.perception.frame import PoseFrame
-from workmate.prediction import CombinedPredictor
+from workmate.prediction import CombinedPredictor, KinematicOverride, combined_predictor
 from workmate.prediction.modelfile import default_trajectory_model
 from workmate.prediction.predictors import (
     ConstantPosition,
@@ -359,3 +359,65 @@ def test_replaces_a_network_predictor() -> None:
             assert pred is not None and pred.positions.shape == (spec.horizon, spec.n_joints, 3)
             assert np.all(np.diff(pred.radius) >= 0) and np.all(np.isfinite(pred.positions))
     assert comb.stats.updates > 0
+
+
+def test_kinematic_override_pulls_only_a_fast_motion_the_mixture_does_not_foresee() -> None:
+    spec = TrajectorySpec(joints=("wrist_right",), reference="wrist_right", rate=10.0, history=5, horizon=5)
+    still = ConstantPosition(spec)  # foresees nothing of any motion
+    comb = CombinedPredictor([still], override=KinematicOverride())
+    plain = CombinedPredictor([ConstantPosition(spec)])
+    for speed, pulled in ((0.2, False), (1.0, True)):
+        for p in (comb, plain):
+            p.reset()
+        for k in range(12):
+            P = np.array([[speed * k * DT, 0.0, 1.0]])
+            comb.observe(k * DT, P)
+            plain.observe(k * DT, P)
+        a, b = comb.predict(), plain.predict()
+        assert a is not None and b is not None
+        moved = a.positions[:, 0, 0] - b.positions[:, 0, 0]
+        if pulled:  # fully: the line's positions up to 0.4 s, the mixture's beyond
+            np.testing.assert_allclose(moved[:4], speed * DT * np.arange(1, 5), atol=1e-9)
+            np.testing.assert_allclose(moved[4:], 0.0, atol=1e-12)
+        else:
+            np.testing.assert_allclose(moved, 0.0, atol=1e-12)
+    assert comb.tracking.overridden == 1 and comb.tracking.predictions == 1  # counted since the last reset
+    # a mixture that already foresees the motion is left alone
+    line = CombinedPredictor([ConstantVelocity(spec, window=2)], override=KinematicOverride())
+    for k in range(12):
+        line.observe(k * DT, np.array([[1.0 * k * DT, 0.0, 1.0]]))
+    assert line.predict() is not None and line.tracking.overridden == 0
+    for bad in (dict(speed=(1.0, 0.5)), dict(fraction=(0.1, 0.4)), dict(horizon=0.0), dict(window=1)):
+        with pytest.raises(ConfigError, match="KinematicOverride"):
+            KinematicOverride(**bad)  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match="at most the history"):
+        CombinedPredictor([ConstantPosition(spec)], override=KinematicOverride(window=6))
+
+
+def test_a_fast_reach_in_ordinary_motion_is_foreseen_and_ordinary_motion_keeps_its_accuracy() -> None:
+    """The issue's test: reaches of 0.5-2 m/s peak set into simulated task motion of people the model never saw;
+    over the first 0.5 s of fast motion the combined predictor foresees at least 80 % of the wrist's displacement
+    0.3 s ahead (the network alone foresees less than nothing), and over the same people's ordinary motion its
+    wrist ADE at 1 s stays within 6 % of the combination without the override and far below constant position."""
+    from workmate.experiments import prediction as exp
+    from workmate.prediction.predictors import displacement_errors
+    from workmate.sim import SUBJECTS
+
+    model = default_trajectory_model()
+    episodes = [exp._episodes(exp.PredictionConfig(seed=5), [s], 1, 40 + i)[0] for i, s in enumerate(SUBJECTS)]
+    rls = exp.RLSConfig(lam=0.999, F0=0.01)
+    with_override = lambda: combined_predictor(model, rls)  # noqa: E731
+    without = lambda: CombinedPredictor(combined_predictor(model, rls).components)  # noqa: E731
+    shares = exp.fast_reaches(
+        {"combined": with_override, "network": lambda: NetworkPredictor(model)}, episodes, 3, per_episode=2
+    )
+    assert shares["reaches"] == 16
+    assert shares["combined"] >= 0.8, shares
+    assert shares["network"] < 0.3, shares
+    ade = {}
+    still = lambda: ConstantPosition(model.spec)  # noqa: E731
+    for name, factory in (("with", with_override), ("without", without), ("still", still)):
+        preds, truths = exp._run_groups(factory, [[e] for e in episodes], 3)
+        ade[name] = displacement_errors(preds, truths, ["wrist_right"]).ade_1s
+    assert ade["with"] <= 1.06 * ade["without"], ade
+    assert ade["with"] <= 0.75 * ade["still"], ade

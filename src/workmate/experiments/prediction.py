@@ -38,7 +38,7 @@ import numpy as np
 
 from workmate.errors import DataNotFoundError
 from workmate.prediction.combined import CombinedPredictor, combined_predictor
-from workmate.prediction.data import LabeledTrajectory, make_samples
+from workmate.prediction.data import TIME_EPS, LabeledTrajectory, make_samples
 from workmate.prediction.modelfile import default_trajectory_model, load_trajectory_model
 from workmate.prediction.net import TrajectoryModel
 from workmate.prediction.predictors import (
@@ -274,6 +274,9 @@ class DataSetResult:
     #: position's (``recordings``, ``within`` the bound max(2 %, 1 mm) above it, the ``worst_excess`` in m and
     #: relative); empty when no recording is that long or the wrist is not predicted.
     long_recordings: dict[str, float] = field(default_factory=dict)
+    #: Fast reaches set into the evaluation episodes (simulated set only): per predictor, the share of the true
+    #: wrist displacement over REACH_CHECK s foreseen over the first REACH_WINDOW s of fast motion; and ``reaches``.
+    fast_reach: dict[str, float] = field(default_factory=dict)
 
 
 def _factories(
@@ -298,6 +301,10 @@ def _factories(
 
 #: RLS-PAA settings tried on the validation episodes (forgetting factor, initial covariance scale).
 RLS_GRID = tuple((lam, F0) for lam in (0.99, 0.999) for F0 in (0.01, 0.1, 1.0))
+
+
+#: The predictors the fast reaches are run with.
+REACH_PREDICTORS = ("constant_position", "constant_velocity", "network", "network_rls", "combined")
 
 
 def _run_groups(
@@ -367,6 +374,98 @@ def _fast(truths: Sequence[Any], spec: TrajectorySpec) -> list[int]:
     return out
 
 
+#: Fast reaches: peak speeds (m/s, the ISO 13855 hand speed range), distance (m), hold (s); the share of the true
+#: wrist displacement REACH_CHECK s ahead that a predictor foresees is measured over the first REACH_WINDOW s of
+#: fast motion (true wrist speed above FAST_WRIST).
+REACH_SPEEDS, REACH_DISTANCE, REACH_HOLD = (0.5, 2.0), 0.6, 0.5
+REACH_CHECK, REACH_WINDOW = 0.3, 0.5
+#: How much of the hand's reach displacement each joint of the reaching arm takes (the rest of the body stays): a
+#: simple stand-in for an arm extending toward a point.
+REACH_SHARE = {"wrist": 1.0, "hand": 1.0, "handtip": 1.0, "thumb": 1.0, "elbow": 0.5, "shoulder": 0.1}
+
+
+def insert_reach(
+    episode: LabeledTrajectory, t_on: float, direction: Any, peak_speed: float,
+    distance: float = REACH_DISTANCE, hold: float = REACH_HOLD, arm: str = "right",
+) -> LabeledTrajectory:  # fmt: skip
+    """``episode`` with a fast reach added from ``t_on`` (s): the hand joints of ``arm`` (wrist, hand, tip, thumb)
+    move ``distance`` m along ``direction`` in a minimum-jerk profile of the given ``peak_speed`` (m/s; duration
+    1.875 distance / peak_speed), hold ``hold`` s and come back the same way; the elbow and shoulder follow by
+    :data:`REACH_SHARE` (joints named ``<kind>_<arm>``). Added to the sensed and the true positions alike (the
+    sensor's noise stays)."""
+    u = np.asarray(direction, dtype=np.float64)
+    u = u / np.linalg.norm(u)
+    D = 1.875 * distance / peak_speed
+    s = np.clip((episode.t - t_on) / D, 0.0, 1.0)
+    back = np.clip((episode.t - t_on - D - hold) / D, 0.0, 1.0)
+    profile = (10 * s**3 - 15 * s**4 + 6 * s**5) - (10 * back**3 - 15 * back**4 + 6 * back**5)
+    share = np.array([REACH_SHARE.get(j.removesuffix(f"_{arm}"), 0.0) if j.endswith(f"_{arm}") else 0.0
+                      for j in episode.joints])  # fmt: skip
+    offset = distance * profile[:, None, None] * share[None, :, None] * u[None, None, :]
+    truth = episode.true_positions if episode.true_positions is not None else episode.positions
+    return replace(episode, positions=episode.positions + offset, true_positions=truth + offset)
+
+
+def reach_foresight(
+    predictions: Sequence[Prediction], episode: LabeledTrajectory, t_from: float,
+    joint: str = WRIST, check: float = REACH_CHECK, window: float = REACH_WINDOW,
+) -> float:  # fmt: skip
+    """Over the predictions anchored in ``[t_from, t_from + window]``: the sum of the predicted displacements of
+    ``joint`` ``check`` s ahead projected on the true ones, over the sum of the true ones' lengths (1: all
+    foreseen, 0: "it holds still"). NaN when no prediction falls in the window."""
+    truth = episode.select((joint,), truth=True)[:, 0]
+    num = den = 0.0
+    for p in predictions:
+        if not t_from - TIME_EPS <= p.t0 <= t_from + window + TIME_EPS:
+            continue
+        k = int(np.argmin(np.abs(p.times - (p.t0 + check))))
+        now, later = (np.array([np.interp(t, episode.t, truth[:, c]) for c in range(3)]) for t in (p.t0, p.times[k]))
+        d = later - now
+        length = float(np.linalg.norm(d))
+        if length > 0:
+            num += float((p.positions[k, p.joints.index(joint)] - now) @ d) / length
+            den += length
+    return num / den if den > 0 else math.nan
+
+
+def fast_onset(episode: LabeledTrajectory, t_on: float, joint: str = WRIST) -> float:
+    """The first frame time from ``t_on`` at which the true speed of ``joint`` exceeds FAST_WRIST (m/s)."""
+    truth = episode.select((joint,), truth=True)[:, 0]
+    speed = np.r_[0.0, np.linalg.norm(np.diff(truth, axis=0), axis=1) / np.diff(episode.t)]
+    k = np.flatnonzero((episode.t >= t_on) & (speed > FAST_WRIST))
+    return float(episode.t[k[0]]) if k.size else math.nan
+
+
+def fast_reaches(
+    factories: dict[str, Callable[[], Predictor]],
+    episodes: Sequence[LabeledTrajectory],
+    seed: Any,
+    per_episode: int = 2,
+) -> dict[str, float]:
+    """Mean :func:`reach_foresight` per predictor over ``per_episode`` reaches set into each episode (one reach per
+    run): onsets where the wrist has been slower than 0.3 m/s over the last 0.33 s, horizontal directions and peak
+    speeds in :data:`REACH_SPEEDS` drawn from ``seed``; measured from the reach's :func:`fast_onset`."""
+    rng = np.random.default_rng(seed)
+    scores: dict[str, list[float]] = {name: [] for name in factories}
+    for episode in episodes:
+        truth = episode.select((WRIST,), truth=True)[:, 0]
+        speed = np.r_[0.0, np.linalg.norm(np.diff(truth, axis=0), axis=1) / np.diff(episode.t)]
+        calm = [k for k in range(10, len(episode) - 1)
+                if 3.0 < episode.t[k] < episode.t[-1] - 4.0 and speed[k - 10 : k + 1].max() < 0.3]  # fmt: skip
+        for _ in range(per_episode if calm else 0):
+            t_on = float(episode.t[calm[int(rng.integers(len(calm)))]])
+            angle = rng.uniform(-np.pi, np.pi)
+            reach = insert_reach(episode, t_on, (np.cos(angle), np.sin(angle), 0.0), rng.uniform(*REACH_SPEEDS))
+            t_fast = fast_onset(reach, t_on)
+            for name, factory in factories.items():
+                preds, _ = run_predictor(factory(), reach, stride=1)
+                scores[name].append(reach_foresight(preds, reach, t_fast))
+    out = {name: float(np.nanmean(v)) for name, v in scores.items() if v}
+    if out:
+        out["reaches"] = float(len(next(iter(scores.values()))))
+    return out
+
+
 def choose_rls(model: TrajectoryModel, validation: Sequence[LabeledTrajectory], stride: int) -> RLSConfig:
     """The RLS-PAA setting of :data:`RLS_GRID` with the lowest 1 s ADE on the validation episodes (run as one
     stream, as a deployed predictor would)."""
@@ -425,6 +524,9 @@ def run_simulated(cfg: PredictionConfig) -> tuple[DataSetResult, Figure]:
     calib = _episodes(cfg, training_subjects(cfg.valid_subjects, rng, "V"), cfg.trials_per_subject, 2)
     groups = [_episodes(cfg, [s], cfg.eval_trials_per_subject, 3 + i) for i, s in enumerate(SUBJECTS)]
     res = evaluate(model, calib, groups, cfg.rls, cfg.stride)
+    rls = RLSConfig(lam=res.rls["lam"], F0=res.rls["F0"])
+    reach = {n: f for n, f in _factories(model, None, rls).items() if n in REACH_PREDICTORS}
+    res = replace(res, fast_reach=fast_reaches(reach, [g[0] for g in groups], (cfg.seed, 12)))
     # the figure: the adapted network alone on S1's first trial
     episode = groups[0][0]
     adapted = NetworkPredictor(model, RLSConfig(lam=res.rls["lam"], F0=res.rls["F0"]))
@@ -537,6 +639,13 @@ def format_dataset(title: str, r: DataSetResult) -> list[str]:
             f"  recordings of {LONG_RECORDING_S:g} s or more: the combined wrist ADE within max(2 %, 1 mm) of constant "
             f"position's on {int(lr['within'])} of {int(lr['recordings'])}; worst {100 * lr['worst_excess']:+.2f} cm "
             f"({100 * lr['worst_excess_relative']:+.1f} %)"
+        )
+    if r.fast_reach:
+        share = ", ".join(f"{n} {100 * v:.0f} %" for n, v in r.fast_reach.items() if n != "reaches")
+        lines.append(
+            f"  fast reaches ({int(r.fast_reach['reaches'])}, {REACH_SPEEDS[0]:g}-{REACH_SPEEDS[1]:g} m/s peak, "
+            f"{REACH_DISTANCE:g} m): wrist displacement {REACH_CHECK:g} s ahead foreseen over the first "
+            f"{REACH_WINDOW:g} s of fast motion: {share}"
         )
     joints = list(next(iter(r.predictors.values())).joint_ade_1s)
     if len(joints) > 1:

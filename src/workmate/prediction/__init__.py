@@ -6,6 +6,8 @@ from workmate.prediction.combined import (
     DEFAULT_SHARE,
     CombinedPredictor,
     CombinedStats,
+    KinematicOverride,
+    combined_predictor,
 )
 from workmate.prediction.data import (
     LabeledTrajectory,
@@ -51,6 +53,8 @@ __all__ = [
     "DEFAULT_TRAJECTORY_MODEL",
     "CombinedPredictor",
     "CombinedStats",
+    "KinematicOverride",
+    "combined_predictor",
     "ConstantAcceleration",
     "ConstantPosition",
     "ConstantVelocity",

@@ -44,6 +44,22 @@ for h = 10) would take tens of seconds to switch. ``eta`` was chosen to follow a
 couple of seconds (the bound-optimal one would take 27 s for the loss gap above); the tests measure what it
 does (tests/test_combined.py: after 8 s in each of three segments, within 1.2 times + 1 mm of the best).
 
+Kinematic override (optional, :class:`KinematicOverride`; on in :func:`combined_predictor`). Losses arrive a
+horizon late, so the weights cannot follow a motion that none of the recent past resembled: a hand lunging toward
+the robot, where the network (trained on task motion) foresees about -10 % of the next 0.3 s and the 1 s
+least-squares constant velocity lags. There, a kinematic extrapolation that reads only the last ``window`` history
+samples (a least-squares line over 0.2 s at the defaults) is the best causal guess. Let ``s`` be the reference
+joint's speed from that line and ``f`` the share of that line's displacement over ``checked`` (0.3 s) that the
+weighted mean foresees along the direction of motion. The override gate is ``g = ramp(s; speed) * ramp(-f;
+-fraction)`` (each ramp linear from 0 to 1 between the two given values), and at the steps up to ``horizon``
+(0.4 s) the prediction becomes ``(1 - g) mixture + g line``, for every joint. So it acts only when the hand is fast
+(from 0.4 m/s, fully from 0.7 m/s) and the mixture disagrees with its motion (foresees less than 40 % of it, fully
+below 10 %). It is a rule, not learnt: it has no regret guarantee. The defaults were chosen on the prediction
+experiment's validation people (not S1..S8) among seven settings, trading the share of a fast reach foreseen
+against the ordinary-motion error: there, 93 % of a reach foreseen (-18 % without the override) for +4.4 % wrist
+ADE at 1 s in ordinary motion (+13 % at 0.5 s); a gate from 0.5 to 1 m/s foresaw 78 % for +3.8 %. The radius
+tracker scores the prediction as returned.
+
 Radius (per step h): online quantile tracking (adaptive conformal inference, Gibbs & Candes 2021, in the score
 form of Angelopoulos, Candes & Tibshirani 2023, "Conformal PID control"). The score of a resolved prediction at
 step h is, per joint, the distance between the combined position and the truth, as :func:`~workmate.prediction.
@@ -129,6 +145,44 @@ DEFAULT_RADIUS_MIN_SPEED = 0.05
 DEFAULT_RADIUS_CAP = 0.5
 
 
+@dataclass(frozen=True)
+class KinematicOverride:
+    """When and how far the combination is pulled toward a short-window constant velocity (module docstring).
+
+    ``speed`` (m/s): the gate's speed ramp (0 below the first, 1 above the second); ``fraction``: its ramp on the
+    share of the line's displacement the mixture foresees (1 below the second, 0 above the first); ``checked`` (s):
+    the horizon at which that share is measured; ``horizon`` (s): the steps up to it are pulled; ``window``: the
+    history samples the line is fitted on (2 or more).
+    """
+
+    speed: tuple[float, float] = (0.4, 0.7)
+    fraction: tuple[float, float] = (0.4, 0.1)
+    checked: float = 0.3
+    horizon: float = 0.4
+    window: int = 3
+
+    def __post_init__(self) -> None:
+        pairs = (("speed", self.speed, "(low, high) m/s, 0 <= low < high"),
+                 ("fraction", self.fraction, "(high, low), high > low"))  # fmt: skip
+        for name, pair, allowed in pairs:
+            ok = isinstance(pair, tuple) and len(pair) == 2
+            ok = ok and all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in pair)
+            if ok:
+                ok = 0 <= pair[0] < pair[1] if name == "speed" else pair[0] > pair[1]
+            if not ok:
+                raise ConfigError(f"KinematicOverride.{name}: {pair!r} given, {allowed} expected")
+        for name in ("checked", "horizon"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not 0 < v < math.inf:
+                raise ConfigError(f"KinematicOverride.{name}: {v!r} given, a finite time > 0 (s) expected")
+        if isinstance(self.window, bool) or not isinstance(self.window, int) or self.window < 2:
+            raise ConfigError(f"KinematicOverride.window: {self.window!r} given, an int >= 2 expected")
+
+
+def _ramp(x: float, lo: float, hi: float) -> float:
+    return min(max((x - lo) / (hi - lo), 0.0), 1.0)
+
+
 @dataclass
 class CombinedStats:
     """Per horizon step (arrays of length H; ``component_loss`` is (N, H)), since built or reset."""
@@ -149,6 +203,9 @@ class CombinedStats:
     radius_start: FloatArray
     #: Cumulative loss of the combined position and of each component (their mixture-filled losses when absent).
     loss: FloatArray
+    #: Predictions made, and those the kinematic override pulled (its gate above 0).
+    predictions: int = 0
+    overridden: int = 0
     component_loss: FloatArray = field(default_factory=lambda: np.zeros((0, 0)))
 
     @property
@@ -159,7 +216,8 @@ class CombinedStats:
         return out
 
     def copy(self) -> CombinedStats:
-        return CombinedStats(**{k: np.array(v, copy=True) for k, v in vars(self).items()})
+        copied: dict[str, Any] = {k: v if isinstance(v, int) else np.array(v, copy=True) for k, v in vars(self).items()}
+        return CombinedStats(**copied)
 
 
 class _Buffer(HistoryPredictor):
@@ -250,7 +308,8 @@ class CombinedPredictor:
     ``share``: the aggregation; ``loss_speed`` (m/s): the loss scale; ``coverage``: the target share of true
     positions (per joint) inside the radius; ``radius_step``, ``radius_min``, ``radius_max`` (m, a number or one
     per step) and ``radius`` (the initial radius, default the first component's): the tracker. ``max_gap`` (s):
-    as for the other predictors, for the truth of the kept predictions. ``spec`` is the first component's.
+    as for the other predictors, for the truth of the kept predictions. ``override``: a
+    :class:`KinematicOverride`, or None for none. ``spec`` is the first component's.
     Building does not reset the components; :meth:`reset` does.
     """
 
@@ -267,6 +326,7 @@ class CombinedPredictor:
         radius: npt.ArrayLike | None = None,
         loss_speed: float = DEFAULT_LOSS_SPEED,
         max_gap: float = DEFAULT_MAX_GAP,
+        override: KinematicOverride | None = None,
     ) -> None:
         if isinstance(components, str | bytes) or not isinstance(components, Sequence) or not components:
             raise ConfigError("components: a non-empty sequence of predictors expected")
@@ -310,6 +370,16 @@ class CombinedPredictor:
         self._scale = self.loss_speed * tau
         self._buffer = _Buffer(s0, max_gap, self)
         self.max_gap = self._buffer.max_gap
+        if override is not None and not isinstance(override, KinematicOverride):
+            raise ConfigError(f"override: {type(override).__name__} given, a KinematicOverride or None expected")
+        self.override = override
+        self._line: ConstantVelocity | None = None
+        if override is not None:
+            if override.window > s0.history:
+                raise ConfigError(f"override.window: {override.window} given, at most the history ({s0.history})")
+            self._line = ConstantVelocity(s0, window=override.window, max_gap=self._buffer.max_gap)
+            self._checked = min(int(round(override.checked / s0.dt)), H) - 1
+            self._pulled = tau <= override.horizon + TIME_EPS
         self._pending: deque[_Pending] = deque()
         self._cached: Prediction | None = None
         self._reset_state()
@@ -365,7 +435,7 @@ class CombinedPredictor:
         """Back to the initial state (a new person): uniform weights, the initial radius, zero counters, no frame
         or kept prediction; every component reset."""
         self._buffer.reset()
-        for c in self._components:
+        for c in self._all():
             c.reset()
         self._reset_state()
 
@@ -373,7 +443,7 @@ class CombinedPredictor:
         """Forget every frame and kept prediction (a new episode of the same person); keep the weights, the
         radius and the counters. Components without ``clear_history`` are reset."""
         self._buffer.clear_history()
-        for c in self._components:
+        for c in self._all():
             clear = getattr(c, "clear_history", None)
             if callable(clear):
                 clear()
@@ -390,7 +460,7 @@ class CombinedPredictor:
         self._buffer.observe(t, P, motion, obj)  # raises on a wrong shape; resolves the kept predictions
         if self._buffer.counters.frames - self._buffer.counters.frames_ignored != n_ok:
             self._cache_valid = False
-        for c in self._components:
+        for c in self._all():
             c.observe(t, P, motion, obj)
 
     def observe_frame(self, frame: PoseFrame, motion: str | None = None, obj: str | None = None) -> None:
@@ -424,6 +494,9 @@ class CombinedPredictor:
         return out
 
     # ------------------------------------------------------------------------------------------------ internals
+
+    def _all(self) -> list[Predictor]:
+        return self._components if self._line is None else [*self._components, self._line]
 
     def _reset_state(self) -> None:
         N, H = self._N, self._H
@@ -469,6 +542,9 @@ class CombinedPredictor:
         total = w.sum(axis=0, keepdims=True)
         w = np.where(total > 0, w / np.where(total > 0, total, 1.0), present[:, None] / present.sum())
         combined = np.einsum("nh,nhjk->hjk", w, np.where(present[:, None, None, None], P, 0.0))
+        self._tracking.predictions += 1
+        if self._line is not None:
+            self._pull(t0, combined)
         times = t0 + self._tau
         r_out = self.radius
         if t0 >= self._last_stored + self._spec.dt * (1.0 - 1e-6):
@@ -480,6 +556,29 @@ class CombinedPredictor:
         times.setflags(write=False)
         r_out.setflags(write=False)
         return Prediction(t0, times, self.joints, combined, r_out)
+
+    def _pull(self, t0: float, combined: FloatArray) -> None:
+        """The kinematic override, in place (module docstring)."""
+        assert self._line is not None and self.override is not None
+        line = self._line.predict()
+        if line is None or abs(line.t0 - t0) > TIME_EPS:
+            return
+        o, ref = self.override, self._spec.reference_index
+        L = line.positions
+        step = (L[1, ref] - L[0, ref]) / self._spec.dt  # the line's velocity
+        speed = float(np.linalg.norm(step))
+        g = _ramp(speed, *o.speed)
+        if g <= 0.0:
+            return
+        u = step / speed
+        now = L[0, ref] - step * self._spec.dt  # the line at t0
+        k = self._checked
+        foreseen = float((combined[k, ref] - now) @ u) / (speed * self._tau[k])
+        g *= _ramp(-foreseen, -o.fraction[0], -o.fraction[1])
+        if g <= 0.0:
+            return
+        combined[self._pulled] += g * (L[self._pulled] - combined[self._pulled])
+        self._tracking.overridden += 1
 
     def _resolve(self) -> None:
         """Learn from the kept predictions whose steps the latest fully valid frame has reached."""
@@ -541,8 +640,9 @@ def combined_predictor(
     model: TrajectoryModel, adapt: RLSConfig, radius: npt.ArrayLike | None = None
 ) -> CombinedPredictor:
     """The combination the system and the experiments run: constant position, constant velocity, the network
-    frozen and the network adapted by ``adapt`` (an RLSConfig). The frozen network is the guard of adaptation: where
-    the adapted one does worse than its own start on a person, the weights move to the frozen one."""
+    frozen and the network adapted by ``adapt`` (an RLSConfig), with the default :class:`KinematicOverride`. The
+    frozen network is the guard of adaptation: where the adapted one does worse than its own start on a person,
+    the weights move to the frozen one."""
     spec = model.spec
     components = [
         ConstantPosition(spec),
@@ -550,4 +650,4 @@ def combined_predictor(
         NetworkPredictor(model),
         NetworkPredictor(model, adapt),
     ]
-    return CombinedPredictor(components, radius=radius)
+    return CombinedPredictor(components, radius=radius, override=KinematicOverride())
