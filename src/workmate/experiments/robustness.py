@@ -91,7 +91,8 @@ class DurationModel:
         person = self.time_scale * rng.lognormal(0.0, self.sigma_person)
         nominal = np.array([task.actions[s.action].duration for s in plan.steps], dtype=float)
         seconds = nominal * person * rng.lognormal(0.0, self.sigma_action, size=len(nominal))
-        return np.maximum(1, np.rint(seconds * rate_hz)).astype(np.int64)
+        frames: npt.NDArray[np.int64] = np.maximum(1, np.rint(seconds * rate_hz)).astype(np.int64)
+        return frames
 
 
 @dataclass(frozen=True)
@@ -136,7 +137,8 @@ def _tpr_vector(task: Task, tpr: Mapping[str, float], delta: float) -> npt.NDArr
     missing = [m for m in task.motions if m not in tpr]
     if missing:
         raise ConfigError(f"no true positive rate for motions {missing}; given for {sorted(tpr)}")
-    return np.clip(np.array([tpr[m] for m in task.motions]) + delta / 100.0, 0.0, 1.0)
+    out: npt.NDArray[np.float64] = np.clip(np.array([tpr[m] for m in task.motions]) + delta / 100.0, 0.0, 1.0)
+    return out
 
 
 def _wrong_motion(true_m: int, n_motions: int, rng: np.random.Generator) -> int:

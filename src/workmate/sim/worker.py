@@ -488,7 +488,8 @@ class _Worker:
 
     def body(self, off: Sequence[float]) -> FloatArray:
         """A body-frame offset (forward, right, up) in the world frame."""
-        return off[0] * self.f + off[1] * self.r + off[2] * self.z
+        out: FloatArray = off[0] * self.f + off[1] * self.r + off[2] * self.z
+        return out
 
     def q(self, wrist: FloatArray, hand: Sequence[float]) -> FloatArray:
         roll, grip, swivel = hand
@@ -919,7 +920,8 @@ def _skeleton(
     stoop = POSTURE.lean_rest + POSTURE.stoop * max(0.0, s.shoulder_height - scene.table.height - POSTURE.stoop_free)
 
     def posture(offset: FloatArray, lean: FloatArray) -> FloatArray:
-        return H + _rotate(_rotate(np.broadcast_to(offset, (n, 3)), zs, psi), ks, lean)
+        out: FloatArray = H + _rotate(_rotate(np.broadcast_to(offset, (n, 3)), zs, psi), ks, lean)
+        return out
 
     o_sr = z * shoulder_up + r * BODY.half_shoulders * scale
     D0 = np.linalg.norm(W_slow - posture(o_sr, np.full(n, stoop)), axis=-1)
