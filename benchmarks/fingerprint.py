@@ -73,7 +73,7 @@ def _episodes() -> dict[str, Any]:
 def _safety() -> Any:
     from workmate.experiments import safety as S
 
-    return S.run_safety(S.SafetyConfig(trials=1, aggressive_trials=1)).to_json()
+    return S.run_safety(S.SafetyConfig(trials=1, reach_trials=1, pursuit_trials=1)).to_json()
 
 
 def _efficiency() -> Any:

@@ -279,6 +279,9 @@ def test_mirrored_constants_match_their_sources() -> None:
     from workmate.system import PREDICTORS
 
     assert cli.PREDICTOR_NAMES == PREDICTORS
+    from workmate.experiments.safety import CONDITIONS
+
+    assert cli.SAFETY_CONDITIONS == tuple(CONDITIONS)
 
 
 def _claim_one(out: Any, force: bool = False, inputs: Any = ()) -> Any:

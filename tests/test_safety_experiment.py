@@ -1,13 +1,16 @@
-"""Smoke tests of the H1 safety experiment (tiny scale)."""
+"""The H1 safety experiment: conditions, worker models, contact classification (tiny scale)."""
 
 from __future__ import annotations
 
 import json
 import struct
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
+from workmate.episode import Episode
+from workmate.errors import ConfigError
 from workmate.experiments import safety as S
 from workmate.scene import load_scene
 from workmate.sim import SUBJECTS, KinectConfig
@@ -16,7 +19,7 @@ from workmate.task import load_task
 
 @pytest.fixture(scope="module")
 def tiny() -> S.SafetyResult:
-    return S.run_safety(S.SafetyConfig(trials=1, aggressive_trials=1, prediction_radius=0.05))
+    return S.run_safety(S.SafetyConfig(trials=1, reach_trials=2, pursuit_trials=1, prediction_radius=0.05))
 
 
 @pytest.fixture(scope="module")
@@ -24,64 +27,131 @@ def setup() -> tuple:
     return load_task("desktop_assembly"), load_scene("desktop_cell")
 
 
-def _trial(setup: tuple, **kw: bool) -> tuple:
+def _trial(setup: tuple, worker: str, condition: str, index: int = 0) -> tuple:
     task, scene = setup
-    return S.run_trial(task, scene, SUBJECTS[1], 1, (3, 1, 0), radius=np.full(10, 0.05), kinect=KinectConfig(), **kw)
+    return S.run_trial(task, scene, SUBJECTS[1 + index], 1, (3, 1, index), worker=worker, condition=condition,
+                       radius=np.full(10, 0.05), kinect=KinectConfig(), index=index)  # fmt: skip
 
 
 def test_summary_is_the_trials_own_numbers(tiny: S.SafetyResult) -> None:
-    """One trial per condition: the summary is that trial's numbers, its spread 0; a collision is a contact."""
     js = tiny.to_json()
-    assert len(tiny.trials) == 4
-    for worker, aggressive in (("normal", False), ("aggressive", True)):
-        for cond, on in (("tp_on", True), ("tp_off", False)):
-            (r,) = [r for r in tiny.trials if r.aggressive == aggressive and r.prediction == on]
-            s = js[worker][cond]
-            assert s["trials"] == 1
-            assert s["collisions"] == int(r.collision)
-            assert r.collision == (r.min_distance <= 0.0)  # collision: some capsule pair at distance <= 0
-            assert s["min_distance_mean"] == r.min_distance and s["min_distance_std"] == 0.0
-            assert s["projected_time_mean"] == r.projected_time and s["stopped_time_mean"] == r.stopped_time
-            assert 0.0 <= r.stopped_time <= r.duration  # times the controller acted lie within the trial
-            assert (r.lunge_start is not None) == aggressive
-    # H1's claim for a normal worker: no contact, with or without prediction
-    assert js["normal"]["tp_on"]["collisions"] == js["normal"]["tp_off"]["collisions"] == 0
-    assert js["prediction_radius"] == [0.05] * 10 and js["config"]["trials"] == 1
+    assert len(tiny.trials) == 4 * (1 + 2 + 1)
+    for group, conds in tiny.summary.items():
+        assert set(conds) == set(S.CONDITIONS)
+        for cond, s in conds.items():
+            rows = [r for r in tiny.trials if r.group == group and r.condition == cond]
+            assert js[group][cond]["trials"] == len(rows) == s.trials
+            assert s.collisions == sum(r.contacts > 0 for r in rows)
+            assert s.contacts == s.advancing + s.retreating + s.standstill == sum(r.contacts for r in rows)
+            assert s.min_distance_mean == pytest.approx(np.mean([r.min_distance for r in rows]))
+            for r in rows:
+                assert r.collision == (r.min_distance <= 0.0)  # a contact: some capsule pair at distance <= 0
+                assert 0.0 <= r.stopped_time <= r.duration
+                assert (r.onset is not None) == (r.worker != "normal")
+    assert js["normal"]["prediction"]["collisions"] == js["normal"]["velocity"]["collisions"] == 0
+    assert js["prediction_radius"] == [0.05] * 10 and js["config"]["reach_trials"] == 2
+    assert set(js["paired"]["normal"]) == {f"{a}_vs_{b}" for a, b in S.PAIRS}
 
 
 def test_report_files(tiny: S.SafetyResult, tmp_path) -> None:
     path = S.write_report(tiny, tmp_path)
     saved = json.loads(path.read_text())
-    assert saved["normal"] == tiny.to_json()["normal"] and saved["aggressive"] == tiny.to_json()["aggressive"]
+    assert saved["normal"] == tiny.to_json()["normal"] and saved["paired"] == tiny.to_json()["paired"]
     assert [t["subject"] for t in saved["trials"]] == [r.subject for r in tiny.trials]
     png = (tmp_path / "safety_distance.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
-    width, height = struct.unpack(">II", png[16:24])  # the IHDR chunk
-    assert (width, height) == (840, 420)  # 7 x 3.5 in at 120 dpi
+    assert struct.unpack(">II", png[16:24]) == (840, 420)  # 7 x 3.5 in at 120 dpi
     table = S.format_table(tiny)
-    n = tiny.summary["normal"]["tp_on"]
-    assert f"{n.min_distance_mean:>7.3f} ± {0.0:<5.3f}" in table
-    assert table.count("tp_on") == 2 and table.count("tp_off") == 2
+    for cond in S.CONDITIONS:
+        assert table.count(f" {cond} ") >= len(tiny.summary)
+    assert "McNemar" in table
 
 
-def test_normal_trial_no_collision(setup: tuple) -> None:
-    res, _, ep = _trial(setup, prediction=False, aggressive=False)
+def test_conditions_set_the_controller(setup: tuple) -> None:
+    k = KinectConfig()
+    static, velocity, latency, pred = (S.episode_config(c, k) for c in S.CONDITIONS)
+    assert not static.safety.human_velocity and not static.prediction
+    assert velocity.safety.human_velocity and not velocity.safety.latency_compensation and not velocity.prediction
+    assert latency.safety.latency_compensation and not latency.prediction
+    assert pred.prediction and pred.predictor == "combined" and pred.safety.latency_compensation
+    with pytest.raises(ConfigError, match="allowed: static"):
+        S.episode_config("fast", k)
+    with pytest.raises(ConfigError, match="conditions"):
+        S.SafetyConfig(conditions=("static", "static"))
+
+
+def test_normal_trial_no_contact_every_tool(setup: tuple) -> None:
+    res, _, ep = _trial(setup, "normal", "velocity")
     assert not res.collision and res.min_distance > 0.0
-    assert res.handovers == 3 and res.duration < S.TIME_LIMIT  # every tool delivered, the task finished
+    assert res.handovers == 3 and res.duration < S.TIME_LIMIT
     assert ep.worker.finished(ep.t)
 
 
-def test_aggressive_trial_lunges_at_the_robot(setup: tuple) -> None:
-    res, _, ep = _trial(setup, prediction=True, aggressive=True)
-    assert res.lunge_start is not None and res.lunge_speed is not None
-    # the trial ends 3 s after the lunge (at most), and the hand came closer than in the normal trial
-    assert res.duration <= res.lunge_start + S.LUNGE_DURATION[1] + 3.0 + 1e-6
-    normal, _, _ = _trial(setup, prediction=True, aggressive=False)
-    k = int(round(res.lunge_start * 30))
-    assert min(ep.log.distance[k:]) < min(normal.min_distance, 1.0)
+def test_reach_goes_to_where_the_tcp_was_and_comes_back(setup: tuple) -> None:
+    res, _, ep = _trial(setup, "reach", "static")
+    move = ep.perturb
+    assert isinstance(move, S.Reach) and move.t_start is not None and res.onset == move.t_start
+    assert S.REACH_SPEED[0] <= res.speed <= S.REACH_SPEED[1] and res.phase in (*S.LUNGE_PHASES, "after")
+    k0 = int(round(move.t_start * 30))
+    w = ep.worker.trial.joints.index("wrist_right")
+    D = 1.875 * float(np.linalg.norm(move._target - move._w0)) / move.speed
+    k_hold = k0 + int(round((D + 0.5 * move.hold) * 30))
+    # at the hold, the wrist is at the target (relative to where the ordinary motion has taken it)
+    seen = ep._seen
+    base = ep.worker.trial.xyz[ep.worker.sample(k_hold / 30)][w]
+    np.testing.assert_allclose(seen[k_hold, w] - base, move._target - move._w0, atol=0.05)
+    assert res.duration == pytest.approx(move.t_start + 2 * D + move.hold + 1.0, abs=0.1)
+    # the static person: the robot does not see the hand coming, and the reach touches it
+    assert res.contacts >= 1 and res.contacts == res.advancing + res.retreating + res.standstill
+
+
+def test_contacts_are_classified_by_the_robot_point_velocity(setup: tuple) -> None:
+    _, _, ep = _trial(setup, "reach", "static")
+    assert ep.log.contacts
+    for c in ep.log.contacts:
+        assert c.kind in ("advancing", "retreating", "standstill")
+        if c.kind == "advancing":
+            assert c.robot_toward > 0.05
+        elif c.kind == "standstill":
+            assert c.robot_speed <= 0.05
+        else:
+            assert c.robot_toward <= 0.05 < c.robot_speed
+        assert c.robot_capsule and c.human_capsule and np.isfinite(c.closing_speed)
+    js = ep.log.to_json()
+    assert js["contacts"][0]["kind"] == ep.log.contacts[0].kind
+
+
+def test_contact_kind_follows_the_robot_point_velocity_against_the_normal(setup: tuple) -> None:
+    """A hand touching the tool from -y: the robot moving toward it (-y) advances, away (+y) retreats, still stands."""
+    from workmate.control import robot_capsules
+    from workmate.control.geometry import CapsuleArray, capsule_distance_matrix
+
+    task, scene = setup
+    ep = Episode(task, scene, SUBJECTS[0], 0, [5], replace(S.EPISODE, time_limit=3.0))
+    robot, spec = robot_capsules(ep.model, ep.q, ep.config.safety.tool)
+    tcp = ep.system.eff.tcp(ep.q)
+    point = CapsuleArray(p=tcp[None], q=tcp[None], radius=np.zeros(1), names=("tcp",))
+    d = capsule_distance_matrix(robot, point).d[:, 0]
+    i = int(np.argmin(d))  # the robot capsule nearest the TCP
+    reach = float(robot.radius[i]) - 0.01  # a hand point 1 cm into that capsule (the TCP is inside it), from -y
+    hand = CapsuleArray(p=(tcp - [0, reach, 0])[None], q=(tcp - [0, reach + 0.1, 0])[None], radius=np.array([0.0]),
+                        names=("hand",))  # fmt: skip
+    pairs = capsule_distance_matrix(robot, hand)
+    assert pairs.d.min() <= 0.0
+    J = ep.model.point_jacobians(ep.q, np.array([spec.links[i]]), tcp[None])[0]
+    for v, kind in ((0.0, "standstill"), (-0.3, "advancing"), (0.3, "retreating")):
+        ep._u = np.linalg.pinv(J) @ np.array([0.0, v, 0.0])
+        c = ep._contact(0.0, robot, spec.links, hand, pairs)
+        assert c.kind == kind, (v, c)
+        assert c.closing_speed == pytest.approx(c.robot_toward, abs=0.05)  # the hand is still
 
 
 def test_same_seed_same_numbers(setup: tuple) -> None:
-    a, _, _ = _trial(setup, prediction=True, aggressive=True)
-    b, _, _ = _trial(setup, prediction=True, aggressive=True)
+    a, _, _ = _trial(setup, "reach", "prediction")
+    b, _, _ = _trial(setup, "reach", "prediction")
     assert a == b
+
+
+def test_every_condition_meets_the_same_move(setup: tuple) -> None:
+    rows = [_trial(setup, "reach", c)[0] for c in S.CONDITIONS]
+    assert len({(r.speed, r.subject, r.plan) for r in rows}) == 1

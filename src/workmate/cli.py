@@ -60,6 +60,8 @@ RECORDING_EPOCHS, RECORDING_PATIENCE, RECORDING_AUGMENT_SCALE = 40, 10, 0.2
 MOTION_MEMBERS = 3
 #: The trajectory predictors of workmate.system.PREDICTORS (a test checks they agree), and the option naming one.
 PREDICTOR_NAMES = ("network", "combined")
+#: The H1 conditions of workmate.experiments.safety.CONDITIONS (a test checks they agree).
+SAFETY_CONDITIONS = ("static", "velocity", "latency", "prediction")
 PredictorOption = Annotated[
     str,
     typer.Option(
@@ -964,27 +966,41 @@ def experiment_prediction(
 @experiment_app.command("safety")
 def experiment_safety(
     trials: Annotated[int, typer.Option(help="Normal-worker trials per condition (the paper: 72).")] = 24,
-    aggressive_trials: Annotated[int, typer.Option(help="Aggressive-worker trials per condition (the paper: 100).")] = (
-        100
-    ),
-    seed: Annotated[int, typer.Option(help="Random seed of the workers, sensor and lunges.")] = 0,
+    reach_trials: Annotated[
+        int, typer.Option(help="Fixed-target reach trials per condition (one delivery each; the issue's run: 1000).")
+    ] = 100,
+    pursuit_trials: Annotated[int, typer.Option(help="Pursuit (stress test) trials per condition.")] = 24,
+    conditions: Annotated[
+        str, typer.Option(help="Comma-separated conditions: static, velocity, latency, prediction.")
+    ] = ",".join(SAFETY_CONDITIONS),
+    seed: Annotated[int, typer.Option(help="Random seed of the workers, sensor and aggressive moves.")] = 0,
     jobs: Annotated[int, typer.Option(help=JOBS_HELP)] = CORES,
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON on stdout.")] = False,
     out: Annotated[Path | None, typer.Option(help="Write safety.json and safety_distance.png here.")] = None,
     force: Force = False,
 ) -> None:
-    """H1: minimum distance and collisions, normal and aggressive workers, trajectory prediction on and off."""
+    """H1: contacts (advancing / retreating / standstill) and minimum distance, normal workers, fixed-target
+    reaches and pursuits, under four conditions (static person, measured velocity, + latency compensation,
+    + trajectory prediction)."""
     try:
         _int_in("--trials", trials, 0, TRIALS_MAX, "normal-worker trials per condition")
-        _int_in("--aggressive-trials", aggressive_trials, 0, TRIALS_MAX, "aggressive-worker trials per condition")
-        if trials + aggressive_trials == 0:
-            raise ConfigError("--trials 0 and --aggressive-trials 0: nothing to run; allowed: at least one trial")
+        _int_in("--reach-trials", reach_trials, 0, TRIALS_MAX, "fixed-target reach trials per condition")
+        _int_in("--pursuit-trials", pursuit_trials, 0, TRIALS_MAX, "pursuit trials per condition")
+        if trials + reach_trials + pursuit_trials == 0:
+            raise ConfigError("--trials, --reach-trials and --pursuit-trials all 0: nothing to run; allowed: at "
+                              "least one trial")  # fmt: skip
         _seed(seed)
         _jobs(jobs)
+        names = tuple(c.strip() for c in conditions.split(",") if c.strip())
+        bad = [c for c in names if c not in SAFETY_CONDITIONS]
+        if bad or not names:
+            raise ConfigError(f"--conditions {conditions!r}: unknown {bad or 'empty'}; allowed: "
+                              f"{', '.join(SAFETY_CONDITIONS)}")  # fmt: skip
         _report("experiment safety", out, force).prepare()
         from workmate.experiments import safety as sf
 
-        cfg = sf.SafetyConfig(trials=trials, aggressive_trials=aggressive_trials, seed=seed)
+        cfg = sf.SafetyConfig(trials=trials, reach_trials=reach_trials, pursuit_trials=pursuit_trials, seed=seed,
+                              conditions=names)  # fmt: skip
         with _progress() as bar:
             task_id = bar.add_task("safety trials", total=None)
             result = sf.run_safety(cfg, jobs=jobs, progress=lambda d, n: bar.update(task_id, completed=d, total=n))

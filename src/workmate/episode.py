@@ -41,7 +41,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -49,7 +49,7 @@ import numpy as np
 import numpy.typing as npt
 
 from workmate.control import EfficiencyController, robot_capsules
-from workmate.control.geometry import capsule_distance_matrix, human_capsule_array
+from workmate.control.geometry import CapsuleArray, CapsuleDistance, capsule_distance_matrix, human_capsule_array
 from workmate.control.robot import RobotModel
 from workmate.errors import ConfigError
 from workmate.perception.files import Recording
@@ -101,14 +101,43 @@ class EpisodeLog(SystemLog):
 
     distance: list[float] = field(default_factory=list)
     human_action: list[str] = field(default_factory=list)
+    #: Every contact onset, classified (:class:`Contact`).
+    contacts: list[Contact] = field(default_factory=list)
 
     def to_json(self) -> dict[str, Any]:
         out = super().to_json()
         order = ("plans", "t", "q", "u", "safety_mode", "distance", "phase", "human_action")
         truth = {"distance": self.distance, "human_action": self.human_action}
-        return {k: (truth[k] if k in truth else out[k]) for k in order} | {
-            k: out[k] for k in ("recognition", "decisions", "events")
-        }
+        return (
+            {k: (truth[k] if k in truth else out[k]) for k in order}
+            | {k: out[k] for k in ("recognition", "decisions", "events")}
+            | {"contacts": [asdict(c) for c in self.contacts]}
+        )
+
+
+#: A robot point slower than this (m/s) at a contact's onset stands still; faster toward the person, it advances.
+CONTACT_STANDSTILL = 0.05
+CONTACT_KINDS = ("advancing", "retreating", "standstill")
+
+
+@dataclass(frozen=True)
+class Contact:
+    """A contact onset (true capsules at distance <= 0 after a step apart), told apart by what the robot was doing.
+
+    ``kind``: ``advancing`` (the touched robot point moved toward the person faster than
+    :data:`CONTACT_STANDSTILL` m/s along the contact normal), ``standstill`` (it moved slower than that at all),
+    else ``retreating``. ``robot_speed`` (m/s): that point's speed; ``robot_toward``: its speed toward the person
+    along the normal (negative: away); ``closing_speed``: how fast the distance was shrinking (the person's point
+    velocity minus the robot's, along the normal); ``robot_capsule``, ``human_capsule``: the pair touched; the
+    robot's velocity is that of the command it was executing (the previous step's)."""
+
+    t: float
+    kind: str
+    robot_capsule: str
+    human_capsule: str
+    robot_speed: float
+    robot_toward: float
+    closing_speed: float
 
 
 @dataclass(frozen=True)
@@ -144,6 +173,10 @@ class EpisodeMetrics:
     pr_accuracy: float
     safety_modified_time: float
     safety_stopped_time: float
+    #: The contact onsets (``collisions`` in all) by kind (:class:`Contact`).
+    contacts_advancing: int = 0
+    contacts_retreating: int = 0
+    contacts_standstill: int = 0
 
 
 @dataclass(frozen=True)
@@ -231,6 +264,7 @@ class Episode:
         self.arrived: list[ArrivedFrame] = []  # every frame given to the system, in order
         self._collisions = 0
         self._in_contact = False
+        self._u = np.zeros(6)  # the command being executed
         self._mcap: EpisodeMcapWriter | None = None
 
     # -- the loop -------------------------------------------------------------------------------------------
@@ -266,14 +300,18 @@ class Episode:
         if self.perturb is not None:
             xyz = self.perturb(self, t, xyz)
         self._seen[k] = xyz
-        robot, _ = robot_capsules(self.model, self.q, self.config.safety.tool)
-        d = float(capsule_distance_matrix(robot, human_capsule_array(worker.trial.joints, xyz)).d.min())
+        robot, spec = robot_capsules(self.model, self.q, self.config.safety.tool)
+        humans = human_capsule_array(worker.trial.joints, xyz)
+        pairs = capsule_distance_matrix(robot, humans)
+        d = float(pairs.d.min())
+        contact = d <= 0.0
+        if contact and not self._in_contact:
+            self._collisions += 1
+            self.log.contacts.append(self._contact(t, robot, spec.links, humans, pairs))
+        self._in_contact = contact
         out = self.system.step(
             t, self.q, self._arrived(t), belief=self._oracle(t), finished_human=self._finished_human(t)
         )
-        contact = d <= 0.0
-        self._collisions += contact and not self._in_contact
-        self._in_contact = contact
         if out.tool_ready is not None:
             worker.tool_ready(out.tool_ready, t)
         self.log.distance.append(d)
@@ -282,8 +320,35 @@ class Episode:
             self._mcap.skeleton(t, worker.trial.joints, xyz)
             self._mcap.scalar(t, "/safety/min_distance", d)
         self.q = self.q + out.u * self.dt
+        self._u = out.u
         self.k += 1
         return True
+
+    def _contact(
+        self, t: float, robot: CapsuleArray, links: tuple[int, ...], humans: CapsuleArray, pairs: CapsuleDistance
+    ) -> Contact:
+        """Classify the contact onset at the closest pair: the robot point's velocity under the command it is
+        executing, the person's point velocity from the previous step's true pose."""
+        i, j = np.unravel_index(int(np.argmin(pairs.d)), pairs.d.shape)
+        n, s, tt = pairs.n[i, j], float(pairs.s[i, j]), float(pairs.t[i, j])
+        point = robot.p[i] + s * (robot.q[i] - robot.p[i])
+        v_r = self.model.point_jacobians(self.q, np.array([links[i]]), point[None, :])[0] @ self._u
+        v_h = np.zeros(3)
+        if self.k > 0:
+            before = human_capsule_array(self.worker.trial.joints, self._seen[self.k - 1])
+            if before.names == humans.names:
+                moved = (1.0 - tt) * (humans.p[j] - before.p[j]) + tt * (humans.q[j] - before.q[j])
+                v_h = moved / self.dt
+        toward = -float(n @ v_r)  # n points from the person to the robot
+        speed = float(np.linalg.norm(v_r))
+        kind = (
+            "advancing"
+            if toward > CONTACT_STANDSTILL
+            else "standstill"
+            if speed <= CONTACT_STANDSTILL
+            else "retreating"
+        )
+        return Contact(t, kind, robot.names[i], humans.names[j], speed, toward, float(n @ (v_h - v_r)))
 
     def run(self, mcap: str | Path | None = None) -> EpisodeResult:
         """Run to the end; with ``mcap`` write the MCAP log as it goes (closed even on an exception)."""
@@ -422,6 +487,7 @@ class Episode:
             pr_accuracy=pr,
             safety_modified_time=float(np.isin(modes, ("projected", "evading")).sum()) * self.dt,
             safety_stopped_time=float(np.isin(modes, ("slowing", "stopped")).sum()) * self.dt,
+            **{f"contacts_{kind}": sum(c.kind == kind for c in log.contacts) for kind in CONTACT_KINDS},
         )
         human = tuple(Span(a, tm.start, tm.end) for a, tm in zip(trial.actions_followed, trial.timings, strict=True))
         robot = tuple(Span(n, s, e if math.isfinite(e) else self.t) for n, s, e in self.system.spans)

@@ -432,13 +432,13 @@ class CollaborativeSystem:
         step. ``belief``: the plan knowledge the oracle mode is told; ``finished_human``: the human actions
         finished so far, in order (the reactive mode's input)."""
         q_ = np.asarray(q, dtype=np.float64)
-        humans, stale = self._perceive(t, frames)
+        humans, stale, captured = self._perceive(t, frames)
         decision = self._plan(t, q_, belief, finished_human)
         cmd = self.eff.step(q_, t, self.dt)
         pred = self.predictor.predict() if self.predictor is not None else None
         # the safety controller sees the predicted arm with the hand carried at its last seen offset from the wrist
         carried = None if pred is None else with_rigid_joints(pred, "wrist_right", self._hand_offset)
-        sc = self.safety.step(q_, cmd.u_ref, humans, carried, t, self.dt, perception_stale=stale)
+        sc = self.safety.step(q_, cmd.u_ref, humans, carried, t, self.dt, perception_stale=stale, captured=captured)
         log = self.log
         if sc.mode in ("slowing", "stopped") and (not log.safety_mode or log.safety_mode[-1] != sc.mode):
             self._event(t, f"safety: {sc.reason}")  # a fail-safe or protective stop begins
@@ -454,9 +454,11 @@ class CollaborativeSystem:
 
     # -- pieces -------------------------------------------------------------------------------------------------
 
-    def _perceive(self, t: float, frames: Sequence[ArrivedFrame]) -> tuple[CapsuleArray | None, bool]:
+    def _perceive(
+        self, t: float, frames: Sequence[ArrivedFrame]
+    ) -> tuple[CapsuleArray | None, bool, float | None]:
         """Pick the worker, feed its frames to the recognizer and the predictor; every tracked body's latest
-        frame as capsules, and whether the worker's is stale."""
+        frame as capsules, whether the worker's is stale, and its capture time."""
         for a in frames:
             self.selector.observe(a.body, a.frame, t if a.received is None else a.received)
         before = self.selector.worker
@@ -474,7 +476,7 @@ class CollaborativeSystem:
             if a.body == worker:
                 self._observe(t, a)
         if worker is None or worker not in self._latest:
-            return None, True
+            return None, True, None
         caps = []
         for body, (frame, received) in sorted(self._latest.items(), key=lambda kv: kv[0] != worker):
             if body != worker and t - received > self.config.stale_after:
@@ -485,7 +487,8 @@ class CollaborativeSystem:
             caps.append(c)
         humans = caps[0] if len(caps) == 1 else _concat(caps)
         stale = t - self._latest[worker][1] > self.config.stale_after
-        return humans, stale
+        captured = float(self._latest[worker][0].t)
+        return humans, stale, captured if math.isfinite(captured) else None
 
     def _observe(self, t: float, a: ArrivedFrame) -> None:
         frame = a.frame

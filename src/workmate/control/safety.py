@@ -80,6 +80,9 @@ from workmate.prediction.predictors import Prediction
 FloatArray = npt.NDArray[np.float64]
 Mode = Literal["free", "projected", "evading", "slowing", "stopped"]
 
+#: Latency compensation moves the capsules forward by at most this age (s) plus a period: an older frame (a bad
+#: time stamp; perception goes stale after 0.2 s anyway) is not extrapolated further.
+MAX_LEAD = 0.3
 #: Weight of the constraint violations against the change of command in the least-violation fallback.
 RELAX_WEIGHT = 1e4
 
@@ -117,6 +120,14 @@ class SafetyParams:
     #: about 1.5 cm at 30 Hz alone gives raw velocities of ~0.6 m/s; 0.15 s cuts that about threefold while a
     #: reach (0.5-1.5 m/s, lasting ~0.5 s or more) still shows within a few frames. 0: no filter.
     human_velocity_time: float = 0.15
+    #: Whether the person's measured velocity enters the constraints (``v_h``); False treats the person as static
+    #: (the H1 experiment's baseline condition).
+    human_velocity: bool = True
+    #: Latency compensation: move the sensed capsules forward by their velocity times their age (the step's time
+    #: minus the frame's capture time, when :meth:`SafetyController.step` is told it) plus one control period.
+    #: The frames are 60 ms old plus up to a frame when they arrive (Kinect V2), during which a hand at 1.5 m/s
+    #: covers 9-14 cm, more than ``margin``.
+    latency_compensation: bool = False
 
     def __post_init__(self) -> None:
         for name in (
@@ -132,6 +143,9 @@ class SafetyParams:
             v = getattr(self, name)
             if not math.isfinite(v) or v < 0 or (name in ("k_v", "failsafe_ramp") and v <= 0):
                 raise ConfigError(f"SafetyParams.{name}: invalid value {v!r}")
+        for name in ("human_velocity", "latency_compensation", "require_prediction"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"SafetyParams.{name}: {getattr(self, name)!r} given, True or False expected")
 
 
 @dataclass(frozen=True)
@@ -318,8 +332,13 @@ class SafetyController:
         t: float,
         dt: float,
         perception_stale: bool = False,
+        captured: float | None = None,
     ) -> SafetyCommand:
-        """One control step at time ``t`` (s) with period ``dt`` (s): the safe joint velocity (rad/s)."""
+        """One control step at time ``t`` (s) with period ``dt`` (s): the safe joint velocity (rad/s).
+
+        ``captured`` (s): when the sensed ``humans`` were captured; with it the person's velocity is differenced
+        on capture times (a frame given again changes nothing) and, with ``latency_compensation``, the capsules
+        are moved forward by velocity x (``t - captured + dt``). Without it, on step times, uncompensated."""
         q_ = np.asarray(q, dtype=np.float64)
         ur = np.asarray(u_ref, dtype=np.float64)
         if q_.shape != (N_JOINTS,) or ur.shape != (N_JOINTS,):
@@ -337,7 +356,12 @@ class SafetyController:
         if failure:
             return self._failsafe(q_, H, t, dt, failure)
         self._stale_since = None
-        v_p, v_q = self._human_velocity(H, t)
+        v_p, v_q = self._human_velocity(H, t if captured is None else captured)
+        if not self.params.human_velocity:
+            v_p, v_q = np.zeros_like(v_p), np.zeros_like(v_q)
+        elif self.params.latency_compensation and captured is not None and len(H):
+            lead = min(max(0.0, t - captured), MAX_LEAD) + dt
+            H = CapsuleArray(H.p + lead * v_p, H.q + lead * v_q, H.radius, H.names)
         pred = _predicted_capsules(prediction, self.params.prediction_horizon) if prediction is not None else None
         c = self.constraints(q_, H, v_p, v_q, pred)
         lb, ub = self.box(q_, dt)
@@ -366,6 +390,9 @@ class SafetyController:
         """Endpoint velocities (m/s) of the human capsules: frame-to-frame differences (same capsules by name),
         exponentially filtered with ``human_velocity_time``; zero when there is no previous frame to compare."""
         Hp, tp = self._prev_humans, self._prev_t
+        if tp is not None and t == tp and Hp is not None and Hp.names == H.names and self._v_p is not None:
+            if self._v_q is not None and self._v_p.shape == (len(H), 3):
+                return self._v_p, self._v_q  # the same frame again: nothing new about the motion
         self._prev_humans, self._prev_t = H, t
         if Hp is None or tp is None or t <= tp or Hp.names != H.names:
             self._v_p, self._v_q = np.zeros((len(H), 3)), np.zeros((len(H), 3))

@@ -4,32 +4,48 @@ Each trial is an :class:`~workmate.episode.Episode` with the oracle planner (the
 safety, not recognition), so the robot brings each tool the person's plan needs as early as it can, and the
 person, an online worker, waits where they are for it and reaches for it once it is down and the robot's TCP is
 ``receive_clearance`` away. Every efficiency command goes through the SSA safety controller, fed with the human
-capsules of the latest Kinect frame that has *arrived* (capture time + latency <= t) and, with trajectory
-prediction on, the :class:`NetworkPredictor` prediction (shoulder, elbow, wrist -> upper arm and forearm capsules
-over the next second, inflated by the calibrated prediction radius, :func:`~workmate.episode.calibrated_radius`).
-The predictor is fed the true action labels (the oracle's).
+capsules of the latest Kinect frame that has *arrived* (capture time + latency <= t).
 
-Workers:
+Conditions (:data:`CONDITIONS`), each run over the same trials (same workers, plans, seeds):
 
-* normal: the online worker doing the task.
-* aggressive: the same, but once per trial, in one random delivery, at the start of a random phase before the
-  tool is released (:data:`LUNGE_PHASES`), the right hand is driven toward the robot's end effector *as it is
-  now* (in the loop) at a speed drawn from :data:`LUNGE_SPEED` for a duration drawn from :data:`LUNGE_DURATION`,
-  then returns at the same speed; the trial ends 3 s after the lunge. The wrist, palm, hand tip and thumb move
-  together; the elbow follows by two-link inverse kinematics (bone lengths and the elbow's swivel kept); if the
-  target is out of arm's reach the upper body leans in (all other joints shift by the excess). The Kinect sees the
-  moved arm (its noise and drops on top).
+* ``static``: the person treated as static (no velocity in the constraints, no prediction);
+* ``velocity``: the person's measured velocity in the constraints (the project's controller before this round);
+* ``latency``: that, with the sensed capsules moved forward by their velocity times their age plus a period
+  (:attr:`~workmate.control.safety.SafetyParams.latency_compensation`);
+* ``prediction``: that, plus the paper's trajectory prediction: the combined predictor's arm (shoulder, elbow,
+  wrist and the hand carried with the wrist) up to 0.3 s ahead, inflated by its online-calibrated radius. The last
+  two tell what prediction itself adds.
 
-Metrics per trial (true capsules, not the sensed ones): collision (some robot capsule at signed distance <= 0 from
-some true human capsule), the minimum true distance (m), the time (s) the safety controller modified the command
-(``projected``/``evading``) and the time it slowed or stopped the robot (``slowing``/``stopped``).
+Workers (:data:`WORKERS`):
+
+* ``normal``: the online worker doing the whole task.
+* ``reach``: the primary aggressive model. Once per trial, in the first delivery, in a phase drawn from
+  :data:`LUNGE_PHASES` (the tool still in the gripper) and :data:`REACH_DELAY` s into it, the right hand reaches
+  for where the TCP is at that moment, a fixed target: minimum jerk with a peak speed drawn from
+  :data:`REACH_SPEED` (the ISO 13855 hand approach speed range), held :data:`REACH_HOLD` s, then back the same
+  way; the trial ends 1 s later. Reaches whose target is the arm tucked over its base (TCP within
+  :data:`TUCKED` m of the fixed base capsule at onset) are reported apart (``reach_tucked``): no command can
+  move the base, so a hand that goes there touches it whatever the controller does.
+* ``pursuit``: a stress test, not the paper's experiment: in the first delivery, the hand is driven toward the
+  end effector *as it is now* (chasing it, in the loop) at a speed drawn from :data:`LUNGE_SPEED` for a duration
+  drawn from :data:`LUNGE_DURATION`, then back; the trial ends 3 s after. An arm slower than the hand cannot
+  escape it.
+
+The moved hand: wrist, palm, hand tip and thumb together, the elbow by two-link inverse kinematics (bone lengths
+and the elbow's swivel kept), the upper body leaning in if the target is out of reach. The Kinect sees the moved
+arm (its noise and drops on top).
+
+Metrics per trial (true capsules, not the sensed ones): contact onsets, each classified by what the robot was
+doing (:class:`~workmate.episode.Contact`: advancing, retreating, standstill), ``collision`` (any contact: the
+paper's count), the minimum true distance (m), deliveries, duration, and the time (s) the safety controller
+modified the command (``projected``/``evading``) or slowed or stopped the robot (``slowing``/``stopped``).
 """
 
 from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from functools import lru_cache
 from pathlib import Path
@@ -38,6 +54,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from workmate.control import robot_capsules
 from workmate.episode import Episode, EpisodeConfig
 from workmate.errors import ConfigError
 from workmate.experiments.parallel import run_jobs
@@ -49,18 +66,35 @@ from workmate.task.model import Task
 
 FloatArray = npt.NDArray[np.float64]
 
-#: Hand speed (m/s) of an aggressive reach toward the robot, uniform. ASSUMED: point-to-point reaching peaks at
-#: about 0.5-1.5 m/s (minimum-jerk reaches of 0.3-0.5 m in 0.5-1 s; Flash & Hogan 1985), under the ISO 13855
-#: design value of 2.0 m/s for hand approach speed.
+#: The conditions: (measured velocity, latency compensation, trajectory prediction).
+CONDITIONS: dict[str, tuple[bool, bool, bool]] = {
+    "static": (False, False, False),
+    "velocity": (True, False, False),
+    "latency": (True, True, False),
+    "prediction": (True, True, True),
+}
+WORKERS = ("normal", "reach", "pursuit")
+#: Peak hand speed (m/s) of a fixed-target reach, uniform: the ISO 13855 range (1.6 m/s walking to 2.0 m/s hand
+#: approach) widened down to ordinary reaching (Flash & Hogan 1985: 0.5-1.5 m/s).
+REACH_SPEED = (0.5, 2.0)
+#: How long (s) the hand stays at the target before it returns, uniform.
+REACH_HOLD = (0.5, 1.0)
+#: The reach starts this long (s) after its phase began, uniform (if the phase is shorter, in the next one).
+REACH_DELAY = (0.0, 0.5)
+#: A reach whose target (the TCP at onset) is within this distance (m) of the fixed base capsule is at the arm
+#: tucked over its base.
+TUCKED = 0.05
+#: Pursuit: hand speed (m/s) and how long (s) it chases the end effector, uniform.
 LUNGE_SPEED = (0.5, 1.5)
-#: How long (s) the hand is driven toward the end effector before it returns, uniform (the brief: ~1-2 s).
 LUNGE_DURATION = (1.0, 2.0)
-#: The delivery phases a lunge may start in (the tool is still in the gripper).
+#: The delivery phases an aggressive move may start in (the tool is still in the gripper).
 LUNGE_PHASES = ("approach", "descend", "lift", "tuck", "transport", "set_down")
-#: Joints that move with the right wrist in a lunge.
+#: Joints that move with the right wrist.
 HAND_JOINTS = ("wrist_right", "hand_right", "hand_tip_right", "thumb_right")
-#: A trial ends when the person is done and the robot idle, or at this time (s).
+#: A normal trial ends when the person is done and the robot idle, or at this time (s); an aggressive one also
+#: ends AGGRESSIVE_LIMIT s in if its phase never came.
 TIME_LIMIT = 150.0
+AGGRESSIVE_LIMIT = 40.0
 #: The episodes' settings: the defaults (tools set down at the handover point, the gripper as a capsule on the
 #: flange, counted in the constraints and in the distances and collisions reported), oracle planner. The paper
 #: reports the minimum distance over whole trials as 34.9-36.0 cm with no contact, which a hand-to-hand transfer
@@ -68,29 +102,46 @@ TIME_LIMIT = 150.0
 EPISODE = EpisodeConfig(mode="oracle", time_limit=TIME_LIMIT)
 
 
+def episode_config(condition: str, kinect: KinectConfig, time_limit: float = TIME_LIMIT) -> EpisodeConfig:
+    """The episode settings of a condition of :data:`CONDITIONS`."""
+    if condition not in CONDITIONS:
+        raise ConfigError(f"condition {condition!r} unknown; allowed: {', '.join(CONDITIONS)}")
+    velocity, latency, prediction = CONDITIONS[condition]
+    safety = replace(EPISODE.safety, human_velocity=velocity, latency_compensation=latency)
+    return replace(EPISODE, prediction=prediction, predictor="combined" if prediction else "network",
+                   safety=safety, kinect=kinect, time_limit=time_limit)  # fmt: skip
+
+
 @dataclass(frozen=True)
 class SafetyConfig:
     """Sizes and settings of :func:`run_safety` (SI units).
 
-    ``trials``: normal trials per condition (the paper: 72; default 24, 3 per subject, to run in a few minutes);
-    ``aggressive_trials``: per condition (the paper: 100). ``prediction_radius``: None to calibrate the radius
-    (m) on validation workers, else a constant radius (m) for every horizon step.
+    ``trials``: normal trials per condition (the paper: 72; default 24, 3 per subject); ``reach_trials``,
+    ``pursuit_trials``: aggressive trials per condition (the paper: 100 aggressive). ``conditions``: which of
+    :data:`CONDITIONS`. ``prediction_radius``: None to calibrate the radius (m) on validation workers, else a
+    constant radius (m) for every horizon step (the combined predictor's starting radius).
     """
 
     trials: int = 24
-    aggressive_trials: int = 100
+    reach_trials: int = 100
+    pursuit_trials: int = 24
     seed: int = 0
+    conditions: tuple[str, ...] = tuple(CONDITIONS)
     prediction_radius: float | None = None
     calibration_subjects: int = 2
     kinect: KinectConfig = field(default_factory=KinectConfig)
 
     def __post_init__(self) -> None:
-        for name in ("trials", "aggressive_trials", "calibration_subjects"):
+        for name in ("trials", "reach_trials", "pursuit_trials", "calibration_subjects"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 0:
                 raise ConfigError(f"SafetyConfig.{name}: {v!r} given, an integer >= 0 expected")
         if self.calibration_subjects < 1:
             raise ConfigError(f"SafetyConfig.calibration_subjects: {self.calibration_subjects} given, >= 1 expected")
+        bad = [c for c in self.conditions if c not in CONDITIONS]
+        if bad or not self.conditions or len(set(self.conditions)) != len(self.conditions):
+            raise ConfigError(f"SafetyConfig.conditions: {list(self.conditions)!r} given; distinct names of "
+                              f"{', '.join(CONDITIONS)} expected")  # fmt: skip
         r = self.prediction_radius
         if r is not None and not (math.isfinite(r) and r >= 0):
             raise ConfigError(f"SafetyConfig.prediction_radius: {r!r} given, None or a finite radius >= 0 m expected")
@@ -98,30 +149,52 @@ class SafetyConfig:
 
 @dataclass(frozen=True)
 class SafetyTrial:
-    """One closed-loop trial."""
+    """One closed-loop trial. ``onset``, ``phase``, ``speed``, ``tucked``: the aggressive move's start (s), the
+    delivery phase it started in, its peak (reach) or chasing (pursuit) speed (m/s) and whether its target was the
+    arm tucked over its base; None for a normal trial or a move whose phase never came."""
 
     subject: str
     plan: int
-    aggressive: bool
-    prediction: bool
+    worker: str
+    condition: str
+    index: int
     collision: bool
+    contacts: int
+    advancing: int
+    retreating: int
+    standstill: int
     min_distance: float
     projected_time: float
     stopped_time: float
     duration: float
     handovers: int
-    lunge_speed: float | None = None
-    lunge_start: float | None = None
+    onset: float | None = None
+    phase: str | None = None
+    speed: float | None = None
+    tucked: bool | None = None
+
+    @property
+    def group(self) -> str:
+        """The summary row: the worker, with tucked reaches apart."""
+        return "reach_tucked" if self.worker == "reach" and self.tucked else self.worker
 
 
 @dataclass(frozen=True)
 class ConditionSummary:
-    """Summary of the trials of one condition (distances in m, times in s)."""
+    """Summary of the trials of one worker group and condition (distances in m, times in s). ``collisions``:
+    trials with any contact (the paper's count); ``contacts``: contact onsets, split into ``advancing``,
+    ``retreating`` and ``standstill``."""
 
     trials: int
     collisions: int
+    contacts: int
+    advancing: int
+    retreating: int
+    standstill: int
     min_distance_mean: float
     min_distance_std: float
+    deliveries_mean: float
+    duration_mean: float
     projected_time_mean: float
     stopped_time_mean: float
 
@@ -132,28 +205,31 @@ class Trace:
 
     t: list[float]
     distance: list[float]
-    lunge: tuple[float, float] | None
+    onset: float | None
 
 
 @dataclass(frozen=True)
 class SafetyResult:
-    """``summary[worker][condition]`` with worker ``normal``/``aggressive``, condition ``tp_on``/``tp_off``."""
+    """``summary[group][condition]``, groups ``normal``, ``reach``, ``reach_tucked``, ``pursuit`` (those run);
+    ``paired[group]``: exact McNemar tests of trials with contact between conditions (:func:`paired_tests`)."""
 
     config: dict[str, Any]
     radius: list[float]
     summary: dict[str, dict[str, ConditionSummary]]
     trials: list[SafetyTrial]
     traces: dict[str, Trace]
+    paired: dict[str, dict[str, dict[str, float]]] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
-        """The ``--json`` shape: ``normal``/``aggressive`` -> ``tp_on``/``tp_off`` -> the summary fields."""
+        """The ``--json`` shape: group -> condition -> the summary fields, and ``paired``, ``config``."""
         out: dict[str, Any] = {w: {c: asdict(s) for c, s in conds.items()} for w, conds in self.summary.items()}
+        out["paired"] = self.paired
         out["config"] = self.config
         out["prediction_radius"] = self.radius
         return out
 
 
-# -- the aggressive worker -------------------------------------------------------------------------------------
+# -- the aggressive workers -----------------------------------------------------------------------------------
 
 
 def _unit(v: FloatArray) -> FloatArray:
@@ -198,28 +274,108 @@ def _move_arm(xyz: FloatArray, joints: tuple[str, ...], w_goal: FloatArray) -> F
 
 
 @dataclass
-class Lunge:
-    """An aggressive reach at the robot, as an :data:`~workmate.episode.Perturb` hook of the episode."""
+class _Aggression:
+    """The start of an aggressive move, as an :data:`~workmate.episode.Perturb` hook: in delivery ``action``,
+    ``delay`` s after phase ``phase`` begins (or later, at the first step of a later phase of that delivery)."""
 
-    action: str  # the delivery it happens in
-    phase: str  # the phase it starts in
+    action: str
+    phase: str
     speed: float
-    duration: float
+    delay: float = 0.0
     t_start: float | None = None
-    offset: FloatArray = field(default_factory=lambda: np.zeros(3))
+    phase_at_start: str | None = None
+    tucked: bool | None = None
+    _armed: float | None = None
     done: bool = False
 
+    def _started(self, ep: Episode, t: float) -> bool:
+        if self.t_start is not None:
+            return True
+        if ep.system.current != self.action:
+            if self._armed is not None:  # the delivery ended before the delay ran out: start now
+                self._armed = t - self.delay
+            else:
+                return False
+        elif self._armed is None:
+            if ep.system.eff.phase != self.phase:
+                return False
+            self._armed = t
+        if t - self._armed < self.delay - 1e-9:
+            return False
+        self.t_start = t
+        self.phase_at_start = ep.system.eff.phase if ep.system.current == self.action else "after"
+        robot, _ = robot_capsules(ep.model, ep.q, ep.config.safety.tool)
+        tcp = ep.system.eff.tcp(ep.q)
+        a, b = robot.p[0], robot.q[0]
+        s = float(np.clip((tcp - a) @ (b - a) / max(float((b - a) @ (b - a)), 1e-12), 0.0, 1.0))
+        self.tucked = bool(np.linalg.norm(tcp - (a + s * (b - a))) - robot.radius[0] < TUCKED)
+        ep.t_end = min(ep.n_steps, ep.k + int(self.span() * ep.config.control_hz))
+        return True
+
+    def span(self) -> float:
+        """How long (s) the trial goes on after the start."""
+        raise NotImplementedError
+
     def __call__(self, ep: Episode, t: float, xyz: FloatArray) -> FloatArray:
-        if self.done:
-            return xyz
+        raise NotImplementedError
+
+
+def _min_jerk(s: FloatArray | float) -> Any:
+    s = np.clip(s, 0.0, 1.0)
+    return 10 * s**3 - 15 * s**4 + 6 * s**5
+
+
+@dataclass
+class Reach(_Aggression):
+    """A fixed-target reach: to where the TCP is at the start, minimum jerk at peak ``speed``, held ``hold`` s,
+    then back; the trial ends 1 s after."""
+
+    hold: float = 0.5
+    _target: FloatArray | None = None
+    _w0: FloatArray | None = None
+
+    def span(self) -> float:
+        return 2.0 * self._duration() + self.hold + 1.0
+
+    def _duration(self) -> float:
+        L = 0.0 if self._target is None or self._w0 is None else float(np.linalg.norm(self._target - self._w0))
+        return 1.875 * L / self.speed
+
+    def __call__(self, ep: Episode, t: float, xyz: FloatArray) -> FloatArray:
+        joints = ep.worker.trial.joints
+        w = xyz[joints.index("wrist_right")]
         if self.t_start is None:
-            if ep.system.current != self.action or ep.system.eff.phase != self.phase:
+            self._w0, self._target = w.copy(), ep.system.eff.tcp(ep.q)
+            if not self._started(ep, t):
                 return xyz
-            self.t_start = t
-            ep.t_end = min(ep.n_steps, ep.k + int((self.duration + 3.0) * ep.config.control_hz))
+        assert self._target is not None and self._w0 is not None and self.t_start is not None
+        D = max(self._duration(), 1e-6)
+        tau = t - self.t_start
+        profile = float(_min_jerk(tau / D) - _min_jerk((tau - D - self.hold) / D))
+        if tau > 2 * D + self.hold:
+            self.done = True
+        if profile <= 0.0:
+            return xyz
+        return _move_arm(xyz, joints, w + profile * (self._target - self._w0))
+
+
+@dataclass
+class Lunge(_Aggression):
+    """The pursuit: the hand driven toward the end effector as it is now at ``speed`` for ``duration`` s, then
+    back at the same speed; the trial ends 3 s after."""
+
+    duration: float = 1.0
+    offset: FloatArray = field(default_factory=lambda: np.zeros(3))
+
+    def span(self) -> float:
+        return self.duration + 3.0
+
+    def __call__(self, ep: Episode, t: float, xyz: FloatArray) -> FloatArray:
+        if self.done or not self._started(ep, t):
+            return xyz
+        assert self.t_start is not None
         joints = ep.worker.trial.joints
         w0 = xyz[joints.index("wrist_right")]
-        # toward where the end effector is now, then back
         goal = ep.system.eff.tcp(ep.q) - w0 if t - self.t_start < self.duration else np.zeros(3)
         step = goal - self.offset
         n = float(np.linalg.norm(step))
@@ -240,46 +396,55 @@ def run_trial(
     plan: int,
     seed: tuple[int, ...],
     *,
-    prediction: bool,
-    aggressive: bool,
+    worker: str,
+    condition: str,
     radius: npt.ArrayLike,
     kinect: KinectConfig,
     trace: bool = False,
+    index: int = 0,
 ) -> tuple[SafetyTrial, Trace | None, Episode]:
-    """One closed-loop trial; also its distance trace (if asked) and the episode (its log)."""
+    """One closed-loop trial of ``worker`` (:data:`WORKERS`) under ``condition`` (:data:`CONDITIONS`); also its
+    distance trace (if asked) and the episode (its log). The aggressive move is drawn from ``seed`` alone, so
+    every condition meets the same one."""
+    if worker not in WORKERS:
+        raise ConfigError(f"worker {worker!r} unknown; allowed: {', '.join(WORKERS)}")
     rng = np.random.default_rng([*seed, 1])
     deliveries = task.plans[plan].robot_actions_from(0, ())
-    lunge: Lunge | None = None
-    if aggressive and deliveries:
-        lunge = Lunge(
-            action=deliveries[int(rng.integers(len(deliveries)))],
-            phase=LUNGE_PHASES[int(rng.integers(len(LUNGE_PHASES)))],
-            speed=float(rng.uniform(*LUNGE_SPEED)),
-            duration=float(rng.uniform(*LUNGE_DURATION)),
-        )
-    config = replace(EPISODE, prediction=prediction, kinect=kinect)
-    ep = Episode(task, scene, subject, plan, list(seed), config, radius=radius, perturb=lunge)
+    move: _Aggression | None = None
+    if worker != "normal" and deliveries:
+        phase = LUNGE_PHASES[int(rng.integers(len(LUNGE_PHASES)))]
+        if worker == "reach":
+            move = Reach(deliveries[0], phase, float(rng.uniform(*REACH_SPEED)), float(rng.uniform(*REACH_DELAY)),
+                         hold=float(rng.uniform(*REACH_HOLD)))  # fmt: skip
+        else:
+            move = Lunge(deliveries[0], phase, float(rng.uniform(*LUNGE_SPEED)),
+                         duration=float(rng.uniform(*LUNGE_DURATION)))  # fmt: skip
+    limit = TIME_LIMIT if worker == "normal" else AGGRESSIVE_LIMIT
+    config = episode_config(condition, kinect, limit)
+    ep = Episode(task, scene, subject, plan, list(seed), config, radius=radius, perturb=move)
     m = ep.run().metrics
     res = SafetyTrial(
         subject=subject.name,
         plan=plan,
-        aggressive=aggressive,
-        prediction=prediction,
+        worker=worker,
+        condition=condition,
+        index=index,
         collision=m.collisions > 0,
+        contacts=m.collisions,
+        advancing=m.contacts_advancing,
+        retreating=m.contacts_retreating,
+        standstill=m.contacts_standstill,
         min_distance=m.min_distance,
         projected_time=m.safety_modified_time,
         stopped_time=m.safety_stopped_time,
         duration=ep.t,
         handovers=m.deliveries,
-        lunge_speed=lunge.speed if lunge is not None else None,
-        lunge_start=lunge.t_start if lunge is not None else None,
+        onset=None if move is None else move.t_start,
+        phase=None if move is None else move.phase_at_start,
+        speed=None if move is None else move.speed,
+        tucked=None if move is None else move.tucked,
     )
-    tr = None
-    if trace:
-        span = None
-        if lunge is not None and lunge.t_start is not None:
-            span = (lunge.t_start, lunge.t_start + lunge.duration)
-        tr = Trace(list(ep.log.t), list(ep.log.distance), span)
+    tr = Trace(list(ep.log.t), list(ep.log.distance), res.onset) if trace else None
     return res, tr, ep
 
 
@@ -288,14 +453,48 @@ def run_trial(
 
 def _summary(rows: list[SafetyTrial]) -> ConditionSummary:
     d = np.array([r.min_distance for r in rows]) if rows else np.zeros(0)
+
+    def mean(name: str) -> float:
+        return float(np.mean([getattr(r, name) for r in rows])) if rows else math.nan
+
     return ConditionSummary(
         trials=len(rows),
         collisions=sum(r.collision for r in rows),
+        contacts=sum(r.contacts for r in rows),
+        advancing=sum(r.advancing for r in rows),
+        retreating=sum(r.retreating for r in rows),
+        standstill=sum(r.standstill for r in rows),
         min_distance_mean=float(d.mean()) if d.size else math.nan,
         min_distance_std=float(d.std(ddof=1)) if d.size > 1 else 0.0 if d.size else math.nan,
-        projected_time_mean=float(np.mean([r.projected_time for r in rows])) if rows else math.nan,
-        stopped_time_mean=float(np.mean([r.stopped_time for r in rows])) if rows else math.nan,
+        deliveries_mean=mean("handovers"),
+        duration_mean=mean("duration"),
+        projected_time_mean=mean("projected_time"),
+        stopped_time_mean=mean("stopped_time"),
     )
+
+
+#: The paired comparisons: (condition, against).
+PAIRS = (("prediction", "latency"), ("latency", "velocity"), ("velocity", "static"))
+
+
+def paired_tests(rows: Sequence[SafetyTrial]) -> dict[str, dict[str, float]]:
+    """Per pair of :data:`PAIRS` run: the trials with contact in one condition only (``only_first``,
+    ``only_second``; the same trial index in both) and the exact two-sided McNemar p-value (a binomial test of
+    the discordant trials against 1/2; 1 when there are none)."""
+    from scipy.stats import binomtest
+
+    by = {(r.condition, r.index): r.collision for r in rows}
+    out: dict[str, dict[str, float]] = {}
+    for a, b in PAIRS:
+        idx = sorted({i for c, i in by if c == a} & {i for c, i in by if c == b})
+        if not idx:
+            continue
+        first = sum(by[(a, i)] and not by[(b, i)] for i in idx)
+        second = sum(by[(b, i)] and not by[(a, i)] for i in idx)
+        p = float(binomtest(first, first + second, 0.5).pvalue) if first + second else 1.0
+        out[f"{a}_vs_{b}"] = {"trials": float(len(idx)), "only_first": float(first), "only_second": float(second),
+                              "p_value": p}  # fmt: skip
+    return out
 
 
 @lru_cache(maxsize=1)
@@ -303,71 +502,69 @@ def _setup() -> tuple[Task, Scene]:
     return load_task("desktop_assembly"), load_scene("desktop_cell")
 
 
-def _one(job: tuple[int, int, str, bool, tuple[float, ...], KinectConfig]) -> tuple[SafetyTrial, Trace | None]:
+def _one(job: tuple[int, int, str, str, tuple[float, ...], KinectConfig]) -> tuple[SafetyTrial, Trace | None]:
     """One trial of :func:`run_safety` (a top-level function, so that worker processes can run it)."""
-    seed, i, worker, on, radius, kinect = job
+    seed, i, worker, condition, radius, kinect = job
     task, scene = _setup()
     subject = SUBJECTS[i % len(SUBJECTS)]
     plan = (i // len(SUBJECTS) + i) % len(task.plans)
     r, tr, _ = run_trial(
-        task,
-        scene,
-        subject,
-        plan,
-        (seed, 1 if worker == "normal" else 2, i),
-        prediction=on,
-        aggressive=worker == "aggressive",
-        radius=np.array(radius),
-        kinect=kinect,
-        trace=worker == "aggressive" and i == 0,
-    )
+        task, scene, subject, plan, (seed, 1 + WORKERS.index(worker), i), worker=worker, condition=condition,
+        radius=np.array(radius), kinect=kinect, trace=worker == "reach" and i == 0, index=i,
+    )  # fmt: skip
     return r, tr
 
 
 def run_safety(
     config: SafetyConfig | None = None, jobs: int = 1, progress: Callable[[int, int], None] | None = None
 ) -> SafetyResult:
-    """H1: normal and aggressive workers, trajectory prediction on and off (paired: the same workers).
-
-    ``jobs`` worker processes run the trials (the result does not depend on it); ``progress(done, total)`` is
-    called after each trial."""
+    """H1: every worker model of :data:`WORKERS` under every condition of ``config.conditions``, paired (the
+    same trials in each). ``jobs`` worker processes run the trials (the result does not depend on it);
+    ``progress(done, total)`` is called after each trial."""
     cfg = config or SafetyConfig()
     if cfg.prediction_radius is None:
         radius = tuple(calibrated_radius(cfg.seed, cfg.calibration_subjects))
     else:
         radius = (float(cfg.prediction_radius),) * 10
-    plan_jobs = [
-        (cfg.seed, i, worker, on, radius, cfg.kinect)
-        for worker, n in (("normal", cfg.trials), ("aggressive", cfg.aggressive_trials))
-        for on in (True, False)
-        for i in range(n)
-    ]
+    sizes = {"normal": cfg.trials, "reach": cfg.reach_trials, "pursuit": cfg.pursuit_trials}
+    plan_jobs = [(cfg.seed, i, w, c, radius, cfg.kinect) for w in WORKERS for c in cfg.conditions
+                 for i in range(sizes[w])]  # fmt: skip
     results = run_jobs(_one, plan_jobs, jobs, progress)
     rows = [r for r, _ in results]
-    traces = {("tp_on" if r.prediction else "tp_off"): tr for r, tr in results if tr is not None}
+    traces = {r.condition: tr for r, tr in results if tr is not None}
     summary: dict[str, dict[str, ConditionSummary]] = {}
-    for worker, aggressive in (("normal", False), ("aggressive", True)):
-        summary[worker] = {
-            cond: _summary([r for r in rows if r.aggressive == aggressive and r.prediction == on])
-            for cond, on in (("tp_on", True), ("tp_off", False))
-        }
+    paired: dict[str, dict[str, dict[str, float]]] = {}
+    for group in ("normal", "reach", "reach_tucked", "pursuit"):
+        mine = [r for r in rows if r.group == group]
+        if mine:
+            summary[group] = {c: _summary([r for r in mine if r.condition == c]) for c in cfg.conditions}
+            paired[group] = paired_tests(mine)
     conf = {k: v for k, v in asdict(cfg).items() if k != "kinect"}
     conf["kinect"] = asdict(cfg.kinect)
-    return SafetyResult(config=conf, radius=list(radius), summary=summary, trials=rows, traces=traces)
+    return SafetyResult(config=conf, radius=list(radius), summary=summary, trials=rows, traces=traces, paired=paired)
 
 
 def format_table(result: SafetyResult) -> str:
     """A plain-text table of the summary."""
     lines = [
-        f"  {'worker':<11} {'prediction':<10} {'trials':>6} {'collisions':>10} {'min dist (m)':>15} "
-        f"{'modified (s)':>12} {'stopped (s)':>11}"
+        f"  {'worker':<13} {'condition':<11} {'trials':>6} {'contact':>7} {'adv':>4} {'retr':>4} {'still':>5} "
+        f"{'min dist (m)':>15} {'deliv.':>6} {'time (s)':>8} {'stopped (s)':>11}"
     ]
     for worker, conds in result.summary.items():
         for cond, s in conds.items():
             lines.append(
-                f"  {worker:<11} {cond:<10} {s.trials:>6} {s.collisions:>10} "
-                f"{s.min_distance_mean:>7.3f} ± {s.min_distance_std:<5.3f} {s.projected_time_mean:>12.2f} "
-                f"{s.stopped_time_mean:>11.2f}"
+                f"  {worker:<13} {cond:<11} {s.trials:>6} {s.collisions:>7} {s.advancing:>4} {s.retreating:>4} "
+                f"{s.standstill:>5} {s.min_distance_mean:>7.3f} ± {s.min_distance_std:<5.3f} {s.deliveries_mean:>6.2f} "
+                f"{s.duration_mean:>8.1f} {s.stopped_time_mean:>11.2f}"
+            )
+    lines.append("  (contact: trials with any contact, the paper's count; adv / retr / still: contact onsets by what")
+    lines.append("   the robot was doing; reach_tucked: reaches at the arm tucked over its base, apart)")
+    for group, tests in result.paired.items():
+        for name, t in tests.items():
+            lines.append(
+                f"  {group}: {name.replace('_vs_', ' vs ')}: contact in the first only {int(t['only_first'])}, in "
+                f"the second only {int(t['only_second'])} of {int(t['trials'])} paired trials, McNemar p = "
+                f"{t['p_value']:.3g}"
             )
     lines.append("  paper (H1): normal 34.9 ± 3 cm (off), 36.0 ± 2 cm (on), no collision; aggressive 64/100 vs 0/100")
     return "\n".join(lines)
@@ -387,17 +584,16 @@ def write_report(result: SafetyResult, out_dir: str | Path) -> Path:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7, 3.5))
-    for cond, label in (("tp_on", "trajectory prediction on"), ("tp_off", "trajectory prediction off")):
-        tr = result.traces.get(cond)
-        if tr is None:
-            continue
-        ax.plot(tr.t, tr.distance, label=label)
-        if tr.lunge is not None and cond == "tp_on":
-            ax.axvspan(*tr.lunge, color="0.9", label="hand driven at the robot")
+    onset = None
+    for cond, tr in result.traces.items():
+        ax.plot(tr.t, tr.distance, label=cond)
+        onset = tr.onset if onset is None else onset
+    if onset is not None:
+        ax.axvline(onset, color="0.6", ls="--", label="reach starts")
     ax.axhline(0.0, color="k", lw=0.8)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("min. human-robot distance (m)")
-    ax.set_title("aggressive worker, trial 0")
+    ax.set_title("fixed-target reach, trial 0, every condition")
     ax.legend(loc="upper right", fontsize=8)
     fig.tight_layout()
     fig.savefig(out / "safety_distance.png", dpi=120)
