@@ -306,3 +306,41 @@ def test_a_predicted_hand_at_the_fixed_base_never_triggers_the_protective_stop()
     assert ctrl.project(u_ref, seen, lb, ub)[0] is None  # a protective stop
     u, _, _ = ctrl.project(u_ref, predicted, lb, ub)
     assert u is not None and np.abs(u).max() > 0.0
+
+
+def test_fast_hands_never_meet_an_advancing_robot() -> None:
+    """Hands at 0.5-2 m/s (the ISO 13855 range) reach for a fixed point of the robot (its flange at the start),
+    seen without latency: whenever the hand is inside D = d_min + margin, the robot's closest point does not move
+    toward it (faster than 0.05 m/s along the contact normal). The robot may be caught (a hand faster than its
+    retreat gets through), but never by advancing."""
+    P = SafetyParams()
+    D = P.d_min + P.margin
+    inside = caught = 0
+    for seed in range(30):
+        rng = np.random.default_rng([seed, 2])
+        ctrl = SafetyController(MODEL)
+        q = np.array([rng.uniform(-0.6, 0.6), 0.2, -0.1, 0.0, -0.5, 0.0])
+        q_goal = np.array([rng.uniform(-0.6, 0.6), rng.uniform(0.0, 0.6), rng.uniform(-0.4, 0.2), 0.0, -0.5, 0.0])
+        target = MODEL.flange(q)[:3, 3]
+        p = target + rng.uniform([0.35, -0.5, 0.0], [0.7, 0.5, 0.3])
+        speed = rng.uniform(0.5, 2.0)
+        for k in range(int(2.5 / DT)):
+            H = hand(p)
+            u_ref = np.clip(2.0 * (q_goal - q), -MODEL.qd_cap, MODEL.qd_cap)
+            cmd = ctrl.step(q, u_ref, H, None, k * DT, DT)
+            robot, spec = robot_capsules(MODEL, q)
+            pairs = capsule_distance_matrix(robot, H)
+            i, j = np.unravel_index(int(np.argmin(pairs.d)), pairs.d.shape)
+            if pairs.d[i, j] < D:
+                inside += 1
+                caught += int(pairs.d[i, j] <= 0.0)
+                point = robot.p[i] + pairs.s[i, j] * (robot.q[i] - robot.p[i])
+                v = MODEL.point_jacobians(q, np.array([spec.links[i]]), point[None])[0] @ cmd.u
+                assert -float(pairs.n[i, j] @ v) <= 0.05, (seed, k, speed)  # n: from the hand to the robot
+            q = q + cmd.u * DT
+            step = target - p  # the hand goes to the fixed point at its speed, and stays there
+            dist = float(np.linalg.norm(step))
+            if dist > 1e-9:
+                p = p + step / dist * min(speed * DT, dist)
+    assert inside > 100  # the property was exercised
+    print(f"steps inside D: {inside}, of them in contact: {caught}")

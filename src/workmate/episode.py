@@ -115,6 +115,9 @@ class EpisodeLog(SystemLog):
         )
 
 
+#: A contact ends once the true distance is above this (m): a distance hovering at 0 (the robot pressed against a
+#: hand, backing off by millimetres) is one contact, not one per frame it crosses 0.
+CONTACT_RELEASE = 0.01
 #: A robot point slower than this (m/s) at a contact's onset stands still; faster toward the person, it advances.
 CONTACT_STANDSTILL = 0.05
 CONTACT_KINDS = ("advancing", "retreating", "standstill")
@@ -154,7 +157,8 @@ class EpisodeMetrics:
     """Outcome of one episode (s, m).
 
     ``completion_time``: when the person finished the last step (``time_limit`` if not finished). ``collisions``:
-    contact onsets (true capsules at distance <= 0). ``waiting_time``: time the person spent waiting for a tool.
+    contact onsets (true capsules at distance <= 0, after more than :data:`CONTACT_RELEASE` apart).
+    ``waiting_time``: time the person spent waiting for a tool.
     ``mc_accuracy``, ``action_accuracy``, ``corrected_action_accuracy``, ``pr_accuracy``: over the recognized
     frames as in Table I (NaN without a recognizer). ``safety_modified_time``: the safety controller changed the
     command (projected or evading); ``safety_stopped_time``: it slowed or stopped the robot.
@@ -308,7 +312,7 @@ class Episode:
         if contact and not self._in_contact:
             self._collisions += 1
             self.log.contacts.append(self._contact(t, robot, spec.links, humans, pairs))
-        self._in_contact = contact
+        self._in_contact = d <= CONTACT_RELEASE if self._in_contact else contact
         out = self.system.step(
             t, self.q, self._arrived(t), belief=self._oracle(t), finished_human=self._finished_human(t)
         )

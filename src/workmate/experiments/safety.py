@@ -24,8 +24,9 @@ Workers (:data:`WORKERS`):
   for where the TCP is at that moment, a fixed target: minimum jerk with a peak speed drawn from
   :data:`REACH_SPEED` (the ISO 13855 hand approach speed range), held :data:`REACH_HOLD` s, then back the same
   way; the trial ends 1 s later. Reaches whose target is the arm tucked over its base (TCP within
-  :data:`TUCKED` m of the fixed base capsule at onset) are reported apart (``reach_tucked``): no command can
-  move the base, so a hand that goes there touches it whatever the controller does.
+  :data:`TUCKED` m of the base or link-1 capsule at onset, :data:`COLUMN`) are reported apart
+  (``reach_tucked``): no command can move that column, so a hand that goes there touches it whatever the
+  controller does.
 * ``pursuit``: a stress test, not the paper's experiment: in the first delivery, the hand is driven toward the
   end effector *as it is now* (chasing it, in the loop) at a speed drawn from :data:`LUNGE_SPEED` for a duration
   drawn from :data:`LUNGE_DURATION`, then back; the trial ends 3 s after. An arm slower than the hand cannot
@@ -55,6 +56,7 @@ import numpy as np
 import numpy.typing as npt
 
 from workmate.control import robot_capsules
+from workmate.control.geometry import CapsuleArray, capsule_distance_matrix
 from workmate.episode import Episode, EpisodeConfig
 from workmate.errors import ConfigError
 from workmate.experiments.parallel import run_jobs
@@ -81,9 +83,12 @@ REACH_SPEED = (0.5, 2.0)
 REACH_HOLD = (0.5, 1.0)
 #: The reach starts this long (s) after its phase began, uniform (if the phase is shorter, in the next one).
 REACH_DELAY = (0.0, 0.5)
-#: A reach whose target (the TCP at onset) is within this distance (m) of the fixed base capsule is at the arm
-#: tucked over its base.
+#: A reach whose target (the TCP at onset) is within this distance (m) of the robot's column (:data:`COLUMN`) is
+#: at the arm tucked over its base.
 TUCKED = 0.05
+#: The robot's column: the fixed base and link 1, which turns about its own axis: no command moves either out of a
+#: hand's way.
+COLUMN = ("base", "link_1")
 #: Pursuit: hand speed (m/s) and how long (s) it chases the end effector, uniform.
 LUNGE_SPEED = (0.5, 1.5)
 LUNGE_DURATION = (1.0, 2.0)
@@ -305,10 +310,10 @@ class _Aggression:
         self.t_start = t
         self.phase_at_start = ep.system.eff.phase if ep.system.current == self.action else "after"
         robot, _ = robot_capsules(ep.model, ep.q, ep.config.safety.tool)
-        tcp = ep.system.eff.tcp(ep.q)
-        a, b = robot.p[0], robot.q[0]
-        s = float(np.clip((tcp - a) @ (b - a) / max(float((b - a) @ (b - a)), 1e-12), 0.0, 1.0))
-        self.tucked = bool(np.linalg.norm(tcp - (a + s * (b - a))) - robot.radius[0] < TUCKED)
+        tcp = ep.system.eff.tcp(ep.q)[None, :]
+        column = [robot.names.index(name) for name in COLUMN]
+        at = CapsuleArray(p=tcp, q=tcp, radius=np.zeros(1), names=("tcp",))
+        self.tucked = bool(capsule_distance_matrix(robot, at).d[column, 0].min() < TUCKED)
         ep.t_end = min(ep.n_steps, ep.k + int(self.span() * ep.config.control_hz))
         return True
 
