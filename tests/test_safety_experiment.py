@@ -48,6 +48,9 @@ def test_summary_is_the_trials_own_numbers(tiny: S.SafetyResult) -> None:
                 assert r.collision == (r.min_distance <= 0.0)  # a contact: some capsule pair at distance <= 0
                 assert 0.0 <= r.stopped_time <= r.duration
                 assert (r.onset is not None) == (r.worker != "normal")
+    for group in tiny.summary:  # every row pairs the same trials in every condition
+        held = [{r.index for r in tiny.trials if r.group == group and r.condition == c} for c in S.CONDITIONS]
+        assert all(h == held[0] for h in held)
     assert js["normal"]["prediction"]["collisions"] == js["normal"]["velocity"]["collisions"] == 0
     assert js["prediction_radius"] == [0.05] * 10 and js["config"]["reach_trials"] == 2
     assert set(js["paired"]["normal"]) == {f"{a}_vs_{b}" for a, b in S.PAIRS}

@@ -25,8 +25,8 @@ Workers (:data:`WORKERS`):
   :data:`REACH_SPEED` (the ISO 13855 hand approach speed range), held :data:`REACH_HOLD` s, then back the same
   way; the trial ends 1 s later. Reaches whose target is the arm tucked over its base (TCP within
   :data:`TUCKED` m of the base or link-1 capsule at onset, :data:`COLUMN`) are reported apart
-  (``reach_tucked``): no command can move that column, so a hand that goes there touches it whatever the
-  controller does.
+  (``reach_tucked``, as classified in the first condition run, so that every row holds the same trials in every
+  condition): no command can move that column, so a hand that goes there touches it whatever the controller does.
 * ``pursuit``: a stress test, not the paper's experiment: in the first delivery, the hand is driven toward the
   end effector *as it is now* (chasing it, in the loop) at a speed drawn from :data:`LUNGE_SPEED` for a duration
   drawn from :data:`LUNGE_DURATION`, then back; the trial ends 3 s after. An arm slower than the hand cannot
@@ -156,7 +156,8 @@ class SafetyConfig:
 class SafetyTrial:
     """One closed-loop trial. ``onset``, ``phase``, ``speed``, ``tucked``: the aggressive move's start (s), the
     delivery phase it started in, its peak (reach) or chasing (pursuit) speed (m/s) and whether its target was the
-    arm tucked over its base; None for a normal trial or a move whose phase never came."""
+    arm tucked over its base; None for a normal trial or a move whose phase never came. ``group``: the summary row
+    (:func:`run_safety` sets it the same for a trial in every condition)."""
 
     subject: str
     plan: int
@@ -177,11 +178,7 @@ class SafetyTrial:
     phase: str | None = None
     speed: float | None = None
     tucked: bool | None = None
-
-    @property
-    def group(self) -> str:
-        """The summary row: the worker, with tucked reaches apart."""
-        return "reach_tucked" if self.worker == "reach" and self.tucked else self.worker
+    group: str = ""
 
 
 @dataclass(frozen=True)
@@ -535,7 +532,11 @@ def run_safety(
     plan_jobs = [(cfg.seed, i, w, c, radius, cfg.kinect) for w in WORKERS for c in cfg.conditions
                  for i in range(sizes[w])]  # fmt: skip
     results = run_jobs(_one, plan_jobs, jobs, progress)
-    rows = [r for r, _ in results]
+    # the robot's state at the reach's onset, and so whether its target is the tucked arm, depends a little on the
+    # condition; a trial's row is the one it has in the first condition run, so that every row pairs its trials
+    first = {r.index: r.tucked for r, _ in results if r.worker == "reach" and r.condition == cfg.conditions[0]}
+    rows = [replace(r, group="reach_tucked" if r.worker == "reach" and first.get(r.index) else r.worker)
+            for r, _ in results]  # fmt: skip
     traces = {r.condition: tr for r, tr in results if tr is not None}
     summary: dict[str, dict[str, ConditionSummary]] = {}
     paired: dict[str, dict[str, dict[str, float]]] = {}
