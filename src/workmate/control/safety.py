@@ -128,6 +128,12 @@ class SafetyParams:
     #: The frames are 60 ms old plus up to a frame when they arrive (Kinect V2), during which a hand at 1.5 m/s
     #: covers 9-14 cm, more than ``margin``.
     latency_compensation: bool = False
+    #: Speed (m/s) of the filtered capsule-end velocity below which latency compensation moves nothing; above it
+    #: the move is by the excess (soft threshold). The skeleton's noise alone gives filtered velocities of a few
+    #: tenths of a m/s, and moving every capsule by that noise kept the robot away from still people: on 24 normal
+    #: H1 trials, completion 62.9 s without the dead band, 58.7 s with 0.3 m/s (a hard threshold at 0.3 m/s:
+    #: 60.3 s), against 60.2 s uncompensated (a one-off check on the first trials of the H1 set).
+    latency_deadband: float = 0.3
 
     def __post_init__(self) -> None:
         for name in (
@@ -139,6 +145,7 @@ class SafetyParams:
             "failsafe_ramp",
             "human_velocity_time",
             "prediction_horizon",
+            "latency_deadband",
         ):
             v = getattr(self, name)
             if not math.isfinite(v) or v < 0 or (name in ("k_v", "failsafe_ramp") and v <= 0):
@@ -361,7 +368,8 @@ class SafetyController:
             v_p, v_q = np.zeros_like(v_p), np.zeros_like(v_q)
         elif self.params.latency_compensation and captured is not None and len(H):
             lead = min(max(0.0, t - captured), MAX_LEAD) + dt
-            H = CapsuleArray(H.p + lead * v_p, H.q + lead * v_q, H.radius, H.names)
+            band = self.params.latency_deadband
+            H = CapsuleArray(H.p + lead * _shrink(v_p, band), H.q + lead * _shrink(v_q, band), H.radius, H.names)
         pred = _predicted_capsules(prediction, self.params.prediction_horizon) if prediction is not None else None
         c = self.constraints(q_, H, v_p, v_q, pred)
         lb, ub = self.box(q_, dt)
@@ -426,6 +434,15 @@ class SafetyController:
             robot, _ = robot_capsules(self.model, q, self.params.tool)
             min_d = float(capsule_distance_matrix(robot, H).d.min())
         return SafetyCommand(u, 0, 0, min_d, math.nan, mode, reason)
+
+
+def _shrink(v: FloatArray, band: float) -> FloatArray:
+    """Each row of ``v`` shortened by ``band`` (m/s), to zero if shorter (a soft threshold)."""
+    if band <= 0.0:
+        return v
+    n = np.linalg.norm(v, axis=1, keepdims=True)
+    out: FloatArray = v * (np.maximum(n - band, 0.0) / np.maximum(n, 1e-12))
+    return out
 
 
 def _solve(
