@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+import pytest
 import qpsolvers
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -344,3 +345,29 @@ def test_fast_hands_never_meet_an_advancing_robot() -> None:
                 p = p + step / dist * min(speed * DT, dist)
     assert inside > 100  # the property was exercised
     print(f"steps inside D: {inside}, of them in contact: {caught}")
+
+
+def test_latency_compensation_moves_the_sensed_hand_forward_beyond_the_dead_band() -> None:
+    """A hand moving toward the robot at 1 m/s, seen 60 ms late: compensated, the constraint sees it (1 - 0.3) m/s
+    x (0.06 + dt) nearer; a frame given again changes no velocity; the static person has no velocity at all."""
+    q = Q0.copy()
+    f = MODEL.flange(q)[:3, 3]
+    v = np.array([0.0, 0.0, -1.0])  # from above, toward the flange
+    start = f + np.array([0.0, 0.0, 0.45])
+    out = {}
+    for name, params in (
+        ("plain", SafetyParams(human_velocity_time=0.0)),
+        ("compensated", SafetyParams(human_velocity_time=0.0, latency_compensation=True)),
+        ("static", SafetyParams(human_velocity_time=0.0, human_velocity=False, latency_compensation=True)),
+    ):
+        ctrl = SafetyController(MODEL, params)
+        for k in range(3):
+            t = 1.0 + k * DT
+            cmd = ctrl.step(q, np.zeros(6), hand(start + v * (k * DT)), None, t + 0.06, DT, captured=t)
+        again = ctrl.step(q, np.zeros(6), hand(start + v * (2 * DT)), None, 1.0 + 2 * DT + 0.07, DT,
+                          captured=1.0 + 2 * DT)  # fmt: skip
+        out[name] = (cmd.min_distance, again.min_distance)
+    lead = 0.06 + DT
+    assert out["plain"][0] - out["compensated"][0] == pytest.approx(0.7 * lead, abs=0.01)
+    assert out["compensated"][1] == pytest.approx(out["plain"][1] - 0.7 * (0.07 + DT), abs=0.01)
+    assert out["static"][0] == pytest.approx(out["plain"][0], abs=1e-9)  # no velocity, nothing to move it by
