@@ -132,7 +132,7 @@ class SafetyParams:
     #: the move is by the excess (soft threshold). The skeleton's noise alone gives filtered velocities of a few
     #: tenths of a m/s, and moving every capsule by that noise kept the robot away from still people: on 24 normal
     #: H1 trials, completion 62.9 s without the dead band, 58.7 s with 0.3 m/s (a hard threshold at 0.3 m/s:
-    #: 60.3 s), against 60.2 s uncompensated (a one-off check on the first trials of the H1 set).
+    #: 60.3 s), against 59.0 s uncompensated (a one-off check on the first 24 normal trials of the H1 set).
     latency_deadband: float = 0.3
 
     def __post_init__(self) -> None:
