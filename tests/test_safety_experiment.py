@@ -158,3 +158,15 @@ def test_same_seed_same_numbers(setup: tuple) -> None:
 def test_every_condition_meets_the_same_move(setup: tuple) -> None:
     rows = [_trial(setup, "reach", c)[0] for c in S.CONDITIONS]
     assert len({(r.speed, r.subject, r.plan) for r in rows}) == 1
+
+
+def test_the_larger_room_keeps_the_robot_farther_from_a_normal_worker() -> None:
+    task = load_task("desktop_assembly")
+    near, far = (
+        S.run_trial(task, load_scene(name), SUBJECTS[2], 2, (4, 1, 0), worker="normal", condition="velocity",
+                    radius=np.full(10, 0.05), kinect=KinectConfig())[0]  # fmt: skip
+        for name in ("desktop_cell", "large_cell")
+    )
+    assert not far.collision and far.handovers == 3 and far.duration < S.TIME_LIMIT
+    assert far.min_distance > near.min_distance + 0.05
+    assert S.SafetyConfig(scene="large_cell").scene == "large_cell"

@@ -26,8 +26,16 @@ def _builtin_scene_dict() -> dict[str, Any]:
     return data
 
 
-def test_builtin_scene_covers_the_desktop_task() -> None:
-    assert BUILTIN_SCENES == ("desktop_cell",)
+def test_builtin_scenes_cover_the_desktop_task() -> None:
+    assert BUILTIN_SCENES == ("desktop_cell", "large_cell")
+    large = load_scene("large_cell")
+    large.check_task(TASK)  # the larger room holds the same task
+    assert large.missing_objects(TASK) == ()
+    # the handover point is farther from the working area than in the desktop cell, within the robot's reach
+    far = np.linalg.norm(np.subtract(large.handover, large.working_area))
+    near = np.linalg.norm(np.subtract(load_scene("desktop_cell").handover, load_scene("desktop_cell").working_area))
+    assert far > near
+    assert np.linalg.norm(np.subtract(large.handover, large.robot_base)) < 0.8 * 0.911
     assert SCENE.name == "desktop_cell"
     SCENE.check_task(TASK)  # no error
     assert SCENE.missing_objects(TASK) == ()

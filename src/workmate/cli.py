@@ -974,6 +974,9 @@ def experiment_safety(
         str, typer.Option(help="Comma-separated conditions: static, velocity, latency, prediction.")
     ] = ",".join(SAFETY_CONDITIONS),
     seed: Annotated[int, typer.Option(help="Random seed of the workers, sensor and aggressive moves.")] = 0,
+    scene: Annotated[
+        str, typer.Option(help="A built-in scene (desktop_cell; large_cell, the paper's larger room) or a scene file.")
+    ] = "desktop_cell",
     jobs: Annotated[int, typer.Option(help=JOBS_HELP)] = CORES,
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON on stdout.")] = False,
     out: Annotated[Path | None, typer.Option(help="Write safety.json and safety_distance.png here.")] = None,
@@ -1000,7 +1003,7 @@ def experiment_safety(
         from workmate.experiments import safety as sf
 
         cfg = sf.SafetyConfig(trials=trials, reach_trials=reach_trials, pursuit_trials=pursuit_trials, seed=seed,
-                              conditions=names)  # fmt: skip
+                              conditions=names, scene=scene)  # fmt: skip
         with _progress() as bar:
             task_id = bar.add_task("safety trials", total=None)
             result = sf.run_safety(cfg, jobs=jobs, progress=lambda d, n: bar.update(task_id, completed=d, total=n))

@@ -123,7 +123,8 @@ class SafetyConfig:
 
     ``trials``: normal trials per condition (the paper: 72; default 24, 3 per subject); ``reach_trials``,
     ``pursuit_trials``: aggressive trials per condition (the paper: 100 aggressive). ``conditions``: which of
-    :data:`CONDITIONS`. ``prediction_radius``: None to calibrate the radius (m) on validation workers, else a
+    :data:`CONDITIONS`. ``scene``: a built-in scene (``desktop_cell``, or ``large_cell``, the paper's "relatively
+    large space") or a scene file. ``prediction_radius``: None to calibrate the radius (m) on validation workers, else a
     constant radius (m) for every horizon step (the combined predictor's starting radius).
     """
 
@@ -131,6 +132,7 @@ class SafetyConfig:
     reach_trials: int = 100
     pursuit_trials: int = 24
     seed: int = 0
+    scene: str = "desktop_cell"
     conditions: tuple[str, ...] = tuple(CONDITIONS)
     prediction_radius: float | None = None
     calibration_subjects: int = 2
@@ -499,15 +501,15 @@ def paired_tests(rows: Sequence[SafetyTrial]) -> dict[str, dict[str, float]]:
     return out
 
 
-@lru_cache(maxsize=1)
-def _setup() -> tuple[Task, Scene]:
-    return load_task("desktop_assembly"), load_scene("desktop_cell")
+@lru_cache(maxsize=2)
+def _setup(scene: str = "desktop_cell") -> tuple[Task, Scene]:
+    return load_task("desktop_assembly"), load_scene(scene)
 
 
-def _one(job: tuple[int, int, str, str, tuple[float, ...], KinectConfig]) -> tuple[SafetyTrial, Trace | None]:
+def _one(job: tuple[int, int, str, str, tuple[float, ...], KinectConfig, str]) -> tuple[SafetyTrial, Trace | None]:
     """One trial of :func:`run_safety` (a top-level function, so that worker processes can run it)."""
-    seed, i, worker, condition, radius, kinect = job
-    task, scene = _setup()
+    seed, i, worker, condition, radius, kinect, scene_name = job
+    task, scene = _setup(scene_name)
     subject = SUBJECTS[i % len(SUBJECTS)]
     plan = (i // len(SUBJECTS) + i) % len(task.plans)
     r, tr, _ = run_trial(
@@ -524,12 +526,13 @@ def run_safety(
     same trials in each). ``jobs`` worker processes run the trials (the result does not depend on it);
     ``progress(done, total)`` is called after each trial."""
     cfg = config or SafetyConfig()
+    _setup(cfg.scene)  # a scene that does not load is refused before any trial runs
     if cfg.prediction_radius is None:
         radius = tuple(calibrated_radius(cfg.seed, cfg.calibration_subjects))
     else:
         radius = (float(cfg.prediction_radius),) * 10
     sizes = {"normal": cfg.trials, "reach": cfg.reach_trials, "pursuit": cfg.pursuit_trials}
-    plan_jobs = [(cfg.seed, i, w, c, radius, cfg.kinect) for w in WORKERS for c in cfg.conditions
+    plan_jobs = [(cfg.seed, i, w, c, radius, cfg.kinect, cfg.scene) for w in WORKERS for c in cfg.conditions
                  for i in range(sizes[w])]  # fmt: skip
     results = run_jobs(_one, plan_jobs, jobs, progress)
     # the robot's state at the reach's onset, and so whether its target is the tucked arm, depends a little on the

@@ -52,7 +52,7 @@ if TYPE_CHECKING:
 FloatArray = npt.NDArray[np.float64]
 
 #: Scenes shipped with the package (``workmate/scene/builtin/<name>.yaml``).
-BUILTIN_SCENES = ("desktop_cell",)
+BUILTIN_SCENES = ("desktop_cell", "large_cell")
 
 #: Allowed values of an object's ``area``.
 AREAS = ("parts", "tools", "work")
