@@ -170,3 +170,13 @@ def test_the_larger_room_keeps_the_robot_farther_from_a_normal_worker() -> None:
     assert not far.collision and far.handovers == 3 and far.duration < S.TIME_LIMIT
     assert far.min_distance > near.min_distance + 0.05
     assert S.SafetyConfig(scene="large_cell").scene == "large_cell"
+
+
+def test_a_reach_stops_at_the_stretched_arm_and_a_lean() -> None:
+    joints = ("shoulder_right", "elbow_right", "wrist_right")
+    xyz = np.array([[0.0, 0.0, 1.4], [0.0, 0.3, 1.4], [0.0, 0.55, 1.4]])  # arm 0.55 m, pointing along +y
+    limit = 0.97 * 0.55 + S.REACH_LEAN
+    near = np.array([0.2, 0.4, 1.3])
+    np.testing.assert_array_equal(S._within_reach(xyz, joints, near), near)
+    far = np.array([0.0, 2.0, 1.4])
+    np.testing.assert_allclose(S._within_reach(xyz, joints, far), [0.0, limit, 1.4])

@@ -21,7 +21,8 @@ Workers (:data:`WORKERS`):
 * ``normal``: the online worker doing the whole task.
 * ``reach``: the primary aggressive model. Once per trial, in the first delivery, in a phase drawn from
   :data:`LUNGE_PHASES` (the tool still in the gripper) and :data:`REACH_DELAY` s into it, the right hand reaches
-  for where the TCP is at that moment, a fixed target: minimum jerk with a peak speed drawn from
+  for where the TCP is at that moment (as far as the stretched arm and a lean of :data:`REACH_LEAN` m take it), a
+  fixed target: minimum jerk with a peak speed drawn from
   :data:`REACH_SPEED` (the ISO 13855 hand approach speed range), held :data:`REACH_HOLD` s, then back the same
   way; the trial ends 1 s later. Reaches whose target is the arm tucked over its base (TCP within
   :data:`TUCKED` m of the base or link-1 capsule at onset, :data:`COLUMN`) are reported apart
@@ -83,6 +84,9 @@ REACH_SPEED = (0.5, 2.0)
 REACH_HOLD = (0.5, 1.0)
 #: The reach starts this long (s) after its phase began, uniform (if the phase is shorter, in the next one).
 REACH_DELAY = (0.0, 0.5)
+#: How far (m) the upper body leans in at most when the target is beyond the stretched arm; the hand stops short of
+#: a target farther than that. ASSUMED: a standing person leans about 0.3 m forward without a step.
+REACH_LEAN = 0.3
 #: A reach whose target (the TCP at onset) is within this distance (m) of the robot's column (:data:`COLUMN`) is
 #: at the arm tucked over its base.
 TUCKED = 0.05
@@ -329,6 +333,18 @@ def _min_jerk(s: FloatArray | float) -> Any:
     return 10 * s**3 - 15 * s**4 + 6 * s**5
 
 
+def _within_reach(xyz: FloatArray, joints: tuple[str, ...], target: FloatArray) -> FloatArray:
+    """``target``, or the point toward it that the right wrist reaches with the arm stretched and the upper body
+    leaning in by at most :data:`REACH_LEAN` m (a person does not lunge across a bench)."""
+    J = {n: i for i, n in enumerate(joints)}
+    s, e, w = xyz[J["shoulder_right"]], xyz[J["elbow_right"]], xyz[J["wrist_right"]]
+    limit = 0.97 * float(np.linalg.norm(e - s) + np.linalg.norm(w - e)) + REACH_LEAN
+    d = target - s
+    n = float(np.linalg.norm(d))
+    out: FloatArray = target if n <= limit else s + d * (limit / n)
+    return out
+
+
 @dataclass
 class Reach(_Aggression):
     """A fixed-target reach: to where the TCP is at the start, minimum jerk at peak ``speed``, held ``hold`` s,
@@ -349,7 +365,7 @@ class Reach(_Aggression):
         joints = ep.worker.trial.joints
         w = xyz[joints.index("wrist_right")]
         if self.t_start is None:
-            self._w0, self._target = w.copy(), ep.system.eff.tcp(ep.q)
+            self._w0, self._target = w.copy(), _within_reach(xyz, joints, ep.system.eff.tcp(ep.q))
             if not self._started(ep, t):
                 return xyz
         assert self._target is not None and self._w0 is not None and self.t_start is not None
