@@ -381,7 +381,7 @@ def test_kinematic_override_pulls_only_a_fast_motion_the_mixture_does_not_forese
             np.testing.assert_allclose(moved[4:], 0.0, atol=1e-12)
         else:
             np.testing.assert_allclose(moved, 0.0, atol=1e-12)
-    assert comb.tracking.overridden == 1 and comb.tracking.predictions == 1  # counted since the last reset
+    assert comb.tracking.overridden == 1 and comb.stats.predictions == 1  # counted since the last reset
     # a mixture that already foresees the motion is left alone
     line = CombinedPredictor([ConstantVelocity(spec, window=2)], override=KinematicOverride())
     for k in range(12):

@@ -428,10 +428,15 @@ def reach_foresight(
     return num / den if den > 0 else math.nan
 
 
+def _true_speed(episode: LabeledTrajectory, joint: str = WRIST) -> Any:
+    """The true speed (m/s) of ``joint`` at each frame, from the previous one (0 at the first)."""
+    truth = episode.select((joint,), truth=True)[:, 0]
+    return np.r_[0.0, np.linalg.norm(np.diff(truth, axis=0), axis=1) / np.diff(episode.t)]
+
+
 def fast_onset(episode: LabeledTrajectory, t_on: float, joint: str = WRIST) -> float:
     """The first frame time from ``t_on`` at which the true speed of ``joint`` exceeds FAST_WRIST (m/s)."""
-    truth = episode.select((joint,), truth=True)[:, 0]
-    speed = np.r_[0.0, np.linalg.norm(np.diff(truth, axis=0), axis=1) / np.diff(episode.t)]
+    speed = _true_speed(episode, joint)
     k = np.flatnonzero((episode.t >= t_on) & (speed > FAST_WRIST))
     return float(episode.t[k[0]]) if k.size else math.nan
 
@@ -448,8 +453,7 @@ def fast_reaches(
     rng = np.random.default_rng(seed)
     scores: dict[str, list[float]] = {name: [] for name in factories}
     for episode in episodes:
-        truth = episode.select((WRIST,), truth=True)[:, 0]
-        speed = np.r_[0.0, np.linalg.norm(np.diff(truth, axis=0), axis=1) / np.diff(episode.t)]
+        speed = _true_speed(episode)
         calm = [k for k in range(10, len(episode) - 1)
                 if 3.0 < episode.t[k] < episode.t[-1] - 4.0 and speed[k - 10 : k + 1].max() < 0.3]  # fmt: skip
         for _ in range(per_episode if calm else 0):

@@ -203,8 +203,7 @@ class CombinedStats:
     radius_start: FloatArray
     #: Cumulative loss of the combined position and of each component (their mixture-filled losses when absent).
     loss: FloatArray
-    #: Predictions made, and those the kinematic override pulled (its gate above 0).
-    predictions: int = 0
+    #: Predictions the kinematic override pulled (its gate above 0); ``stats.predictions`` counts them all.
     overridden: int = 0
     component_loss: FloatArray = field(default_factory=lambda: np.zeros((0, 0)))
 
@@ -542,7 +541,6 @@ class CombinedPredictor:
         total = w.sum(axis=0, keepdims=True)
         w = np.where(total > 0, w / np.where(total > 0, total, 1.0), present[:, None] / present.sum())
         combined = np.einsum("nh,nhjk->hjk", w, np.where(present[:, None, None, None], P, 0.0))
-        self._tracking.predictions += 1
         if self._line is not None:
             self._pull(t0, combined)
         times = t0 + self._tau
