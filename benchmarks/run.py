@@ -42,7 +42,7 @@ from workmate.recognition.dtw import IncrementalOpenEndDTW
 from workmate.recognition.plan_inference import PlanInference, PlanInferenceConfig
 from workmate.recognition.trie import TrieOpenEndDTW, library_trie
 from workmate.task import Task, load_task, task_from_dict
-from workmate.task.plans import count_plans, library_cost
+from workmate.task.plans import library_cost, random_plan
 
 Observation = tuple[str, str]  # (motion, object); any known pair is a valid observation
 IntArray = npt.NDArray[np.int64]
@@ -178,28 +178,17 @@ def generated_task(n_subtasks: int = 7, actions_per_subtask: int = 3, durations:
     )
 
 
-def random_plan(task: Task, rng: np.random.Generator) -> list[str]:
-    """The human actions of a random order of the subtasks that the precedence allows (drawn one available
-    subtask at a time; no plan library is listed)."""
-    before = {s.name: {a for a, b in task.precedence if b == s.name} for s in task.subtasks}
-    done: list[str] = []
-    while len(done) < len(task.subtasks):
-        free = [s.name for s in task.subtasks if s.name not in done and before[s.name] <= set(done)]
-        done.append(free[int(rng.integers(len(free)))])
-    return [st.action for name in done for st in task.subtask_by_name[name].steps]
-
-
 def make_stream(task: Task, n_frames: int, rng: np.random.Generator, noise: float = NOISE) -> list[Observation]:
     """A stream of ``n_frames`` observations: random plans executed back to back, no reset in between.
 
     Each reference action is held for MIN_HOLD..MAX_HOLD frames; a share ``noise`` of the frames is given a
-    random motion other than the true one (same object). Plans are drawn from the library, or, past a million
-    plans (the lattice's tasks, whose library is never listed), by :func:`random_plan`.
+    random motion other than the true one (same object). Plans are drawn from the library, or for a task
+    recognized over the lattice (whose plans are never listed) by :func:`~workmate.task.plans.random_plan`.
     """
-    plans = task.library.plans if count_plans(task) <= 10**6 else None
+    plans = None if task.uses_lattice else task.library.plans
     frames: list[Observation] = []
     while len(frames) < n_frames:
-        actions = plans[int(rng.integers(len(plans)))].human_actions if plans else random_plan(task, rng)
+        actions = plans[int(rng.integers(len(plans)))].human_actions if plans else random_plan(task, rng).human_actions
         for name in actions:
             action = task.actions[name]
             others = [m for m in task.motions if m != action.motion]
@@ -901,8 +890,7 @@ TARGET_AGREEMENT = 0.99  # the lattice's best next robot action equals the exact
 def assembly_task(n: int) -> Task:
     """``n`` unordered subtasks of three actions (fetch part i, receive tool i, which needs the robot to bring it,
     screw part i) of 1.0, 0.5 and 2.0 s (35 elements a subtask at 10 Hz): ``n!`` plans, one robot action per
-    subtask. Short, so that 12 of them load: a task's trie is still counted at loading, and at the desktop task's
-    durations 12 subtasks would count 161 G trie nodes, past the largest budget a task file may set (10^11)."""
+    subtask. Past 8 of them the task is recognized over the lattice (its 9! plans are past the default max_plans)."""
     actions: dict[str, dict[str, Any]] = {}
     for i in range(n):
         actions[f"fetch_{i}"] = {"motion": "fetching", "object": f"part_{i}", "duration": 1.0}
@@ -919,8 +907,6 @@ def assembly_task(n: int) -> Task:
                 f"s{i}": {"steps": [f"fetch_{i}", {"action": f"receive_{i}", "needs": f"bring_{i}"}, f"screw_{i}"]}
                 for i in range(n)
             },  # fmt: skip
-            "max_plans": 10**9,
-            "max_reference_cells": 10**11,  # the trie of 12 unordered subtasks is out of reach; the lattice is not
         },
         source="<benchmark>",
     )

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 import itertools
 import json
 import math
 import random
+import re
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -35,8 +37,11 @@ from workmate.task import (
 from workmate.task.plans import (
     ADMISSION_REFERENCE_RATE_HZ,
     PlanCount,
+    lattice_size,
     library_cost,
     plan_count,
+    plan_of,
+    random_plan,
     trie_size,
 )
 
@@ -99,7 +104,11 @@ def card() -> Task:
 
 
 def unordered_task(
-    n: int, precedence: Sequence[tuple[str, str]] = (), max_plans: int = 100_000, max_reference_cells: int = 2_000_000
+    n: int,
+    precedence: Sequence[tuple[str, str]] = (),
+    max_plans: int = 100_000,
+    max_reference_cells: int = 2_000_000,
+    inference: str = "auto",
 ) -> Task:
     """``n`` one-step subtasks s0..s{n-1} (each its own action a_i = (m, o_i)), built in Python."""
     return Task(
@@ -111,6 +120,7 @@ def unordered_task(
         precedence=tuple(precedence),
         max_plans=max_plans,
         max_reference_cells=max_reference_cells,
+        inference=inference,
     )
 
 
@@ -771,18 +781,94 @@ def test_empty_declarations(tmp_path: Path, fld: str) -> None:
     assert "declare at least one" in str(exc)
 
 
-def test_too_many_plans(tmp_path: Path) -> None:
-    exc = load_error(write_doc(tmp_path, unordered_doc(7, max_plans=5000)))
+def test_too_many_plans_with_listed_plans_only(tmp_path: Path) -> None:
+    exc = load_error(write_doc(tmp_path, unordered_doc(7, max_plans=5000) | {"inference": "plans"}))
     assert exc.field == "subtasks"
     assert "5,040 plans" in str(exc)
     assert "limit of 5,000" in str(exc)
     assert "max_plans" in str(exc) and "precedence" in str(exc)
+    assert not load_task(write_doc(tmp_path, unordered_doc(7, max_plans=5040) | {"inference": "plans"})).uses_lattice
 
 
 def test_too_many_plans_by_default_is_rejected_before_enumeration() -> None:
     with pytest.raises(TaskFileError) as info:
-        unordered_task(10, max_plans=100_000)
+        unordered_task(10, max_plans=100_000, inference="plans")
     assert "3,628,800 plans" in str(info.value) and "limit of 100,000" in str(info.value)
+
+
+def test_a_task_past_the_enumeration_budget_goes_to_the_lattice(tmp_path: Path) -> None:
+    """Past max_plans or the trie's cells the task loads, recognized over the lattice, and its plans are never
+    listed: asking for them names the lattice and what to use instead."""
+    start = time.perf_counter()
+    task = load_task(write_doc(tmp_path, unordered_doc(12)))  # 479,001,600 plans
+    assert task.uses_lattice and time.perf_counter() - start < 1.0
+    with pytest.raises(TaskFileError, match="lattice of done-subtask sets.*random_plan"):
+        _ = task.plans
+    assert not unordered_task(8).uses_lattice  # within both budgets: listed
+    # past the trie's budget only (40,320 plans, within max_plans)
+    assert unordered_task(8, max_reference_cells=100_000).uses_lattice
+    # asked for, within the budgets
+    desktop = load_task("desktop_assembly")
+    assert not desktop.uses_lattice
+    assert dataclasses.replace(desktop, inference="lattice").uses_lattice
+
+
+def test_a_lattice_past_its_budgets_is_refused_naming_the_figures() -> None:
+    with pytest.raises(TaskFileError) as info:
+        unordered_task(12, max_reference_cells=20_000, inference="lattice")  # 12 x 2,048 chunks of one node
+    assert "lattice of done-subtask sets: it would have 24,576 nodes, past the budget of 20,000 cells" in str(
+        info.value
+    )
+    with pytest.raises(TaskFileError) as info:
+        unordered_task(20)  # 20 x 2^19 chunks
+    msg = str(info.value)
+    assert "more than 1,114,112 chunks, past the 1,000,000 it builds at most" in msg  # counted up to 17 of them
+    assert "2,432,902,008,176,640,000 plans, more than the limit of 100,000" in msg and len(msg) < 450
+
+
+def test_a_plan_is_made_from_an_order_or_drawn_without_listing_the_library(desktop: Task) -> None:
+    for p in desktop.plans:
+        assert plan_of(desktop, p.subtasks, p.index) == p
+    for order, words in (
+        ((CPU, SYS, "nope"), "unknown subtasks ['nope']"),
+        ((CPU, SYS), "not every subtask exactly once"),
+        ((CPU, SYS, SYS), "not every subtask exactly once"),
+    ):
+        with pytest.raises(ConfigError, match=re.escape(words)):
+            plan_of(desktop, order)
+    chained = precedence_task()  # s0 and s1 before s2
+    with pytest.raises(ConfigError, match="s2 comes before s1, which must precede it"):
+        plan_of(chained, ["s0", "s2", "s1", "s3", "s4", "s5"])
+    big = unordered_task(12, [("s3", "s0"), ("s0", "s7")])
+    assert big.uses_lattice
+    drawn = {random_plan(big, np.random.default_rng(seed)).name for seed in range(20)}
+    assert len(drawn) == 20  # 12! / 6 orders: twenty different ones
+    for name in drawn:
+        order = name.split(">")
+        assert sorted(order) == sorted(s.name for s in big.subtasks)
+        assert order.index("s3") < order.index("s0") < order.index("s7")
+    plan = random_plan(big, np.random.default_rng(0))
+    assert plan == random_plan(big, np.random.default_rng(0)) and plan.index == -1
+    assert plan.human_actions == tuple(f"a{s[1:]}" for s in plan.subtasks)
+
+
+@pytest.mark.parametrize("rate", [None, 10.0])
+def test_the_lattice_is_counted_as_built(rate: float | None) -> None:
+    """lattice_size gives the chunks and nodes that ReferenceLattice.build makes, on tasks with precedence,
+    independent groups and subtasks of several steps; with a limit it stops past it, marked inexact."""
+    from workmate.recognition.lattice import ReferenceLattice
+
+    doc = unordered_doc_with_durations(5, 2)
+    doc["precedence"] = [["mount_part_0", "mount_part_1"], ["mount_part_0", "mount_part_2"]]
+    for task in (task_from_dict(doc), load_task("desktop_assembly"), precedence_task(), unordered_task(7)):
+        if rate is not None and task.actions[next(iter(task.actions))].duration is None:
+            continue
+        lat = ReferenceLattice.build(task, rate)
+        size = lattice_size(task, rate)
+        assert (size.chunks, size.nodes, size.exact) == (lat.n_chunks, lat.n_nodes, True), task.name
+        if lat.n_chunks > 4:
+            cut = lattice_size(task, rate, limit=4)
+            assert not cut.exact and cut.chunks > 4
 
 
 def test_max_plans_must_be_positive(tmp_path: Path) -> None:
@@ -1177,6 +1263,7 @@ def test_the_memory_estimate_holds_for_a_real_run() -> None:
 def test_a_library_past_the_budget_is_refused_naming_the_figures(tmp_path: Path) -> None:
     doc = unordered_doc_with_durations(9)  # 362,880 plans x 108 s of actions at 10 Hz
     doc["max_plans"] = 400_000
+    doc["inference"] = "plans"  # by default it would go to the lattice
     start = time.perf_counter()
     exc = load_error(write_doc(tmp_path, doc))
     assert time.perf_counter() - start < 1.0  # estimated, not built
@@ -1195,6 +1282,10 @@ def test_a_library_past_the_budget_is_refused_naming_the_figures(tmp_path: Path)
         del a["duration"]
     task = load_task(write_doc(tmp_path, doc))
     assert library_cost(task, None).cells == 3 * 986_409 and task.max_plans == 400_000
+    del doc["inference"]
+    for a in doc["actions"].values():
+        a["duration"] = 4.0
+    assert load_task(write_doc(tmp_path, doc)).uses_lattice
 
 
 def test_the_benchmarks_generated_tasks_load() -> None:

@@ -32,6 +32,7 @@ its normalized distance, and the candidate next robot actions with their distanc
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -42,14 +43,14 @@ from workmate.errors import ConfigError
 from workmate.recognition.dtw import StepPattern
 from workmate.recognition.plan_inference import action_local_cost, checked_code, default_beta, expected_local_cost
 from workmate.recognition.trie import subtask_elements
-from workmate.task.model import Task
-from workmate.task.plans import _graph
+from workmate.task.model import Action, Task
+from workmate.task.plans import MAX_LATTICE_CHUNKS, MAX_LATTICE_ROBOT_ACTIONS, _graph, plan_count
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 
-#: Most robot actions a lattice task may have (a chunk's possible next robot actions are one 64-bit mask).
-MAX_ROBOT_ACTIONS = 63
+#: The name of the candidate "no more robot actions" in :meth:`ReferenceLattice.slots`.
+NO_MORE = "no more"
 #: Most subtasks for which ties are broken as the exact posterior breaks them (a plan's order as a base-n number
 #: must fit 63 bits: 15^15 < 2^63 < 16^16); past it, ties go to the node with fewer subtasks done.
 MAX_LEX_SUBTASKS = 15
@@ -95,17 +96,21 @@ class ReferenceLattice:
     def n_chunks(self) -> int:
         return int(self.sub.size)
 
+    def slots(self) -> tuple[str, ...]:
+        """The names of :attr:`LatticeEstimate.posterior`'s entries: the robot actions, then ``no more``."""
+        return (*self.robot_actions, NO_MORE)
+
     @classmethod
-    def build(cls, task: Task, rate_hz: float | None = None, max_chunks: int = 5_000_000) -> ReferenceLattice:
+    def build(cls, task: Task, rate_hz: float | None = None, max_chunks: int = MAX_LATTICE_CHUNKS) -> ReferenceLattice:
         """The lattice of ``task``; refused (ConfigError) past ``max_chunks`` chunks, counted before building."""
         n = len(task.subtasks)
         succ, pred = _graph(task)
         pred_mask = [sum(1 << p for p in pred[s]) for s in range(n)]
         succ_mask = [sum(1 << q for q in succ[s]) for s in range(n)]
         robot = tuple(task.robot_actions)
-        if len(robot) > MAX_ROBOT_ACTIONS:
+        if len(robot) > MAX_LATTICE_ROBOT_ACTIONS:
             raise ConfigError(f"task {task.name!r}: {len(robot)} robot actions; the lattice allows at most "
-                              f"{MAX_ROBOT_ACTIONS}")  # fmt: skip
+                              f"{MAX_LATTICE_ROBOT_ACTIONS}")  # fmt: skip
         r_index = {a: i for i, a in enumerate(robot)}
         elements = subtask_elements(task, rate_hz)
         # per subtask: its elements (code, step), the robot action needed next from each step, the first one
@@ -209,16 +214,22 @@ class ReferenceLattice:
         return cls(task=task, rate_hz=rate_hz, robot_actions=robot, n_nodes=n_nodes, **arrays)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class LatticeEstimate:
     """What lattice inference knows after frame ``k``.
 
     ``done`` (subtask names), ``subtask`` and ``step`` (index within the subtask): the best node, the first
-    minimum of the normalized cost (``distance``). ``next_robot_action``: the robot action needed next from there
+    minimum of the normalized cost (``distance``); ``corrected_action`` the action of that step (the posterior
+    action correction of the exact inference). ``next_robot_action``: the robot action needed next from there
     along the lexicographically smallest completion (None: no more). ``candidates``: every robot action some
     completion can need next, with None for "no more robot actions", as (action, distance, confidence), best
-    first: distance the least normalized cost of a node that leads to it, confidence the softmax of
-    ``-beta * distance`` over the candidates.
+    first (``next_robot_action`` first among equal distances): distance the least normalized cost of a node
+    that leads to it, confidence the softmax of ``-beta * distance`` over the candidates. ``rests``: per
+    candidate, the robot actions still needed from its node, the candidate first, then the rest of its subtask
+    and the subtasks not done in the task's order. ``posterior`` and ``best``: the confidence over
+    :meth:`ReferenceLattice.slots` (the task's robot actions, then "no more") and the best candidate's slot.
+    ``log_evidence``: ``-beta * distance - log(plans)``, the largest term of the exact log evidence (for
+    comparing tasks; a lower bound of it).
     """
 
     k: int
@@ -228,6 +239,15 @@ class LatticeEstimate:
     distance: float
     next_robot_action: str | None
     candidates: tuple[tuple[str | None, float, float], ...]
+    corrected_action: Action
+    rests: tuple[tuple[str, ...], ...]
+    posterior: FloatArray
+    best: int
+    log_evidence: float
+
+    @property
+    def best_probability(self) -> float:
+        return float(self.posterior[self.best])
 
 
 class LatticeInference:
@@ -257,8 +277,15 @@ class LatticeInference:
         self._lab = np.zeros(lat.n_nodes, dtype=np.int64)
         self._old_lab = np.zeros((2, lat.n_chunks), dtype=np.int64)
         self._dist = np.empty(n_act)
+        self._dist_node = np.empty(n_act, dtype=np.int64)
         self._best = np.zeros(2, dtype=np.int64)  # the best node and its chunk
         self._best_x = np.empty(1)
+        # per subtask and step: the robot actions its steps need from that step on
+        self._needs = [
+            [tuple(st.needs for st in sub.steps[k:] if st.needs is not None) for k in range(len(sub.steps))]
+            for sub in self.task.subtasks
+        ]
+        self._log_plans = math.log(plan_count(self.task).value)
         self.n = 0
 
     def reset(self) -> None:
@@ -278,8 +305,8 @@ class LatticeInference:
         elems = (lat.sub_off, lat.sub_len, lat.elem_code, lat.elem_next)
         cost = np.ascontiguousarray(cost, dtype=np.float64)
         labels = (self._lab, self._old_lab, lat.rest_code, lat.rest_scale, len(self.task.subtasks))
-        _lattice_row(self._g, self._old, *chunks, *elems, cost, self.n, sym, self._dist, self._best, self._best_x,
-                     *labels)  # fmt: skip
+        _lattice_row(self._g, self._old, *chunks, *elems, cost, self.n, sym, self._dist, self._dist_node, self._best,
+                     self._best_x, *labels)  # fmt: skip
         self.n += 1
         return self._estimate()
 
@@ -294,23 +321,47 @@ class LatticeInference:
         nxt = int(lat.elem_next[e])
         if nxt < 0:
             nxt = int(lat.lex_next[chunk])
+        slot = len(lat.robot_actions) if nxt < 0 else nxt
         names = (*lat.robot_actions, None)
         d = self._dist
         ok = np.flatnonzero(np.isfinite(d))
-        order = ok[np.lexsort((ok, d[ok]))]
+        order = ok[np.lexsort((ok, ok != slot, d[ok]))]
         w = np.exp(-self.beta * (d[order] - d[order[0]])) if order.size else np.zeros(0)
         conf = w / w.sum() if order.size else w
+        posterior = np.zeros(d.size)
+        posterior[order] = conf
         subs = self.task.subtasks
         done_mask = int(lat.done[chunk])
+        sub = subs[int(lat.sub[chunk])]
+        step = int(lat.elem_step[e])
         return LatticeEstimate(
             k=self.n,
             done=tuple(s.name for i, s in enumerate(subs) if done_mask >> i & 1),
-            subtask=subs[int(lat.sub[chunk])].name,
-            step=int(lat.elem_step[e]),
+            subtask=sub.name,
+            step=step,
             distance=float(self._best_x[0]),
             next_robot_action=None if nxt < 0 else lat.robot_actions[nxt],
             candidates=tuple((names[i], float(d[i]), float(c)) for i, c in zip(order, conf, strict=True)),
+            corrected_action=self.task.actions[sub.steps[step].action],
+            rests=tuple(self._rest(int(i)) for i in order),
+            posterior=posterior,
+            best=int(order[0]) if order.size else slot,
+            log_evidence=-self.beta * float(self._best_x[0]) - self._log_plans,
         )
+
+    def _rest(self, slot: int) -> tuple[str, ...]:
+        """The robot actions still needed from the node behind a candidate (see :class:`LatticeEstimate`)."""
+        lat = self.lattice
+        node = int(self._dist_node[slot])
+        chunk = int(np.searchsorted(lat.start, node, side="right")) - 1
+        s = int(lat.sub[chunk])
+        step = int(lat.elem_step[int(lat.sub_off[s]) + node - int(lat.start[chunk])])
+        done = int(lat.done[chunk]) | 1 << s
+        rest = [*self._needs[s][step], *(a for t, n in enumerate(self._needs) if not done >> t & 1 for a in n[0])]
+        if slot < len(lat.robot_actions):
+            first = lat.robot_actions[slot]
+            rest = [first, *(a for a in rest if a != first)]
+        return tuple(rest)
 
     def g_of(self, chunk: int) -> FloatArray:
         """The last cumulative cost row over one chunk's elements (for checks)."""
@@ -330,11 +381,12 @@ def _lower(v, lab, w, wlab):  # type: ignore[no-untyped-def]
 @njit(cache=True, nogil=True)
 def _lattice_row(  # type: ignore[no-untyped-def]
     g, old, sub, start, depth, pred_ptr, pred_idx, after, sub_off, sub_len, elem_code, elem_next, cost, n_before,
-    sym, dist, best_out, best_x_out, lab, old_lab, rest_code, rest_scale, n_sub
+    sym, dist, dist_node, best_out, best_x_out, lab, old_lab, rest_code, rest_scale, n_sub
 ):  # fmt: skip
     """One DTW row over the lattice in place (chunks in the order of their done sets' size, so predecessors come
     first); the global first minimum of the normalized cost, and per candidate robot action the least normalized
-    cost of a node that leads to it (``dist``, the last entry: no more robot actions). Every node also carries the
+    cost of a node that leads to it (``dist``, the last entry: no more robot actions) and that node
+    (``dist_node``). Every node also carries the
     order of its done set along its best path (``lab``, base ``n_sub``; among equal costs the smaller), so that a
     tie between nodes goes to the plan the exact posterior would take: the lowest index, the smallest order."""
     inf = np.inf
@@ -342,6 +394,7 @@ def _lattice_row(  # type: ignore[no-untyped-def]
     n_act = dist.size
     for r in range(n_act):
         dist[r] = inf
+        dist_node[r] = -1
     best, best_node, best_chunk, best_code = inf, -1, -1, 0
     for c in range(sub.size):
         s = sub[c]
@@ -368,7 +421,7 @@ def _lattice_row(  # type: ignore[no-untyped-def]
         else:
             old[1, c] = a
             old_lab[1, c] = a_lab
-        tail = inf
+        tail, tail_node = inf, -1
         for i in range(n_el):
             d = cost[elem_code[off + i]]
             cur = g[st + i]
@@ -401,17 +454,20 @@ def _lattice_row(  # type: ignore[no-untyped-def]
             if r >= 0:
                 if x < dist[r]:
                     dist[r] = x
+                    dist_node[r] = st + i
             elif x < tail:
-                tail = x
+                tail, tail_node = x, st + i
         if tail < inf:
             mask = after[c]
             if mask == 0:
                 if tail < dist[n_act - 1]:
                     dist[n_act - 1] = tail
+                    dist_node[n_act - 1] = tail_node
             else:
                 for r in range(n_act - 1):
                     if mask >> r & 1 and tail < dist[r]:
                         dist[r] = tail
+                        dist_node[r] = tail_node
     best_out[0] = best_node
     best_out[1] = best_chunk
     best_x_out[0] = best

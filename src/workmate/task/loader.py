@@ -20,6 +20,7 @@ The file format (see ``builtin/desktop_assembly.yaml`` for a complete example)::
       - [mount_part, other_subtask]
     max_plans: 100000                        # optional limit on the generated plan library
     max_reference_cells: 2000000             # optional budget of what the library costs the recognizer
+    inference: auto                          # optional: auto (default), plans or lattice (see Task)
 
 Files are read by :func:`workmate.yamlfile.read_yaml` (``yaml.safe_load``'s types, duplicate keys refused, size,
 depth and alias limits). Types are strict: a number is a number (``duration: "2.5"`` and ``duration: true`` are
@@ -87,6 +88,7 @@ class _TaskSpec(_Strict):
     precedence: list[list[str]] = Field(default_factory=list)
     max_plans: int = DEFAULT_MAX_PLANS
     max_reference_cells: int = DEFAULT_MAX_REFERENCE_CELLS
+    inference: str = "auto"
 
 
 def _model_at(loc: tuple[int | str, ...]) -> type[BaseModel]:
@@ -163,6 +165,7 @@ def task_from_dict(data: object, source: str = "<dict>") -> Task:
         precedence=tuple(tuple(p) for p in spec.precedence),  # type: ignore[misc]  # length checked in Task
         max_plans=spec.max_plans,
         max_reference_cells=spec.max_reference_cells,
+        inference=spec.inference,
         source=source,
     )
 

@@ -47,6 +47,12 @@ MAX_PLANS_LIMIT = 10**9
 #: such a task slower than live).
 DEFAULT_MAX_REFERENCE_CELLS = 15_000_000
 
+#: How a task's plans are recognized (``inference`` in the task file): ``auto`` lists them while the plan count
+#: stays within ``max_plans`` and their trie within ``max_reference_cells``, and past either recognizes over the
+#: lattice of done-subtask sets (:mod:`workmate.recognition.lattice`); ``plans`` always lists them (refused past
+#: the budgets); ``lattice`` always uses the lattice.
+INFERENCE_KINDS = ("auto", "plans", "lattice")
+
 #: Largest ``max_reference_cells`` accepted: 10^11 cells would be about 10 TB of plan inference.
 MAX_REFERENCE_CELLS_LIMIT = 10**11
 
@@ -113,8 +119,9 @@ class Plan:
 
     @property
     def name(self) -> str:
-        """``P1``, ``P2``, ... in library order (the paper's numbering for the desktop assembly)."""
-        return f"P{self.index + 1}"
+        """``P1``, ``P2``, ... in library order (the paper's numbering for the desktop assembly); a plan not
+        listed (index -1) is named by its subtasks' order, ``s0>s2>s1``."""
+        return f"P{self.index + 1}" if self.index >= 0 else ">".join(self.subtasks)
 
     @property
     def human_actions(self) -> tuple[str, ...]:
@@ -246,10 +253,13 @@ def find_cycle(nodes: Iterable[str], edges: Iterable[tuple[str, str]]) -> list[s
 class Task:
     """A collaborative task. Build it from a file with :func:`workmate.task.load_task` or directly.
 
-    ``precedence`` holds pairs ``(before, after)`` of subtask names. ``max_plans`` bounds the plan library;
-    a task that would generate more plans is rejected with the count it would have. ``max_reference_cells``
-    bounds what the library costs the recognizer (plans x reference elements, at the recognizer's default
-    reference; see :func:`workmate.task.plans.library_cost`); past it the task is rejected naming the figures.
+    ``precedence`` holds pairs ``(before, after)`` of subtask names. ``max_plans`` bounds the plan library
+    and ``max_reference_cells`` what it costs the recognizer (nodes of the reference trie at the recognizer's
+    default reference; see :func:`workmate.task.plans.library_cost`). ``inference`` (:data:`INFERENCE_KINDS`):
+    with ``auto``, a task past either budget is recognized over the lattice of done-subtask sets instead
+    (``uses_lattice``; its plans are never listed, :mod:`workmate.recognition.lattice`), which
+    ``max_reference_cells`` bounds in nodes and :data:`~workmate.task.plans.MAX_LATTICE_CHUNKS` in chunks; a task
+    that fits neither is rejected naming the figures.
     """
 
     name: str
@@ -263,6 +273,10 @@ class Task:
     max_plans: int = DEFAULT_MAX_PLANS
     source: str = "<python>"
     max_reference_cells: int = DEFAULT_MAX_REFERENCE_CELLS
+    inference: str = "auto"
+    #: Whether the task is recognized over the lattice of done-subtask sets (its plans not listed); set by the
+    #: checks (see the class docstring).
+    uses_lattice: bool = field(default=False, init=False, compare=False)
 
     def __post_init__(self) -> None:
         self._validate()
@@ -391,18 +405,36 @@ class Task:
             problem = _int_problem(value, limit)
             if problem is not None:
                 raise self._fail(fld, problem)
-        from workmate.task.plans import admission_rate, budget_error, library_cost, plan_count
+        if self.inference not in INFERENCE_KINDS:
+            allowed = ", ".join(INFERENCE_KINDS)
+            raise self._fail("inference", f"unknown kind {brief(self.inference)}; allowed: {allowed}")
+        object.__setattr__(self, "uses_lattice", self._admit())
 
-        n_plans = plan_count(self, self.max_plans)
-        if n_plans.value > self.max_plans:
-            raise self._fail(
-                "subtasks",
-                f"this task would generate {n_plans.text()} plans, more than the limit of {self.max_plans:,}; "
-                "add precedence constraints or raise max_plans",
-            )
-        problem = budget_error(self, library_cost(self, admission_rate(self), n_plans))
-        if problem is not None:
-            raise self._fail("subtasks", problem)
+    def _admit(self) -> bool:
+        """Whether the task is recognized over the lattice (True) or its listed plans; refused when neither fits."""
+        from workmate.task.plans import admission_rate, budget_error, lattice_error, library_cost, plan_count
+
+        rate = admission_rate(self)
+        problem = None
+        if self.inference != "lattice":
+            n_plans = plan_count(self, self.max_plans)
+            if n_plans.value > self.max_plans:
+                problem = (
+                    f"this task would generate {n_plans.text()} plans, more than the limit of {self.max_plans:,}; "
+                    "add precedence constraints or raise max_plans"
+                )
+            else:
+                problem = budget_error(self, library_cost(self, rate, n_plans))
+            if problem is None:
+                return False
+            if self.inference == "plans":
+                raise self._fail("subtasks", problem)
+        lattice = lattice_error(self, rate)
+        if lattice is None:
+            return True
+        if problem is None:
+            raise self._fail("subtasks", f"the lattice of done-subtask sets: {lattice}; add precedence constraints")
+        raise self._fail("subtasks", f"{problem} (the lattice of done-subtask sets does not fit either: {lattice})")
 
     # -- lookups ---------------------------------------------------------------------------------------
     @cached_property
@@ -419,9 +451,16 @@ class Task:
 
     @cached_property
     def library(self) -> PlanLibrary:
-        """Every plan the precedence allows (generated once, on first use)."""
+        """Every plan the precedence allows (generated once, on first use); refused for a lattice task."""
         from workmate.task.plans import PlanLibrary
 
+        if self.uses_lattice:
+            raise TaskFileError(
+                self.source,
+                "subtasks",
+                f"task {self.name!r} is recognized over the lattice of done-subtask sets, so its plans are not "
+                "listed (too many, or inference: lattice); draw one with workmate.task.plans.random_plan",
+            )
         return PlanLibrary.from_task(self)
 
     @property

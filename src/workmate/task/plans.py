@@ -100,15 +100,23 @@ def _components(n: int, succ: list[list[int]]) -> list[list[int]]:
     return list(groups.values())
 
 
-def _levels(members: list[int], succ: list[list[int]], pred: list[list[int]]) -> Iterator[dict[int, list[object]]]:
+def _levels(
+    members: list[int], succ: list[list[int]], pred: list[list[int]], max_steps: int | None = None
+) -> Iterator[dict[int, list[object]]]:
     """The downward-closed sets of one group, one size after another (0 .. ``len(members)``), each as ``done mask
-    -> [paths to it, the subtasks available after it]``: the count of the orders that reach it, level by level."""
+    -> [paths to it, the subtasks available after it]``: the count of the orders that reach it, level by level.
+    With ``max_steps``, the walk ends early once it has taken more steps (a set and a subtask added to it) than
+    that; the caller sees fewer than ``len(members) + 1`` levels."""
     level: dict[int, list[object]] = {0: [1, tuple(i for i in members if not pred[i])]}
     yield level
+    steps = 0
     for _ in range(len(members)):
         nxt: dict[int, list[object]] = {}
         for done, (paths, avail) in level.items():
             assert isinstance(paths, int) and isinstance(avail, tuple)
+            steps += len(avail)
+            if max_steps is not None and steps > max_steps:
+                return
             for i in avail:
                 after = done | 1 << i
                 entry = nxt.get(after)
@@ -150,8 +158,7 @@ def trie_size(task: Task, rate_hz: float | None) -> TrieSize:
     subtask's elements, so ``nodes = sum over downward-closed sets T of paths(T) * elements(subtasks addable to
     T)``, over the levels of :func:`_levels` as :func:`_count_component` counts plans. The sets number at most ``plans
     x subtasks``, so this is cheap for any task within ``max_plans``."""
-    per_action = expansion(task, rate_hz)
-    size = [sum(per_action[st.action] if per_action else 1 for st in sub.steps) for sub in task.subtasks]
+    size = _sizes(task, rate_hz)
     succ, pred = _graph(task)
     chunks = nodes = 0
     for level in _levels(list(range(len(size))), succ, pred):
@@ -160,6 +167,72 @@ def trie_size(task: Task, rate_hz: float | None) -> TrieSize:
             chunks += paths * len(avail)
             nodes += paths * sum(size[i] for i in avail)
     return TrieSize(chunks, nodes)
+
+
+class LatticeSize(NamedTuple):
+    """The lattice of done-subtask sets (:mod:`workmate.recognition.lattice`): ``chunks`` (a done set and a
+    subtask under way) and ``nodes`` (reference elements); ``exact`` False when counting stopped past a limit
+    (the true figures are larger)."""
+
+    chunks: int
+    nodes: int
+    exact: bool = True
+
+
+def lattice_size(task: Task, rate_hz: float | None, limit: int | None = None) -> LatticeSize:
+    """The size of the lattice at a reference rate, counted without building it, group by group: the done sets
+    of the whole task are every combination of one done set per independent group, so the counts multiply, and
+    ``unordered_10000`` subtasks are counted at once. With ``limit``, counting stops once the chunks pass it."""
+    size = _sizes(task, rate_hz)
+    succ, pred = _graph(task)
+    sets = 1
+    chunks = nodes = 0
+    for comp in _components(len(size), succ):
+        c_sets = c_chunks = c_nodes = levels = 0
+        for level in _levels(comp, succ, pred, limit):  # a step of the walk is a chunk
+            levels += 1
+            for _, avail in level.values():
+                assert isinstance(avail, tuple)
+                c_sets += 1
+                c_chunks += len(avail)
+                c_nodes += sum(size[i] for i in avail)
+        if levels <= len(comp):  # the walk stopped past the limit
+            return LatticeSize(max(chunks, c_chunks, (limit or 0) + 1), nodes, False)
+        # a chunk of this group pairs with every done set of the others, and the other way round
+        chunks, nodes, sets = chunks * c_sets + c_chunks * sets, nodes * c_sets + c_nodes * sets, sets * c_sets
+        if limit is not None and chunks > limit:
+            return LatticeSize(chunks, nodes, False)
+    return LatticeSize(chunks, nodes)
+
+
+def _sizes(task: Task, rate_hz: float | None) -> list[int]:
+    """Reference elements per subtask at a rate (None: one per step)."""
+    per_action = expansion(task, rate_hz)
+    return [sum(per_action[st.action] if per_action else 1 for st in sub.steps) for sub in task.subtasks]
+
+
+#: Most chunks the lattice is built with. Building is Python: 16 unordered subtasks (524,288 chunks) took 3.6 s
+#: and 474 MB of resident memory (AMD EPYC, one core; about 7 us and 650 bytes a chunk), so a million about 7 s
+#: and 1 GB. 17 unordered subtasks have 1.1 million.
+MAX_LATTICE_CHUNKS = 1_000_000
+#: Most robot actions a lattice task may have (the robot actions a chunk's completions can need first are one
+#: 64-bit mask).
+MAX_LATTICE_ROBOT_ACTIONS = 63
+
+
+def lattice_error(task: Task, rate_hz: float | None) -> str | None:
+    """Why the lattice of a task cannot be built (naming the figures), or None: past
+    :data:`MAX_LATTICE_CHUNKS` chunks, past the task's ``max_reference_cells`` in nodes, or too many robot
+    actions."""
+    if len(task.robot_actions) > MAX_LATTICE_ROBOT_ACTIONS:
+        return f"it has {len(task.robot_actions)} robot actions, more than {MAX_LATTICE_ROBOT_ACTIONS}"
+    size = lattice_size(task, rate_hz, MAX_LATTICE_CHUNKS)
+    if size.chunks > MAX_LATTICE_CHUNKS:
+        more = "" if size.exact else "more than "
+        return f"it would have {more}{size.chunks:,} chunks, past the {MAX_LATTICE_CHUNKS:,} it builds at most"
+    if size.nodes > task.max_reference_cells:
+        return f"it would have {size.nodes:,} nodes, past the budget of {task.max_reference_cells:,} cells"
+    return None
 
 
 class PlanCount(NamedTuple):
@@ -364,6 +437,41 @@ class Reference(NamedTuple):
     object: IntArray
     step: IntArray
     lengths: IntArray
+
+
+def plan_of(task: Task, order: Sequence[str], index: int = -1) -> Plan:
+    """The plan doing the subtasks in ``order`` (names, each once), checked against the precedence; ``index``
+    its place in the library (-1: not listed, as for a lattice task)."""
+    names = list(order)
+    known = task.subtask_by_name
+    unknown = [n for n in names if n not in known]
+    if unknown or sorted(names) != sorted(known):
+        what = f"unknown subtasks {unknown[:5]}" if unknown else "not every subtask exactly once"
+        allowed = ", ".join(list(known)[:20]) + (" ..." if len(known) > 20 else "")
+        raise ConfigError(f"plan order of task {task.name!r}: {what}; allowed: each of {allowed} once")
+    at = {n: i for i, n in enumerate(names)}
+    for before, after in task.precedence:
+        if at[before] > at[after]:
+            raise ConfigError(f"plan order of task {task.name!r}: {after} comes before {before}, which must precede it")
+    steps = tuple(st for n in names for st in known[n].steps)
+    return Plan(index=index, subtasks=tuple(names), steps=steps)
+
+
+def random_plan(task: Task, rng: np.random.Generator) -> Plan:
+    """A random order of the subtasks that the precedence allows, drawn one available subtask at a time (not
+    uniform over plans; nothing is listed, so it serves tasks recognized over the lattice)."""
+    succ, pred = _graph(task)
+    waiting = [len(p) for p in pred]
+    free = [i for i in range(len(waiting)) if not waiting[i]]
+    order: list[str] = []
+    while free:
+        i = free.pop(int(rng.integers(len(free))))
+        order.append(task.subtasks[i].name)
+        for j in succ[i]:
+            waiting[j] -= 1
+            if not waiting[j]:
+                free.append(j)
+    return plan_of(task, order)
 
 
 @dataclass(frozen=True, eq=False)

@@ -1,5 +1,6 @@
 # expect: max_reference_cells; 40,320 plans; cells; MB; per frame
 name: unordered_8
+inference: plans  # listed plans only: past the budgets it is refused, not sent to the lattice
 motions: [fetching]
 objects: [p0, p1, p2, p3, p4, p5, p6, p7]
 actions:

@@ -1,5 +1,6 @@
 # expect: max_reference_cells; 362,880 plans; 118 M cells
 name: unordered_9
+inference: plans  # listed plans only: past the budgets it is refused, not sent to the lattice
 motions: [fetching, placing, screwing]
 objects: [p0, p1, p2, p3, p4, p5, p6, p7, p8]
 actions:

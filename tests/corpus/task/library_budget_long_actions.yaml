@@ -1,5 +1,6 @@
 # expect: max_reference_cells; 42,000 reference elements
 name: unordered_7
+inference: plans  # listed plans only: past the budgets it is refused, not sent to the lattice
 motions: [fetching]
 objects: [p0, p1, p2, p3, p4, p5, p6]
 actions:

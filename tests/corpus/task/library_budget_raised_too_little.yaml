@@ -1,5 +1,6 @@
 # expect: budget of 3,000,000 cells
 name: unordered_8
+inference: plans  # listed plans only: past the budgets it is refused, not sent to the lattice
 motions: [fetching, placing, screwing]
 objects: [p0, p1, p2, p3, p4, p5, p6, p7]
 actions:

@@ -1,5 +1,6 @@
 # expect: 362,880 plans; limit of 100,000
 name: unordered_9
+inference: plans  # listed plans only: past the budgets it is refused, not sent to the lattice
 motions: [fetching]
 objects: [p0, p1, p2, p3, p4, p5, p6, p7, p8]
 actions:

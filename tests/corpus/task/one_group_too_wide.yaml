@@ -1,5 +1,6 @@
 # expect: at least; limit of 100,000
 name: unordered_21
+inference: plans  # listed plans only: past the budgets it is refused, not sent to the lattice
 motions: [fetching]
 objects: [p0, p1, p2, p3, p4, p5, p6, p7, p8, p9, p10, p11, p12, p13, p14, p15, p16, p17, p18, p19, p20]
 actions:
