@@ -54,13 +54,15 @@ from workmate.control.robot import RobotModel
 from workmate.errors import ConfigError
 from workmate.perception.files import Recording
 from workmate.perception.frame import PoseFrame
-from workmate.planning import Belief
+from workmate.planning import Belief, Candidates
+from workmate.recognition.lattice import NO_MORE
 from workmate.scene import Scene
 from workmate.sim import KinectConfig, OnlineWorker
 from workmate.sim.trials import calibrated_radius
 from workmate.sim.worker import Subject
-from workmate.system import ArrivedFrame, CollaborativeSystem, SystemConfig, SystemLog, robot_for
-from workmate.task.model import Task
+from workmate.system import ArrivedFrame, CollaborativeSystem, SystemConfig, SystemLog, log_plans, robot_for
+from workmate.task.model import Plan, Task
+from workmate.task.plans import plan_of
 
 if TYPE_CHECKING:
     from workmate.logs import EpisodeMcapWriter
@@ -198,8 +200,23 @@ class EpisodeResult:
 Perturb = Callable[["Episode", float, FloatArray], FloatArray]
 
 
+def _plan_of(task: Task, plan: int | Plan, what: str) -> Plan:
+    """The plan an episode's person follows: an index into ``task.plans``, or a :class:`Plan` of the task (the
+    only way for a task recognized over the lattice, whose plans are not listed: ``plan_of``, ``random_plan``)."""
+    if isinstance(plan, Plan):
+        plan_of(task, plan.subtasks)  # an order of this task's subtasks that its precedence allows
+        return plan
+    if task.uses_lattice:
+        raise ConfigError(f"Episode: {what} {plan!r}: task {task.name!r} is recognized over the lattice and lists no "
+                          "plans; give a Plan (workmate.task.plans.plan_of or random_plan)")  # fmt: skip
+    if isinstance(plan, bool) or not isinstance(plan, (int, np.integer)) or not 0 <= plan < len(task.plans):
+        raise ConfigError(f"Episode: {what} {plan!r} given; the task {task.name!r} has plans 0..{len(task.plans) - 1}")
+    return task.plans[int(plan)]
+
+
 class Episode:
-    """One person (``subject`` doing ``plan``, an index into ``task.plans``) and the robot, in closed loop.
+    """One person (``subject`` doing ``plan``: an index into ``task.plans``, or a :class:`~workmate.task.model.Plan`
+    of the task, as a task recognized over the lattice needs) and the robot, in closed loop.
 
     ``seed`` (ints): the worker's and the sensor's randomness; the same seed gives the same episode, bit for bit.
     ``change_plan``: (time s, plan index) at which the person switches plans. ``radius``: the predictor's
@@ -215,11 +232,11 @@ class Episode:
         task: Task,
         scene: Scene,
         subject: Subject,
-        plan: int,
+        plan: int | Plan,
         seed: tuple[int, ...] | list[int] | int,
         config: EpisodeConfig | None = None,
         *,
-        change_plan: tuple[float, int] | None = None,
+        change_plan: tuple[float, int | Plan] | None = None,
         radius: npt.ArrayLike | None = None,
         perturb: Perturb | None = None,
         model: RobotModel | None = None,
@@ -227,27 +244,28 @@ class Episode:
         trajectory_model: TrajectoryModel | None = None,
     ) -> None:
         self.config = cfg = config or EpisodeConfig()
-        if not 0 <= plan < len(task.plans):
-            raise ConfigError(f"Episode: plan {plan} given; the task {task.name!r} has plans 0..{len(task.plans) - 1}")
-        if change_plan is not None and not 0 <= change_plan[1] < len(task.plans):
-            raise ConfigError(f"Episode: change_plan to plan {change_plan[1]}; allowed 0..{len(task.plans) - 1}")
+        if task.uses_lattice and cfg.mode == "causal":
+            raise ConfigError(f"Episode: task {task.name!r} is recognized over the lattice, whose plans are not "
+                              "listed: the causal mode needs them; use proposed, oracle or reactive")  # fmt: skip
+        followed = _plan_of(task, plan, "plan")
+        switch = None if change_plan is None else (change_plan[0], _plan_of(task, change_plan[1], "change_plan"))
         self.task, self.scene, self.subject, self.plan = task, scene, subject, plan
         self.model = model if model is not None else robot_for(scene)
         self.worker = OnlineWorker(
             task,
-            task.plans[plan],
+            followed,
             scene,
             subject,
             seed,
             kinect=cfg.kinect,
             time_limit=cfg.time_limit,
             patience=cfg.patience,
-            change_plan=None if change_plan is None else (change_plan[0], task.plans[change_plan[1]]),
+            change_plan=switch,
         )
         self.dt = 1.0 / cfg.control_hz
         if cfg.prediction and radius is None:
             radius = calibrated_radius()
-        self.log = EpisodeLog(plans=tuple(p.name for p in task.plans))
+        self.log = EpisodeLog(plans=log_plans(task))
         self.system = CollaborativeSystem(
             task,
             scene,
@@ -410,7 +428,7 @@ class Episode:
             valid=np.stack([a.frame.valid for a in frames]),
             motion=tuple(a.action[0] if a.action else "" for a in frames),
             object=tuple(a.action[1] if a.action else "" for a in frames),
-            source=f"episode {self.subject.name} {self.task.plans[self.plan].name}",
+            source=f"episode {self.subject.name} {self.worker.trial.plans[0].name}",
             received=np.array([a.received for a in frames], dtype=np.float64),
             object_names=names,
             object_xyz=np.stack([np.stack([(a.objects or {})[o] for o in names]) for a in frames]),
@@ -433,7 +451,7 @@ class Episode:
             out[o] = p[kf] if o not in self._tools or taken else handover
         return out
 
-    def _oracle(self, t: float) -> Belief | None:
+    def _oracle(self, t: float) -> Belief | Candidates | None:
         """The oracle's knowledge: the true plan and the person's step in it; the causal oracle's: the plans
         consistent with the steps the person has done and is doing (uniform), at the current step."""
         mode = self.config.mode
@@ -444,14 +462,28 @@ class Episode:
         plan = (
             trial.plans[-1] if trial.switch_step is not None and trial.step[i] >= trial.switch_step else trial.plans[0]
         )
+        j = plan.human_actions.index(str(trial.action[i]))  # the person's step in that plan
+        if self.task.uses_lattice:
+            return Candidates.of_plan(plan, j)
         g = next(p.index for p in self.task.plans if p.name == plan.name)
-        j = self.task.plans[g].human_actions.index(str(trial.action[i]))  # the person's step in that plan
         if mode == "causal":
             k = int(trial.step[i])
             known = Belief.consistent(self.task.plans, trial.actions_followed[: k + 1], k)
             if known is not None:  # (a plan switch can make the steps followed match no plan: then as the oracle)
                 return known
         return Belief.certain(len(self.task.plans), g, j)
+
+    def _plan_right(self, best: int, step: int) -> bool:
+        """Plan recognition correct at the person's step: the best plan is consistent with the steps followed so
+        far (the paper's PR correctness); for a lattice task, the best candidate is the robot action the person's
+        plan needs next."""
+        trial = self.worker.trial
+        if not self.task.uses_lattice:
+            return best in self.task.library.consistent_plans(trial.actions_followed[: step + 1])
+        plan = trial.plans[-1] if trial.switch_step is not None and step >= trial.switch_step else trial.plans[0]
+        j = plan.human_actions.index(trial.actions_followed[step])
+        nxt = plan.next_robot_action(j)
+        return self.log.plans[best] == (NO_MORE if nxt is None else f"next {nxt}")
 
     # -- the outcome ----------------------------------------------------------------------------------------
 
@@ -464,9 +496,7 @@ class Episode:
         mc = act = corr = pr = math.nan
         if log.recognition:
             sensed = self.worker.sensed
-            lib = self.task.library
             idx = np.clip(np.searchsorted(sensed.t, [r.t for r in log.recognition]), 0, len(sensed) - 1)
-            followed = trial.actions_followed
             hits = np.zeros(4)
             for r, kf in zip(log.recognition, idx, strict=True):
                 true_m, true_o, true_a = str(sensed.motion[kf]), str(sensed.object[kf]), str(sensed.action[kf])
@@ -474,7 +504,7 @@ class Episode:
                     r.motion == true_m,
                     tuple(r.action) == (true_m, true_o),
                     r.corrected == true_a,
-                    r.best in lib.consistent_plans(followed[: int(sensed.step[kf]) + 1]),
+                    self._plan_right(r.best, int(sensed.step[kf])),
                 )
             mc, act, corr, pr = (float(x) for x in hits / len(log.recognition))
         metrics = EpisodeMetrics(

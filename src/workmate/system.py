@@ -66,13 +66,23 @@ from workmate.control.urdf import URDF_LINKS, UrdfTransforms
 from workmate.errors import ConfigError
 from workmate.perception.files import MAX_COORDINATE_M
 from workmate.perception.frame import PoseFrame, finite_rows
-from workmate.planning import DEFAULT_THRESHOLD, Belief, Decision, Planner, PlannerConfig, PlannerMode, Policy
+from workmate.planning import (
+    DEFAULT_THRESHOLD,
+    Belief,
+    Candidates,
+    Decision,
+    Planner,
+    PlannerConfig,
+    PlannerMode,
+    Policy,
+)
 from workmate.prediction import DEFAULT_ADAPTATION, NetworkPredictor, Prediction
 from workmate.prediction.combined import CombinedPredictor, combined_predictor
 from workmate.prediction.modelfile import default_trajectory_model
 from workmate.prediction.predictors import with_rigid_joints
+from workmate.recognition.lattice import NO_MORE, LatticeEstimate
 from workmate.recognition.motion import default_motion_model
-from workmate.recognition.plan_inference import PlanInferenceConfig
+from workmate.recognition.plan_inference import PlanEstimate, PlanInferenceConfig
 from workmate.recognition.recognizer import DEFAULT_REFERENCE_RATE_HZ, RecognitionStep, Recognizer, RecognizerConfig
 from workmate.scene import Scene
 from workmate.task.model import RobotAction, Task
@@ -263,6 +273,14 @@ class SystemOutput:
         return None if self.recognition is None else np.asarray(self.recognition.best.plan.posterior, dtype=np.float64)
 
 
+def log_plans(task: Task) -> tuple[str, ...]:
+    """What the logs' posteriors are over: the task's plans, or for a task recognized over the lattice its
+    candidate next robot actions (``next <robot action>``, then ``no more``)."""
+    if task.uses_lattice:
+        return (*(f"next {a}" for a in task.robot_actions), NO_MORE)
+    return tuple(p.name for p in task.plans)
+
+
 def robot_for(scene: Scene) -> RobotModel:
     """The LR Mate 200iD/7L at the scene's robot base."""
     T = np.eye(4)
@@ -394,7 +412,7 @@ class CollaborativeSystem:
                 self.predictor = network
         self._hand_offset: dict[str, FloatArray] = {}  # the worker's hand joints minus the wrist, last seen (m)
         self.selector = WorkerSelector(scene.human_base, cfg.switch_margin, cfg.switch_after, cfg.stale_after)
-        self.log = log if log is not None else SystemLog(plans=tuple(p.name for p in task.plans))
+        self.log = log if log is not None else SystemLog(plans=log_plans(task))
         self.done: list[str] = []  # robot actions whose tool is down
         self.current: str | None = None  # the delivery under way (tool not down yet)
         self.putting_back: str | None = None  # the tool being put back
@@ -450,7 +468,7 @@ class CollaborativeSystem:
         q: npt.ArrayLike,
         frames: Sequence[ArrivedFrame] = (),
         *,
-        belief: Belief | None = None,
+        belief: Belief | Candidates | None = None,
     ) -> SystemOutput:
         """One control step at ``t`` (s) with the joint state ``q`` (rad) and the frames arrived since the last
         step. ``belief``: the plan knowledge the oracle and causal modes are told."""
@@ -550,10 +568,13 @@ class CollaborativeSystem:
                 if np.isfinite(wrist).all() and np.isfinite(p).all():
                     self._hand_offset[name] = p - wrist
 
-    def _belief(self, belief: Belief | None) -> Belief | None:
+    def _belief(self, belief: Belief | Candidates | None) -> Belief | Candidates | None:
         mode = self.config.mode
         if mode == "proposed":
-            return None if self._estimate is None else Belief.from_estimate(self._estimate.best.plan)
+            if self._estimate is None:
+                return None
+            est = self._estimate.best.plan
+            return Candidates.from_lattice(est) if isinstance(est, LatticeEstimate) else Belief.from_estimate(est)
         if mode in ("oracle", "causal"):
             if belief is None:
                 raise ConfigError(f"CollaborativeSystem.step: the {mode} mode needs the belief it is told (belief=)")
@@ -566,9 +587,10 @@ class CollaborativeSystem:
         if self._estimate is None:
             return ()
         est = self._estimate.best.plan
+        assert isinstance(est, PlanEstimate)  # the reactive mode needs listed plans (the planner checks)
         return self.task.plans[est.best].human_actions[: int(est.position[est.best])]
 
-    def _plan(self, t: float, q: FloatArray, told: Belief | None) -> Decision | None:
+    def _plan(self, t: float, q: FloatArray, told: Belief | Candidates | None) -> Decision | None:
         mode = self.config.mode
         belief = self._belief(told)
         if mode == "proposed" and belief is None:

@@ -48,6 +48,7 @@ from workmate.errors import ConfigError, UnknownActionError
 from workmate.task.model import Plan, Task
 
 if TYPE_CHECKING:
+    from workmate.recognition.lattice import LatticeEstimate
     from workmate.recognition.plan_inference import PlanEstimate
 
 FloatArray = npt.NDArray[np.float64]
@@ -149,6 +150,53 @@ class Belief:
         return cls(p, pos, plan, None)
 
 
+@dataclass(frozen=True, eq=False)
+class Candidates:
+    """The knowledge of a task recognized over the lattice (its plans are not listed): hypotheses about what the
+    robot does next, each a ``name``, a probability (``posterior``, best first) and the robot actions it still
+    needs (``rests``, its next first; delivered ones are left out by the planner). The rules of
+    :class:`Planner` run on them as on plans: Algorithm 1 takes the best two candidates' next robot actions."""
+
+    names: tuple[str, ...]
+    posterior: FloatArray
+    rests: tuple[tuple[str, ...], ...]
+
+    def __post_init__(self) -> None:
+        p = np.array(self.posterior, dtype=np.float64)
+        if p.ndim != 1 or p.size == 0 or not np.all(np.isfinite(p)) or np.any(p < 0):
+            raise ConfigError(f"candidates' posterior must be finite non-negative numbers, one per candidate; got {p}")
+        if abs(float(p.sum()) - 1.0) > SUM_TOL:
+            raise ConfigError(f"candidates' posterior must sum to 1 (tolerance {SUM_TOL}); it sums to {p.sum()!r}")
+        if not len(self.names) == len(self.rests) == p.size:
+            raise ConfigError(f"candidates: {len(self.names)} names, {len(self.rests)} rests, {p.size} probabilities")
+        if np.any(np.diff(p) > SUM_TOL):
+            raise ConfigError(f"candidates must come best first; got probabilities {p.tolist()}")
+        p.setflags(write=False)
+        object.__setattr__(self, "posterior", p)
+
+    @property
+    def best(self) -> int:
+        return 0
+
+    @property
+    def second(self) -> int | None:
+        return 1 if self.posterior.size > 1 else None
+
+    @classmethod
+    def from_lattice(cls, est: LatticeEstimate) -> Candidates:
+        """The lattice's candidate next robot actions (``next <action>``; ``no more`` for None) with their
+        confidence and rests."""
+        from workmate.recognition.lattice import NO_MORE
+
+        names = tuple(f"next {a}" if a is not None else NO_MORE for a, _, _ in est.candidates)
+        return cls(names, np.array([c for _, _, c in est.candidates]), est.rests)
+
+    @classmethod
+    def of_plan(cls, plan: Plan, position: int) -> Candidates:
+        """Perfect knowledge of a plan that is not listed (the oracle of a lattice task): at step ``position``."""
+        return cls((plan.name,), np.ones(1), (plan.robot_actions_from(position),))
+
+
 @dataclass(frozen=True)
 class Decision:
     """One planner step: the robot action buffer, what to execute now (None = wait), whether to recover, why, and
@@ -168,7 +216,10 @@ class Planner:
     def __init__(self, task: Task, config: PlannerConfig | None = None) -> None:
         self.task = task
         self.config = config or PlannerConfig()
-        self.plans: tuple[Plan, ...] = task.plans
+        if task.uses_lattice and self.config.mode == "reactive":
+            raise ConfigError(f"task {task.name!r} is recognized over the lattice, whose plans are not listed: the "
+                              "reactive mode needs them; use proposed, oracle or causal")  # fmt: skip
+        self.plans: tuple[Plan, ...] = () if task.uses_lattice else task.plans
         self._lengths = np.array([len(p.steps) for p in self.plans])
         # per plan and step: the subtask it belongs to, with its first and past-the-last steps
         self._span: list[list[tuple[str, int, int]]] = []
@@ -182,15 +233,15 @@ class Planner:
     def step(
         self,
         t: float,
-        belief: Belief | None,
+        belief: Belief | Candidates | None,
         *,
         done: Sequence[str],
         current: str | None,
         finished_human: Sequence[str] = (),
     ) -> Decision:
         """Decide at time ``t`` (s). ``done``: robot actions delivered; ``current``: the one under way or None;
-        ``belief``: the plan knowledge (ignored in the reactive mode, which takes ``finished_human``: the human
-        actions known finished, in order)."""
+        ``belief``: the plan knowledge (:class:`Candidates` for a task recognized over the lattice; ignored in
+        the reactive mode, which takes ``finished_human``: the human actions known finished, in order)."""
         self._check(done, current, finished_human)
         mode = self.config.mode
         if mode == "reactive":
@@ -225,23 +276,30 @@ class Planner:
             horizon.append(end if j > start or forced else j)
         return horizon
 
-    def _rest(self, g: int, j: int, done: Sequence[str], horizon: list[int] | None) -> tuple[str, ...]:
-        """Plan ``g``'s robot actions still needed from step ``j`` on, as far as ``horizon`` (None: all) knows."""
+    def _rest(self, b: Belief | Candidates, g: int, done: Sequence[str], horizon: list[int] | None) -> tuple[str, ...]:
+        """Hypothesis ``g``'s robot actions still needed (a plan's from its matched step on), as far as
+        ``horizon`` (None: all) knows."""
+        if isinstance(b, Candidates):
+            return tuple(a for a in b.rests[g] if a not in done)
+        j = int(b.position[g])
         rest = self.plans[g].robot_actions_from(j, done)
         if horizon is None:
             return rest
         known = {s.needs for s in self.plans[g].steps[j : horizon[g]] if s.needs is not None}
         return tuple(a for a in rest if a in known)
 
+    def _name(self, b: Belief | Candidates, g: int) -> str:
+        return b.names[g] if isinstance(b, Candidates) else self.plans[g].name
+
     # -- late commitment -------------------------------------------------------------------------------
     def _hedge(
-        self, b: Belief, done: Sequence[str], current: str | None, horizon: list[int] | None = None
+        self, b: Belief | Candidates, done: Sequence[str], current: str | None, horizon: list[int] | None = None
     ) -> tuple[tuple[str, ...], str, set[str], bool]:
         p = b.posterior
         plausible = [int(g) for g in np.flatnonzero(p >= min(self.config.plausible, float(p.max())))]
-        rest = {g: self._rest(g, int(b.position[g]), done, horizon) for g in plausible}
+        rest = {g: self._rest(b, g, done, horizon) for g in plausible}
         nexts = {g: (rest[g][0] if rest[g] else None) for g in plausible}
-        names = ", ".join(f"P({self.plans[g].name})={p[g]:.2f}" for g in plausible[:4])
+        names = ", ".join(f"P({self._name(b, g)})={p[g]:.2f}" for g in plausible[:4])
         more = f" and {len(plausible) - 4} more" if len(plausible) > 4 else ""
         head = f"plausible {names}{more}: "
         if len(set(nexts.values())) == 1:
@@ -264,18 +322,18 @@ class Planner:
 
     # -- Algorithm 1 -----------------------------------------------------------------------------------
     def _algorithm1(
-        self, b: Belief, done: Sequence[str], current: str | None, horizon: list[int] | None = None
+        self, b: Belief | Candidates, done: Sequence[str], current: str | None, horizon: list[int] | None = None
     ) -> tuple[tuple[str, ...], str, set[str], bool]:
         g1, g2, th = b.best, b.second, self.config.threshold
-        n1, p1 = self.plans[g1].name, float(b.posterior[g1])
-        rest1 = self._rest(g1, int(b.position[g1]), done, horizon)
+        n1, p1 = self._name(b, g1), float(b.posterior[g1])
+        rest1 = self._rest(b, g1, done, horizon)
         if p1 > th:  # Algorithm 1, lines 14-15: nextActionSequence of the best plan
             return rest1, f"P({n1})={p1:.2f} > {th:.2f}: remaining actions of {n1}", set(), True
         if g2 is None:
             return (), f"P({n1})={p1:.2f} <= {th:.2f} and no second plan: wait", set(rest1), True
-        n2, p2 = self.plans[g2].name, float(b.posterior[g2])
+        n2, p2 = self._name(b, g2), float(b.posterior[g2])
         a1 = rest1[0] if rest1 else None
-        rest2 = self._rest(g2, int(b.position[g2]), done, horizon)
+        rest2 = self._rest(b, g2, done, horizon)
         a2 = rest2[0] if rest2 else None
         head = f"below threshold (P({n1})={p1:.2f}, P({n2})={p2:.2f} <= {th:.2f}): "
         if a1 == a2:  # lines 16-20: the best two agree on the next action
@@ -299,7 +357,18 @@ class Planner:
                     f"unknown human action {a!r} in finished_human; allowed: {', '.join(sorted(self.task.actions))}"
                 )
 
-    def _checked(self, b: Belief) -> Belief:
+    def _checked(self, b: Belief | Candidates) -> Belief | Candidates:
+        if isinstance(b, Candidates):
+            unknown = sorted({a for r in b.rests for a in r} - set(self.task.robot_actions))
+            if unknown:
+                raise UnknownActionError(f"candidates need unknown robot actions {unknown}; allowed robot actions: "
+                                         f"{', '.join(sorted(self.task.robot_actions))}")  # fmt: skip
+            return b
+        if self.task.uses_lattice:
+            raise ConfigError(
+                f"task {self.task.name!r} is recognized over the lattice, whose plans are not listed: tell the "
+                "planner Candidates (Candidates.from_lattice, Candidates.of_plan), not a Belief"
+            )
         if b.posterior.size != len(self.plans):
             raise ConfigError(f"belief has {b.posterior.size} plans, task {self.task.name!r} has {len(self.plans)}")
         bad = np.flatnonzero((b.position < 0) | (b.position >= self._lengths))

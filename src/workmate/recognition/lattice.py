@@ -41,7 +41,13 @@ from numba import njit
 
 from workmate.errors import ConfigError
 from workmate.recognition.dtw import StepPattern
-from workmate.recognition.plan_inference import action_local_cost, checked_code, default_beta, expected_local_cost
+from workmate.recognition.plan_inference import (
+    PlanInferenceConfig,
+    action_local_cost,
+    checked_code,
+    default_beta,
+    expected_local_cost,
+)
 from workmate.recognition.trie import subtask_elements
 from workmate.task.model import Action, Task
 from workmate.task.plans import MAX_LATTICE_CHUNKS, MAX_LATTICE_ROBOT_ACTIONS, _graph, plan_count
@@ -249,6 +255,13 @@ class LatticeEstimate:
     def best_probability(self) -> float:
         return float(self.posterior[self.best])
 
+    @property
+    def state(self) -> str:
+        """The best node in words: ``2 done (s3, s1), s7 step 2, next bring_7``."""
+        more = " ..." if len(self.done) > 4 else ""
+        done = f"{len(self.done)} done ({', '.join(self.done[:4])}{more})" if self.done else "none done"
+        return f"{done}, {self.subtask} step {self.step + 1}, next {self.next_robot_action}"
+
 
 class LatticeInference:
     """Open-end DTW over a :class:`ReferenceLattice`, one :meth:`step_code` per frame (the interface of
@@ -278,6 +291,9 @@ class LatticeInference:
         self._old_lab = np.zeros((2, lat.n_chunks), dtype=np.int64)
         self._dist = np.empty(n_act)
         self._dist_node = np.empty(n_act, dtype=np.int64)
+        # per chunk: its least normalized cost and node, the least before it and after it (for the candidates)
+        self._chunk_min = (np.empty(lat.n_chunks), np.empty(lat.n_chunks, dtype=np.int64), np.empty(lat.n_chunks),
+                           np.empty(lat.n_chunks))  # fmt: skip
         self._best = np.zeros(2, dtype=np.int64)  # the best node and its chunk
         self._best_x = np.empty(1)
         # per subtask and step: the robot actions its steps need from that step on
@@ -287,6 +303,17 @@ class LatticeInference:
         ]
         self._log_plans = math.log(plan_count(self.task).value)
         self.n = 0
+
+    @classmethod
+    def for_task(cls, task: Task, config: PlanInferenceConfig | None = None) -> LatticeInference:
+        """Lattice inference with plan inference's settings (reference rate, step pattern, partial cost, beta);
+        a prior over plans has no meaning here and is refused."""
+        cfg = config or PlanInferenceConfig()
+        if cfg.prior is not None:
+            raise ConfigError(f"task {task.name!r} is recognized over the lattice, whose plans are not listed: a prior "
+                              "over plans cannot be given (prior=None)")  # fmt: skip
+        lattice = ReferenceLattice.build(task, cfg.reference_rate_hz)
+        return cls(lattice, step_pattern=cfg.step_pattern, partial_cost=cfg.partial_cost, beta=cfg.beta)
 
     def reset(self) -> None:
         self.n = 0
@@ -306,7 +333,7 @@ class LatticeInference:
         cost = np.ascontiguousarray(cost, dtype=np.float64)
         labels = (self._lab, self._old_lab, lat.rest_code, lat.rest_scale, len(self.task.subtasks))
         _lattice_row(self._g, self._old, *chunks, *elems, cost, self.n, sym, self._dist, self._dist_node, self._best,
-                     self._best_x, *labels)  # fmt: skip
+                     self._best_x, *labels, *self._chunk_min)  # fmt: skip
         self.n += 1
         return self._estimate()
 
@@ -324,6 +351,8 @@ class LatticeInference:
         slot = len(lat.robot_actions) if nxt < 0 else nxt
         names = (*lat.robot_actions, None)
         d = self._dist
+        if not d[slot] <= self._best_x[0]:  # the best node's own candidate (its chunk's minimum may be a tie)
+            d[slot], self._dist_node[slot] = self._best_x[0], node
         ok = np.flatnonzero(np.isfinite(d))
         order = ok[np.lexsort((ok, ok != slot, d[ok]))]
         w = np.exp(-self.beta * (d[order] - d[order[0]])) if order.size else np.zeros(0)
@@ -381,17 +410,22 @@ def _lower(v, lab, w, wlab):  # type: ignore[no-untyped-def]
 @njit(cache=True, nogil=True)
 def _lattice_row(  # type: ignore[no-untyped-def]
     g, old, sub, start, depth, pred_ptr, pred_idx, after, sub_off, sub_len, elem_code, elem_next, cost, n_before,
-    sym, dist, dist_node, best_out, best_x_out, lab, old_lab, rest_code, rest_scale, n_sub
+    sym, dist, dist_node, best_out, best_x_out, lab, old_lab, rest_code, rest_scale, n_sub, cmin, cnode, before, later
 ):  # fmt: skip
     """One DTW row over the lattice in place (chunks in the order of their done sets' size, so predecessors come
-    first); the global first minimum of the normalized cost, and per candidate robot action the least normalized
-    cost of a node that leads to it (``dist``, the last entry: no more robot actions) and that node
-    (``dist_node``). Every node also carries the
-    order of its done set along its best path (``lab``, base ``n_sub``; among equal costs the smaller), so that a
-    tie between nodes goes to the plan the exact posterior would take: the lowest index, the smallest order."""
+    first), and the global first minimum of the normalized cost. Every node carries the order of its done set
+    along its best path (``lab``, base ``n_sub``; among equal costs the smaller), so that a tie between nodes goes
+    to the plan the exact posterior would take: the lowest index, the smallest order.
+
+    The candidates, per robot action (``dist``; the last entry: no more robot actions), as a plan's open-end
+    minimum stands for the plan: each chunk's least normalized cost (``cmin``, at node ``cnode``) is a candidate
+    for the robot action needed next from that node (or, past its subtask's last one, for every one its
+    completions can need first), unless a chunk before it (``before``: the least over every way into it) or
+    after it is lower, where the plans through it have their minimum. ``dist_node``: the node behind each."""
     inf = np.inf
     n_rows = n_before + 1
     n_act = dist.size
+    n_chunks = sub.size
     for r in range(n_act):
         dist[r] = inf
         dist_node[r] = -1
@@ -412,6 +446,11 @@ def _lattice_row(  # type: ignore[no-untyped-def]
             last = start[pc] + sub_len[sub[pc]] - 1
             gn, gn_lab = _lower(gn, gn_lab, g[last], lab[last] * n_sub + ext)
         top = pred_ptr[c] == pred_ptr[c + 1]
+        lo = inf  # the least over every chunk before this one, on any way into it
+        for q in range(pred_ptr[c], pred_ptr[c + 1]):
+            pc = pred_idx[q]
+            lo = min(lo, before[pc], cmin[pc])
+        before[c] = lo
         a, b = a_old, b_old
         old[0, c] = g[st + n_el - 1]
         old_lab[0, c] = lab[st + n_el - 1]
@@ -421,7 +460,7 @@ def _lattice_row(  # type: ignore[no-untyped-def]
         else:
             old[1, c] = a
             old_lab[1, c] = a_lab
-        tail, tail_node = inf, -1
+        c_min, c_node = inf, -1
         for i in range(n_el):
             d = cost[elem_code[off + i]]
             cur = g[st + i]
@@ -450,24 +489,39 @@ def _lattice_row(  # type: ignore[no-untyped-def]
             code = v_lab * rest_scale[c] + rest_code[c]  # the plan's index order (0 past 15 subtasks)
             if x < best or best_node < 0 or (x == best and code < best_code):
                 best, best_node, best_chunk, best_code = x, st + i, c, code
-            r = elem_next[off + i]
-            if r >= 0:
-                if x < dist[r]:
-                    dist[r] = x
-                    dist_node[r] = st + i
-            elif x < tail:
-                tail, tail_node = x, st + i
-        if tail < inf:
+            if x < c_min:
+                c_min, c_node = x, st + i
+        cmin[c] = c_min
+        cnode[c] = c_node
+    # the least after each chunk, on any way out of it (successors come later: a pass backwards)
+    for c in range(n_chunks):
+        later[c] = inf
+    for c in range(n_chunks - 1, -1, -1):
+        lo = min(cmin[c], later[c])
+        for q in range(pred_ptr[c], pred_ptr[c + 1]):
+            pc = pred_idx[q]
+            if lo < later[pc]:
+                later[pc] = lo
+    for c in range(n_chunks):
+        x = cmin[c]
+        if x == inf or x > before[c] or x > later[c]:
+            continue
+        node = cnode[c]
+        r = elem_next[sub_off[sub[c]] + node - start[c]]
+        if r >= 0:
+            if x < dist[r]:
+                dist[r] = x
+                dist_node[r] = node
+        elif after[c] == 0:
+            if x < dist[n_act - 1]:
+                dist[n_act - 1] = x
+                dist_node[n_act - 1] = node
+        else:
             mask = after[c]
-            if mask == 0:
-                if tail < dist[n_act - 1]:
-                    dist[n_act - 1] = tail
-                    dist_node[n_act - 1] = tail_node
-            else:
-                for r in range(n_act - 1):
-                    if mask >> r & 1 and tail < dist[r]:
-                        dist[r] = tail
-                        dist_node[r] = tail_node
+            for r in range(n_act - 1):
+                if mask >> r & 1 and x < dist[r]:
+                    dist[r] = x
+                    dist_node[r] = node
     best_out[0] = best_node
     best_out[1] = best_chunk
     best_x_out[0] = best

@@ -42,6 +42,7 @@ from workmate.errors import ConfigError
 from workmate.perception.features import FeatureExtractor, FeatureSpec, spec_from_names
 from workmate.perception.frame import PoseFrame
 from workmate.perception.stream import GapPolicy, StreamCleaner, StreamStats
+from workmate.recognition.lattice import LatticeEstimate, LatticeInference
 from workmate.recognition.motion import MotionClassifier, MotionModel
 from workmate.recognition.objects import ObjectFilter, ObjectFilterConfig
 from workmate.recognition.plan_inference import PlanEstimate, PlanInference, PlanInferenceConfig
@@ -103,7 +104,7 @@ class TaskEstimate:
     object_posterior: FloatArray
     object: str
     action: tuple[str, str]
-    plan: PlanEstimate
+    plan: PlanEstimate | LatticeEstimate
 
     @property
     def corrected_action(self) -> Action:
@@ -111,6 +112,10 @@ class TaskEstimate:
 
     @property
     def best_plans(self) -> tuple[Plan, Plan | None]:
+        """The best two plans (a task recognized over the lattice lists none: see ``plan.state``)."""
+        if isinstance(self.plan, LatticeEstimate):
+            raise ConfigError(f"task {self.task.name!r} is recognized over the lattice: no plan is listed; its best "
+                              "state is plan.state, its candidates plan.candidates")  # fmt: skip
         plans = self.task.plans
         return plans[self.plan.best], None if self.plan.second is None else plans[self.plan.second]
 
@@ -145,7 +150,7 @@ class RecognitionStep:
         return self.best.corrected_action
 
     @property
-    def plan(self) -> PlanEstimate:
+    def plan(self) -> PlanEstimate | LatticeEstimate:
         return self.best.plan
 
 
@@ -192,7 +197,9 @@ class _Task:
     def __init__(self, task: Task, class_motions: tuple[str, ...], config: RecognizerConfig) -> None:
         self.task = task
         self.filter = ObjectFilter(task, config.objects)
-        self.inference = PlanInference(task, config.plan)
+        self.inference: PlanInference | LatticeInference = (
+            LatticeInference.for_task(task, config.plan) if task.uses_lattice else PlanInference(task, config.plan)
+        )
         # model class i -> task motion index (-1: the task has no such motion; several classes may share one)
         self.motion_map = np.array([task.motion_index.get(m, -1) for m in class_motions])
         self.reaching = set(self.filter.reaching)
