@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -13,6 +14,7 @@ from workmate.planning import Belief
 from workmate.scene import load_scene
 from workmate.sim import SUBJECTS, KinectConfig
 from workmate.task import load_task
+from workmate.task.plans import plan_of
 
 TASK, SCENE = load_task("desktop_assembly"), load_scene("desktop_cell")
 RADIUS = np.full(10, 0.08)  # a fixed prediction radius: no calibration in the tests
@@ -162,3 +164,38 @@ def test_a_recover_during_the_release_lets_the_tool_go_once() -> None:
     r = ep.run()
     assert not any("dropped" in e for _, e in r.log.events)
     assert [s.action for s in r.robot].count(first) == 1 and r.metrics.deliveries == 3
+
+
+# -- a task recognized over the lattice -------------------------------------------------------------------------
+LATTICE_TASK = dataclasses.replace(TASK, inference="lattice")
+
+
+def lattice_episode(mode: str, plan: int = 0, seed: int = 0) -> Episode:
+    followed = plan_of(LATTICE_TASK, TASK.plans[plan].subtasks)
+    cfg = EpisodeConfig(mode=mode, time_limit=150.0)  # type: ignore[arg-type]
+    return Episode(LATTICE_TASK, SCENE, SUBJECTS[seed % 8], followed, (seed, 9), cfg, radius=RADIUS)
+
+
+def test_a_lattice_task_runs_the_whole_loop() -> None:
+    """The desktop assembly recognized over the lattice: the proposed robot brings every tool and the task is
+    done, its log's posteriors over the candidate next robot actions; told perfect knowledge (Candidates of the
+    true plan) the robot does exactly what it does with listed plans."""
+    result = lattice_episode("proposed", plan=2).run()
+    m = result.metrics
+    assert m.finished and m.deliveries == 3 and m.collisions == 0
+    assert result.log.plans == ("next R1", "next R2", "next R3", "no more")
+    assert all(r.posterior.shape == (4,) and abs(r.posterior.sum() - 1) < 1e-9 for r in result.log.recognition)
+    assert m.pr_accuracy > 0.8  # the best candidate is the next robot action the person's plan needs
+    assert result.log.decisions and all("next R" in d.reason or "no more" in d.reason for d in result.log.decisions)
+    listed = episode("oracle", plan=2).run().metrics
+    assert lattice_episode("oracle", plan=2).run().metrics == listed
+
+
+def test_a_lattice_task_takes_a_plan_not_an_index() -> None:
+    with pytest.raises(ConfigError, match="lists no plans; give a Plan"):
+        Episode(LATTICE_TASK, SCENE, SUBJECTS[0], 0, 0)
+    with pytest.raises(ConfigError, match="causal mode needs them"):
+        Episode(LATTICE_TASK, SCENE, SUBJECTS[0], plan_of(LATTICE_TASK, TASK.plans[0].subtasks), 0,
+                EpisodeConfig(mode="causal"))  # fmt: skip
+    with pytest.raises(ConfigError, match="plan True given"):
+        Episode(TASK, SCENE, SUBJECTS[0], True, 0)  # type: ignore[arg-type]

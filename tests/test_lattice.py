@@ -190,3 +190,67 @@ def test_bad_inputs_are_refused() -> None:
         li.step_code((0, 0), np.full(3, np.nan))
     with pytest.raises(ConfigError, match="partial_cost"):
         LatticeInference(li.lattice, partial_cost=2.0)
+
+
+def _next_action_posterior(task: Task, est: Any, slots: tuple[str | None, ...]) -> np.ndarray:
+    """The exact posterior's mass on each next robot action (the plans' next from their matched step)."""
+    out = np.zeros(len(slots))
+    for g, p in enumerate(est.posterior):
+        if p > 1e-12:
+            out[slots.index(task.plans[g].next_robot_action(int(est.position[g])))] += p
+    return out
+
+
+@pytest.mark.parametrize(
+    ("doc", "rate", "bar"),
+    [
+        (None, None, 0.9),
+        (None, 10.0, 0.99),
+        (assembly_doc(5), None, 0.9),
+        (assembly_doc(5), 10.0, 0.99),
+        (assembly_doc(6, precedence=[["s0", "s1"], ["s2", "s3"]]), None, 0.9),
+    ],
+)
+def test_the_plausible_candidates_are_the_exact_posteriors(
+    doc: dict[str, Any] | None, rate: float | None, bar: float
+) -> None:
+    """The next robot actions the planner finds plausible (confidence >= 0.05) are those the exact posterior gives
+    at least 0.05 (summed over the plans that need each next) on nearly every frame: measured 95-98 % with the
+    paper's reference (whose ties make the max-product confidence differ from the sum), 100 % at 10 Hz."""
+    task = load_task("desktop_assembly") if doc is None else task_from_dict(doc)
+    li = LatticeInference(ReferenceLattice.build(task, rate))
+    pi = PlanInference(task, PlanInferenceConfig(reference_rate_hz=rate))
+    slots = (*task.robot_actions, None)
+    same = 0
+    stream = _stream(task, 1500, np.random.default_rng(3))
+    for code in stream:
+        le, pe = li.step_code(code), pi.step_code(code)
+        exact = _next_action_posterior(task, pe, slots)
+        same += set(np.flatnonzero(exact >= 0.05)) == set(np.flatnonzero(le.posterior >= 0.05))
+    assert same >= bar * len(stream), same
+
+
+def test_an_estimate_is_consistent_with_itself_and_with_the_exact_corrected_action() -> None:
+    task = load_task("desktop_assembly")
+    li = LatticeInference.for_task(task, PlanInferenceConfig(reference_rate_hz=10.0))
+    pi = PlanInference(task, PlanInferenceConfig(reference_rate_hz=10.0))
+    slots = li.lattice.slots()
+    assert slots == (*task.robot_actions, "no more")
+    corrected = 0
+    stream = _stream(task, 1000, np.random.default_rng(5))
+    for code in stream:
+        est, exact = li.step_code(code), pi.step_code(code)
+        corrected += est.corrected_action == exact.corrected_action
+        assert abs(est.posterior.sum() - 1.0) < 1e-9 and est.best_probability == est.candidates[0][2]
+        assert slots[est.best] == (est.next_robot_action or "no more") == (est.candidates[0][0] or "no more")
+        assert est.corrected_action == task.actions[task.subtask_by_name[est.subtask].steps[est.step].action]
+        for (action, _, conf), rest in zip(est.candidates, est.rests, strict=True):
+            assert conf == est.posterior[slots.index(action or "no more")]
+            if action is not None:
+                assert rest[0] == action and len(set(rest)) == len(rest)
+            assert set(rest) <= set(task.robot_actions)
+        assert est.log_evidence == pytest.approx(-li.beta * est.distance - math.log(6))
+        assert est.state.endswith(f"next {est.next_robot_action}")
+    assert corrected >= 0.99 * len(stream), corrected
+    with pytest.raises(ConfigError, match="prior over plans"):
+        LatticeInference.for_task(task, PlanInferenceConfig(prior=(1, 1, 1, 1, 1, 1)))

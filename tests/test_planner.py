@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -10,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from workmate.errors import ConfigError, UnknownActionError
-from workmate.planning import Belief, Decision, Planner, PlannerConfig
+from workmate.planning import Belief, Candidates, Decision, Planner, PlannerConfig
 from workmate.recognition.plan_inference import PlanInference
 from workmate.task import load_task
 
@@ -308,6 +309,73 @@ def test_any_decision_is_consistent(
         assert all(r[:1] == (h.execute,) for r in rest)
     elif h.execute is not None:
         assert any(h.execute in r for r in rest)
+
+
+def as_candidates(b: Belief) -> Candidates:
+    """The belief's plans as hypotheses, best first (as the lattice gives them): each its name, probability and
+    the robot actions it needs from its matched step on."""
+    order = [b.best] + ([b.second] if b.second is not None else [])
+    order += [g for g in np.argsort(-b.posterior, kind="stable") if g not in order]
+    rests = tuple(PLANS[g].robot_actions_from(int(b.position[g])) for g in order)
+    return Candidates(tuple(PLANS[g].name for g in order), b.posterior[order], rests)
+
+
+@settings(max_examples=300)
+@given(
+    weights=st.lists(st.floats(0.0, 1.0), min_size=N, max_size=N).filter(lambda w: sum(w) > 1e-3),
+    positions=st.lists(st.integers(0, 8), min_size=N, max_size=N),
+    done=st.lists(st.sampled_from(ROBOT), unique=True, max_size=3),
+    current=st.one_of(st.none(), st.sampled_from(ROBOT)),
+    threshold=st.floats(0.05, 1.0),
+)
+def test_candidates_decide_as_the_plans_they_stand_for(
+    weights: list[float], positions: list[int], done: list[str], current: str | None, threshold: float
+) -> None:
+    """Both rules run on Candidates as on the plans of a Belief: told the same hypotheses (each plan's
+    probability and remaining robot actions), the planner of a lattice task decides the same."""
+    if current in done:
+        current = None
+    p = np.array(weights) / sum(weights)
+    order = np.argsort(-p, kind="stable")
+    b = Belief(p, np.array(positions), int(order[0]), int(order[1]))
+    lattice_task = dataclasses.replace(DESKTOP, inference="lattice")
+    for config in (PlannerConfig(), PlannerConfig(policy="algorithm1", threshold=threshold)):
+        want = Planner(DESKTOP, config).step(0.0, b, done=done, current=current)
+        got = Planner(lattice_task, config).step(0.0, as_candidates(b), done=done, current=current)
+        assert (got.buffer, got.execute, got.recover, got.commit) == (want.buffer, want.execute, want.recover,
+                                                                       want.commit)  # fmt: skip
+
+
+def test_candidates_of_a_plan_are_the_oracle_of_a_lattice_task() -> None:
+    lattice_task = dataclasses.replace(DESKTOP, inference="lattice")
+    for plan in PLANS:
+        for j in range(len(plan.steps)):
+            for done in ((), plan.robot_actions[:1]):
+                want = Planner(DESKTOP, PlannerConfig(mode="oracle")).step(
+                    0.0, Belief.certain(N, plan.index, j), done=done, current=None
+                )
+                got = Planner(lattice_task, PlannerConfig(mode="oracle")).step(
+                    0.0, Candidates.of_plan(plan, j), done=done, current=None
+                )
+                assert (got.buffer, got.commit) == (want.buffer, want.commit)
+
+
+def test_a_lattice_task_is_told_candidates_and_has_no_reactive_mode() -> None:
+    lattice_task = dataclasses.replace(DESKTOP, inference="lattice")
+    with pytest.raises(ConfigError, match="reactive mode needs them"):
+        Planner(lattice_task, PlannerConfig(mode="reactive"))
+    with pytest.raises(ConfigError, match="tell the planner Candidates"):
+        Planner(lattice_task).step(0.0, belief({0: 0.9}), done=[], current=None)
+    with pytest.raises(UnknownActionError, match=r"unknown robot actions \['R9'\]"):
+        Planner(lattice_task).step(0.0, Candidates(("a",), np.ones(1), (("R9",),)), done=[], current=None)
+    for args, words in (
+        ((("a", "b"), np.array([0.3, 0.7]), ((), ())), "best first"),
+        ((("a",), np.array([0.5]), ((),)), "sum to 1"),
+        ((("a", "b"), np.array([1.0]), ((),)), "2 names, 1 rests, 1 probabilities"),
+        ((("a",), np.array([np.nan]), ((),)), "finite non-negative"),
+    ):
+        with pytest.raises(ConfigError, match=words):
+            Candidates(*args)  # type: ignore[arg-type]
 
 
 def test_works_on_plan_inference_estimates() -> None:

@@ -243,3 +243,34 @@ def test_recognize_says_scene_where_the_scene_lacks_the_tasks_objects(tmp_path) 
     assert res.exit_code == 2 and "--scene" in res.output and "gear" in res.output, res.output
     card = CliRunner().invoke(app, ["recognize", str(tmp_path / "r.npz"), "--task", "card_task"])
     assert card.exit_code == 2 and "taking" in card.output and "screwing" in card.output, card.output
+
+
+def test_recognize_and_task_show_on_a_task_recognized_over_the_lattice(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """A task file asking for the lattice: ``task show`` gives its plan count and lattice, not a list of plans;
+    ``recognize`` names the best state and candidate instead of plans."""
+    import json
+    from importlib.resources import files
+
+    from typer.testing import CliRunner
+
+    from workmate.cli import app
+    from workmate.perception.files import Recording, save_recording
+
+    text = files("workmate.task.builtin").joinpath("desktop_assembly.yaml").read_text(encoding="utf-8")
+    (tmp_path / "task.yaml").write_text(text + "\ninference: lattice\n", encoding="utf-8")
+    shown = CliRunner().invoke(app, ["task", "show", str(tmp_path / "task.yaml")])
+    assert shown.exit_code == 0, shown.output
+    assert "6 plans, not listed: recognized over the lattice of done-subtask sets (12 chunks" in " ".join(
+        shown.output.split()
+    )
+    doc = json.loads(CliRunner().invoke(app, ["task", "show", str(tmp_path / "task.yaml"), "--json"]).output)
+    assert doc["inference"] == "lattice" and doc["plans"] is None and doc["lattice"]["chunks"] == 12
+    n = 30
+    xyz = np.full((n, len(JOINTS), 3), 0.5) + np.random.default_rng(0).normal(0, 0.01, (n, len(JOINTS), 3))
+    save_recording(Recording(np.arange(n) / 30.0, JOINTS, xyz, np.ones((n, len(JOINTS)), bool)), tmp_path / "r.npz")
+    res = CliRunner().invoke(
+        app, ["recognize", str(tmp_path / "r.npz"), "--task", str(tmp_path / "task.yaml"), "--json"]
+    )
+    assert res.exit_code == 0, res.output
+    rows = json.loads(res.output)["frames"]
+    assert rows and all(", next " in r["best_plan"] and 0 < r["best_probability"] <= 1 for r in rows)

@@ -20,7 +20,7 @@ from collections.abc import Sequence
 from dataclasses import asdict
 from pathlib import Path
 from types import FrameType
-from typing import Annotated, Any, get_args
+from typing import TYPE_CHECKING, Annotated, Any, get_args
 
 import typer
 from rich.console import Console
@@ -30,6 +30,9 @@ from rich.text import Text
 
 from workmate.errors import ConfigError, WorkmateError
 from workmate.outputs import Claim, Output, check_input, claim
+
+if TYPE_CHECKING:
+    from workmate.task import Task
 
 app = typer.Typer(no_args_is_help=True, add_completion=False, help="Human-robot collaboration on assembly tasks.")
 task_app = typer.Typer(no_args_is_help=True, help="Inspect tasks and their plan libraries.")
@@ -250,8 +253,11 @@ def task_show(
             },
             "subtasks": {s.name: [{"action": st.action, "needs": st.needs} for st in s.steps] for s in task.subtasks},
             "precedence": [list(p) for p in task.precedence],
-            "plans": [p.to_dict() for p in task.plans],
+            "inference": "lattice" if task.uses_lattice else "plans",
+            "plans": None if task.uses_lattice else [p.to_dict() for p in task.plans],
         }
+        if task.uses_lattice:
+            doc["lattice"] = _lattice_figures(task)
         typer.echo(json.dumps(doc, indent=2))
         return
     out = Console(highlight=False, markup=False, soft_wrap=True)  # names and sources are printed as given
@@ -271,11 +277,28 @@ def task_show(
         out.print(f"  {act.name} = ({act.motion}, {act.object})  {act.description}")
     for r in task.robot_actions.values():
         out.print(f"  {r.name} = robot ({r.motion}, {r.object})  {r.description}")
+    if task.uses_lattice:
+        f = _lattice_figures(task)
+        out.print(
+            f"{f['plans']} plans, not listed: recognized over the lattice of done-subtask sets ({f['chunks']:,} "
+            f"chunks, {f['nodes']:,} nodes {f['reference']})"
+        )
+        return
     out.print(f"{len(task.plans)} plans:")
     for p in task.plans:
         robot = " ".join(p.robot_actions) or "-"
         out.print(f"  {p.name}: {' -> '.join(p.subtasks)}")
         out.print(f"      human: {' '.join(p.human_actions)}   robot: {robot}")
+
+
+def _lattice_figures(task: Task) -> dict[str, Any]:
+    """A lattice task's plan count and lattice size at the reference the recognizer uses by default."""
+    from workmate.task.plans import admission_rate, lattice_size, plan_count
+
+    rate = admission_rate(task)
+    size = lattice_size(task, rate)
+    reference = "one element per action" if rate is None else f"at {rate:g} Hz"
+    return {"plans": plan_count(task).text(), "chunks": size.chunks, "nodes": size.nodes, "reference": reference}
 
 
 @task_app.command("durations")
@@ -1216,6 +1239,7 @@ def recognize(
         check_input("--model", model, "motion model")
         skeleton_input = _skeleton_input(skeleton, camera_to_scene)
         _claim("recognize", [])
+        from workmate.recognition.lattice import LatticeEstimate
         from workmate.recognition.motion import default_motion_model, load_motion_model
         from workmate.recognition.recognizer import Recognizer, RecognizerConfig
         from workmate.scene.model import load_scene
@@ -1235,16 +1259,22 @@ def recognize(
         out = rec.step(frame)
         if out is None:
             continue
-        best, second = out.best.best_plans
+        if t.uses_lattice:  # no plan is listed: the best state and candidate next robot actions instead
+            est = out.plan
+            assert isinstance(est, LatticeEstimate)
+            best_name, second_name = est.state, None if len(est.candidates) < 2 else f"next {est.candidates[1][0]}"
+        else:
+            best, second = out.best.best_plans
+            best_name, second_name = best.name, None if second is None else second.name
         rows.append(
             {
                 "t": out.t,
                 "motion": out.motion,
                 "object": out.object,
                 "corrected_action": out.corrected_action.name,
-                "best_plan": best.name,
+                "best_plan": best_name,
                 "best_probability": out.plan.best_probability,
-                "second_plan": None if second is None else second.name,
+                "second_plan": second_name,
                 "stale": out.stale,
             }
         )

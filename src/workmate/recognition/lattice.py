@@ -11,9 +11,13 @@ the best plan through it (tested against the trie, node by node).
 What it gives up against the exact posterior over plans (:class:`~workmate.recognition.plan_inference.
 PlanInference`):
 
-* a plan's open-end distance (its minimum along its own path) is replaced by the minimum over lattice nodes: the
-  distance of a candidate robot action is the least normalized cost of a node from which some completion needs
-  that action next, whether or not that node is the plan's own best match;
+* a plan's open-end distance (its minimum along its own path) is replaced by each chunk's minimum: the distance
+  of a candidate robot action is the least over chunks of the chunk's least normalized cost, where the robot
+  action needed next from that node (or first after it) is the candidate. A chunk's other nodes are earlier or
+  later steps of the same plans, as a plan's other positions, so they are no candidates of their own. (Counting
+  every node as a candidate made a later step of the subtask under way look like another plan: in the desktop
+  closed loop the robot then fetched the next subtask's tool too early, and episodes took 150-174 s against
+  54-65 s with listed plans; one-off run, seed (0, g) for plan g);
 * the posterior sums over plans; the lattice's confidence is a softmax of those minima over the candidate robot
   actions (max-product rather than sum-product), not the probability of a plan;
 * nothing on ties: every node carries the order of its done set along its best path (a base-n number, the
@@ -229,8 +233,8 @@ class LatticeEstimate:
     action correction of the exact inference). ``next_robot_action``: the robot action needed next from there
     along the lexicographically smallest completion (None: no more). ``candidates``: every robot action some
     completion can need next, with None for "no more robot actions", as (action, distance, confidence), best
-    first (``next_robot_action`` first among equal distances): distance the least normalized cost of a node
-    that leads to it, confidence the softmax of ``-beta * distance`` over the candidates. ``rests``: per
+    first (``next_robot_action`` first among equal distances): distance the least chunk minimum that leads to
+    it (see the module docstring), confidence the softmax of ``-beta * distance`` over the candidates. ``rests``: per
     candidate, the robot actions still needed from its node, the candidate first, then the rest of its subtask
     and the subtasks not done in the task's order. ``posterior`` and ``best``: the confidence over
     :meth:`ReferenceLattice.slots` (the task's robot actions, then "no more") and the best candidate's slot.
@@ -291,9 +295,6 @@ class LatticeInference:
         self._old_lab = np.zeros((2, lat.n_chunks), dtype=np.int64)
         self._dist = np.empty(n_act)
         self._dist_node = np.empty(n_act, dtype=np.int64)
-        # per chunk: its least normalized cost and node, the least before it and after it (for the candidates)
-        self._chunk_min = (np.empty(lat.n_chunks), np.empty(lat.n_chunks, dtype=np.int64), np.empty(lat.n_chunks),
-                           np.empty(lat.n_chunks))  # fmt: skip
         self._best = np.zeros(2, dtype=np.int64)  # the best node and its chunk
         self._best_x = np.empty(1)
         # per subtask and step: the robot actions its steps need from that step on
@@ -333,7 +334,7 @@ class LatticeInference:
         cost = np.ascontiguousarray(cost, dtype=np.float64)
         labels = (self._lab, self._old_lab, lat.rest_code, lat.rest_scale, len(self.task.subtasks))
         _lattice_row(self._g, self._old, *chunks, *elems, cost, self.n, sym, self._dist, self._dist_node, self._best,
-                     self._best_x, *labels, *self._chunk_min)  # fmt: skip
+                     self._best_x, *labels)  # fmt: skip
         self.n += 1
         return self._estimate()
 
@@ -410,7 +411,7 @@ def _lower(v, lab, w, wlab):  # type: ignore[no-untyped-def]
 @njit(cache=True, nogil=True)
 def _lattice_row(  # type: ignore[no-untyped-def]
     g, old, sub, start, depth, pred_ptr, pred_idx, after, sub_off, sub_len, elem_code, elem_next, cost, n_before,
-    sym, dist, dist_node, best_out, best_x_out, lab, old_lab, rest_code, rest_scale, n_sub, cmin, cnode, before, later
+    sym, dist, dist_node, best_out, best_x_out, lab, old_lab, rest_code, rest_scale, n_sub
 ):  # fmt: skip
     """One DTW row over the lattice in place (chunks in the order of their done sets' size, so predecessors come
     first), and the global first minimum of the normalized cost. Every node carries the order of its done set
@@ -418,14 +419,13 @@ def _lattice_row(  # type: ignore[no-untyped-def]
     to the plan the exact posterior would take: the lowest index, the smallest order.
 
     The candidates, per robot action (``dist``; the last entry: no more robot actions), as a plan's open-end
-    minimum stands for the plan: each chunk's least normalized cost (``cmin``, at node ``cnode``) is a candidate
-    for the robot action needed next from that node (or, past its subtask's last one, for every one its
-    completions can need first), unless a chunk before it (``before``: the least over every way into it) or
-    after it is lower, where the plans through it have their minimum. ``dist_node``: the node behind each."""
+    minimum stands for the plan: each chunk's first least normalized cost is a candidate for the robot action
+    needed next from its node (or, past its subtask's last one, for every one its completions can need first);
+    the other nodes of the chunk are later or earlier steps of the same plans. ``dist_node``: the node behind
+    each."""
     inf = np.inf
     n_rows = n_before + 1
     n_act = dist.size
-    n_chunks = sub.size
     for r in range(n_act):
         dist[r] = inf
         dist_node[r] = -1
@@ -446,11 +446,6 @@ def _lattice_row(  # type: ignore[no-untyped-def]
             last = start[pc] + sub_len[sub[pc]] - 1
             gn, gn_lab = _lower(gn, gn_lab, g[last], lab[last] * n_sub + ext)
         top = pred_ptr[c] == pred_ptr[c + 1]
-        lo = inf  # the least over every chunk before this one, on any way into it
-        for q in range(pred_ptr[c], pred_ptr[c + 1]):
-            pc = pred_idx[q]
-            lo = min(lo, before[pc], cmin[pc])
-        before[c] = lo
         a, b = a_old, b_old
         old[0, c] = g[st + n_el - 1]
         old_lab[0, c] = lab[st + n_el - 1]
@@ -491,23 +486,10 @@ def _lattice_row(  # type: ignore[no-untyped-def]
                 best, best_node, best_chunk, best_code = x, st + i, c, code
             if x < c_min:
                 c_min, c_node = x, st + i
-        cmin[c] = c_min
-        cnode[c] = c_node
-    # the least after each chunk, on any way out of it (successors come later: a pass backwards)
-    for c in range(n_chunks):
-        later[c] = inf
-    for c in range(n_chunks - 1, -1, -1):
-        lo = min(cmin[c], later[c])
-        for q in range(pred_ptr[c], pred_ptr[c + 1]):
-            pc = pred_idx[q]
-            if lo < later[pc]:
-                later[pc] = lo
-    for c in range(n_chunks):
-        x = cmin[c]
-        if x == inf or x > before[c] or x > later[c]:
+        if c_min == inf:
             continue
-        node = cnode[c]
-        r = elem_next[sub_off[sub[c]] + node - start[c]]
+        x, node = c_min, c_node
+        r = elem_next[off + node - st]
         if r >= 0:
             if x < dist[r]:
                 dist[r] = x
