@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import operator
 
 import pytest
@@ -34,3 +35,21 @@ def test_an_h1_run_on_a_local_cluster_equals_the_local_run() -> None:
 def test_a_bad_scheduler_address_is_a_clear_error(address: str) -> None:
     with pytest.raises(ConfigError, match="no dask scheduler reached.*tcp://HOST:PORT.*'local'"):
         run_jobs(operator.neg, [1, 2], 1, scheduler=address)
+
+
+def test_recognition_and_robustness_on_a_local_cluster_equal_the_local_runs() -> None:
+    """Every experiment takes --scheduler: the simulated Table I and the robustness curves (small runs) through a
+    LocalCluster of two processes give the numbers of the run in this process."""
+    from workmate.experiments.recognition import RecognitionConfig, run_recognition
+    from workmate.experiments.robustness import RobustnessConfig, run_robustness
+
+    rec = RecognitionConfig(subjects=("S1", "S2"), trials_per_subject=1)
+    local, cluster = run_recognition(rec), run_recognition(rec, jobs=2, scheduler="local")
+    assert same(cluster.to_json(), local.to_json()) and len(local.trials) == 2
+    rob = RobustnessConfig(trials_per_plan=1, deltas=(0.0, 20.0))
+    assert same(run_robustness(rob, jobs=2, scheduler="local").to_json(), run_robustness(rob).to_json())
+
+
+def same(a: object, b: object) -> bool:
+    """Equal as JSON text (NaN equals NaN there)."""
+    return json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)

@@ -39,6 +39,7 @@ task_app = typer.Typer(no_args_is_help=True, help="Inspect tasks and their plan 
 #: Default worker processes of the experiments: the machine's cores.
 CORES = os.cpu_count() or 1
 JOBS_HELP = "Worker processes (default: the machine's cores); the result does not depend on it."
+JOBS_HELP_ONE = "Worker processes (default 1); the result does not depend on it."
 FORCE_HELP = "Replace existing output files (a report folder of the same command is refreshed without it)."
 experiment_app = typer.Typer(no_args_is_help=True, help="Rerun the paper's experiments.")
 train_app = typer.Typer(no_args_is_help=True, help="Train the learned models.")
@@ -366,12 +367,15 @@ def _progress() -> Progress:
     )
 
 
-def _robustness(cfg: Any, as_json: bool, out: Path | None) -> dict[str, Any]:
+def _robustness(
+    cfg: Any, as_json: bool, out: Path | None, jobs: int = 1, scheduler: str | None = None
+) -> dict[str, Any]:
     from workmate.experiments import robustness as rb
 
     with _progress() as bar:
-        job = bar.add_task("robustness trials", total=None)
-        result = rb.run_robustness(cfg, progress=lambda d, t: bar.update(job, completed=d, total=t))
+        job = bar.add_task("robustness (deltas)", total=None)
+        result = rb.run_robustness(cfg, progress=lambda d, t: bar.update(job, completed=d, total=t), jobs=jobs,
+                                   scheduler=scheduler)  # fmt: skip
     doc = result.to_json()
     if as_json:
         typer.echo(json.dumps(doc, indent=2))
@@ -402,12 +406,15 @@ def experiment_robustness(
     as_json: Annotated[bool, typer.Option("--json", help="Print the results as JSON on stdout.")] = False,
     out: Annotated[Path | None, typer.Option(help="Write robustness.json (config, seed, results) and a PNG.")] = None,
     calibrate: Annotated[bool, typer.Option(help="Rerun the calibration of beta (calibration seed) instead.")] = False,
+    jobs: Annotated[int, typer.Option(help=JOBS_HELP_ONE)] = 1,
+    scheduler: Scheduler = None,
     force: Force = False,
 ) -> None:
     """Plan recognition accuracy as motion classification degrades (paper Fig. 4)."""
     try:
         _int_in("--trials", trials, 1, TRIALS_MAX, "trials per plan and delta: trials_per_plan")
         _seed(seed)
+        _jobs(jobs)
         for d in delta or ():
             _float_in("--delta", d, -100.0, 100.0, unit="percentage points")
         if partial_cost is not None:
@@ -439,7 +446,7 @@ def experiment_robustness(
             durations=rb.DurationModel(time_scale=time_scale),
             beta=beta,
         )
-        _robustness(cfg, as_json, out)
+        _robustness(cfg, as_json, out, jobs, scheduler)
     except WorkmateError as exc:
         raise _fail(exc) from None
 
@@ -463,11 +470,14 @@ def experiment_recognition(
     paper_reference: Annotated[bool, typer.Option(help=PAPER_REFERENCE_HELP)] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the results as JSON on stdout.")] = False,
     out: Annotated[Path | None, typer.Option(help="Write recognition.json (config, seed, results).")] = None,
+    jobs: Annotated[int, typer.Option(help=JOBS_HELP_ONE)] = 1,
+    scheduler: Scheduler = None,
     force: Force = False,
 ) -> None:
     """Simulated Table I: MC and PR accuracy per subject, action accuracy before and after correction."""
     try:
         _seed(seed)
+        _jobs(jobs)
         _int_in("--trials", trials, 1, TRIALS_MAX, "trials per subject")
         check_input("--model", model, "motion model")
         _report("experiment recognition", out, force)
@@ -488,7 +498,8 @@ def experiment_recognition(
         )
         with _progress() as bar:
             job = bar.add_task("recognition trials", total=None)
-            result = rc.run_recognition(cfg, progress=lambda d, t: bar.update(job, completed=d, total=t))
+            result = rc.run_recognition(cfg, progress=lambda d, t: bar.update(job, completed=d, total=t), jobs=jobs,
+                                        scheduler=scheduler)  # fmt: skip
     except WorkmateError as exc:
         raise _fail(exc) from None
     typer.echo(json.dumps(result.to_json(), indent=2) if as_json else rc.format_table(result))
@@ -511,6 +522,8 @@ def experiment_card_task(
     members: Annotated[
         int, typer.Option(help="LSTMs trained per seed and merged into one (1: a single LSTM).")
     ] = MOTION_MEMBERS,
+    jobs: Annotated[int, typer.Option(help=JOBS_HELP_ONE + " One seed a process.")] = 1,
+    scheduler: Scheduler = None,
     force: Force = False,
 ) -> None:
     """Real recordings: actor A trains, actor B (a new person) is recognized."""
@@ -518,6 +531,7 @@ def experiment_card_task(
 
     try:
         _seed(seed)
+        _jobs(jobs)
         check_input("--data", data, "card-task recordings", missing_ok=True)  # missing: the command says it skips
         _report("experiment card-task", out, force).prepare()
         from workmate.experiments import card_task as ct
@@ -527,7 +541,17 @@ def experiment_card_task(
         _int_in("--members", members, 1, MEMBERS_MAX, "LSTMs in the ensemble")
         cfg = ct.CardTaskConfig(seed=seed, features=features, members=members, data=None if data is None else str(data))
         result: ct.CardTaskResult | ct.CardTaskSeedsResult
-        result = ct.run_card_task(cfg) if seeds == 1 else ct.run_card_task_seeds(cfg, seeds)
+        if seeds == 1 and scheduler is None:
+            result = ct.run_card_task(cfg)
+        elif seeds == 1:  # on the cluster: one job
+            from workmate.experiments.parallel import run_jobs
+
+            (result,) = run_jobs(ct.run_card_task, [cfg], 1, None, scheduler)
+        else:
+            with _progress() as bar:
+                job = bar.add_task("training seeds", total=seeds)
+                result = ct.run_card_task_seeds(cfg, seeds, jobs, lambda d, t: bar.update(job, completed=d, total=t),
+                                                scheduler)  # fmt: skip
     except DataNotFoundError as exc:
         err.print(escape(f"skipped: the card-task recordings are not available ({_one_line(str(exc))})"))
         return
@@ -978,11 +1002,14 @@ def experiment_prediction(
     model: Annotated[Path | None, typer.Option(help="A trajectory model file (default: the shipped one).")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the results as JSON on stdout.")] = False,
     out: Annotated[Path | None, typer.Option(help="Write prediction.json and a PNG of one episode.")] = None,
+    jobs: Annotated[int, typer.Option(help=JOBS_HELP_ONE + " The two data sets run apart.")] = 1,
+    scheduler: Scheduler = None,
     force: Force = False,
 ) -> None:
     """Trajectory prediction 1 s ahead, with and without online adaptation, simulated and real."""
     try:
         _seed(seed)
+        _jobs(jobs)
         _int_in("--trials", trials, 1, TRIALS_MAX, "evaluation trials per simulated subject")
         check_input("--model", model, "trajectory model")
         _report("experiment prediction", out, force).prepare()
@@ -991,7 +1018,10 @@ def experiment_prediction(
         cfg = pr.PredictionConfig(
             seed=seed, eval_trials_per_subject=trials, card_task=card_task, model=None if model is None else str(model)
         )
-        result, figure = pr.run_prediction(cfg)
+        with _progress() as bar:
+            job = bar.add_task("prediction data sets", total=None)
+            result, figure = pr.run_prediction(cfg, jobs, lambda d, t: bar.update(job, completed=d, total=t),
+                                               scheduler)  # fmt: skip
     except WorkmateError as exc:
         raise _fail(exc) from None
     typer.echo(json.dumps(result.to_json(), indent=2) if as_json else pr.format_table(result))

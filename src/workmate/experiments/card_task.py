@@ -45,7 +45,7 @@ Three results:
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -54,6 +54,7 @@ import numpy as np
 import numpy.typing as npt
 
 from workmate.errors import ConfigError
+from workmate.experiments.parallel import run_jobs
 from workmate.perception.card_task import CardClip, CardTaskData, load_card_task
 from workmate.perception.features import FeatureSpec, extract_features, feature_spec
 from workmate.recognition.baselines import BASELINES, make_baseline
@@ -367,12 +368,20 @@ def cpu_name() -> str:
     return platform.processor() or platform.machine() or "unknown"
 
 
-def run_card_task_seeds(cfg: CardTaskConfig, seeds: int) -> CardTaskSeedsResult:
-    """:func:`run_card_task` for training seeds ``cfg.seed .. cfg.seed + seeds - 1``."""
+def run_card_task_seeds(
+    cfg: CardTaskConfig,
+    seeds: int,
+    jobs: int = 1,
+    progress: Callable[[int, int], None] | None = None,
+    scheduler: str | None = None,
+) -> CardTaskSeedsResult:
+    """:func:`run_card_task` for training seeds ``cfg.seed .. cfg.seed + seeds - 1``, in ``jobs`` processes or on
+    a dask cluster (``scheduler``, see :func:`~workmate.experiments.parallel.run_jobs`); training uses a fixed
+    number of threads, so the numbers depend on neither."""
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
         raise ConfigError(f"seeds: {seeds!r} given, an int >= 1 expected")
     used = list(range(cfg.seed, cfg.seed + seeds))
-    runs = [run_card_task(replace(cfg, seed=s)) for s in used]
+    runs = run_jobs(run_card_task, [replace(cfg, seed=s) for s in used], jobs, progress, scheduler)
     acc = np.array([r.accuracy for r in runs])
     base = {name: np.array([r.baselines[name] for r in runs]) for name in runs[0].baselines}
     return CardTaskSeedsResult(

@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from workmate.errors import DataNotFoundError
+from workmate.experiments.parallel import run_jobs
 from workmate.prediction.combined import CombinedPredictor, combined_predictor
 from workmate.prediction.data import TIME_EPS, LabeledTrajectory, make_samples
 from workmate.prediction.modelfile import default_trajectory_model, load_trajectory_model
@@ -598,15 +599,33 @@ class PredictionResult:
         return out
 
 
-def run_prediction(cfg: PredictionConfig | None = None) -> tuple[PredictionResult, Figure]:
+def _data_set(job: tuple[PredictionConfig, str]) -> tuple[Any, Figure | None, str]:
+    """One data set of :func:`run_prediction` (a top-level function, so that worker processes can run it): the
+    result (the simulated set's, or the card task's per split), the simulated set's figure (the data of the
+    plot), and why the card task was skipped."""
+    cfg, which = job
+    if which == "simulated":
+        return (*run_simulated(cfg), "")
+    try:
+        return run_card_task_prediction(cfg), None, ""
+    except DataNotFoundError as exc:
+        return None, None, f"card-task recordings not available: {exc}"
+
+
+def run_prediction(
+    cfg: PredictionConfig | None = None,
+    jobs: int = 1,
+    progress: Callable[[int, int], None] | None = None,
+    scheduler: str | None = None,
+) -> tuple[PredictionResult, Figure]:
+    """The simulated set and the card-task recordings, in ``jobs`` processes or on a dask cluster (``scheduler``,
+    see :func:`~workmate.experiments.parallel.run_jobs`); the numbers depend on neither."""
     cfg = cfg or PredictionConfig()
-    sim, figure = run_simulated(cfg)
-    card, note = None, ""
-    if cfg.card_task:
-        try:
-            card = run_card_task_prediction(cfg)
-        except DataNotFoundError as exc:
-            note = f"card-task recordings not available: {exc}"
+    parts = run_jobs(_data_set, [(cfg, "simulated")] + ([(cfg, "card")] if cfg.card_task else []), jobs, progress,
+                     scheduler)  # fmt: skip
+    sim, figure, _ = parts[0]
+    card, _, note = parts[1] if len(parts) > 1 else (None, None, "")
+    assert sim is not None and figure is not None
     return PredictionResult(sim, card, note), figure
 
 

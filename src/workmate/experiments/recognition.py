@@ -18,6 +18,7 @@ The default model shipped in the package (``workmate/recognition/models/desktop_
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from collections.abc import Callable, Sequence
@@ -29,6 +30,7 @@ import numpy as np
 import numpy.typing as npt
 
 from workmate.errors import ConfigError
+from workmate.experiments.parallel import run_jobs
 from workmate.perception.features import AUTO, FeatureExtractor, FeatureSpec, auto_spec, feature_spec
 from workmate.perception.stream import GapPolicy, StreamCleaner
 from workmate.recognition.motion import (
@@ -41,11 +43,12 @@ from workmate.recognition.motion import (
     train_motion_model,
 )
 from workmate.recognition.recognizer import Recognizer, RecognizerConfig
-from workmate.scene.model import load_scene
+from workmate.scene.model import Scene, load_scene
 from workmate.sim.sensor import KinectConfig, SensedTrial
 from workmate.sim.trials import LATE_TOOLS, simulate_sensed, training_subjects
 from workmate.sim.worker import SUBJECTS, Subject
 from workmate.task.loader import load_task
+from workmate.task.model import Task
 
 if TYPE_CHECKING:
     from workmate.perception.files import Recording
@@ -248,23 +251,41 @@ class RecognitionResult:
         }
 
 
-def run_recognition(cfg: RecognitionConfig, progress: Callable[[int, int], None] | None = None) -> RecognitionResult:
-    """Simulated Table I: every subject does every plan; the recognizer is scored frame by frame."""
-    from scipy.stats import pearsonr
-
+@functools.lru_cache(maxsize=1)
+def _setup(cfg: RecognitionConfig) -> tuple[Task, Scene, Recognizer]:
+    """The task, scene and recognizer of a run, once per process."""
     task, scene = load_task(cfg.task), load_scene(cfg.scene)
     model = load_motion_model(cfg.model) if cfg.model else default_motion_model()
-    recognizer = Recognizer(task, scene.object_positions, model, cfg.recognizer)
-    by_name = {s.name: s for s in SUBJECTS}
-    total = len(cfg.subjects) * cfg.trials_per_subject
-    trials: list[TrialScore] = []
-    for si, name in enumerate(cfg.subjects):
-        for trial in range(cfg.trials_per_subject):
-            g = trial % len(task.plans)
-            sensed = simulate_sensed(task, scene, by_name[name], g, (cfg.seed, 100 + si, trial), cfg.kinect)
-            trials.append(score_trial(recognizer, sensed, name, g))
-            if progress is not None:
-                progress(len(trials), total)
+    return task, scene, Recognizer(task, scene.object_positions, model, cfg.recognizer)
+
+
+def _trial(job: tuple[RecognitionConfig, int, int]) -> TrialScore:
+    """One trial of :func:`run_recognition`: subject number ``si`` of the config doing its ``trial``-th plan (a
+    top-level function, so that worker processes can run it)."""
+    cfg, si, trial = job
+    task, scene, recognizer = _setup(cfg)
+    name = cfg.subjects[si]
+    subject = next(s for s in SUBJECTS if s.name == name)
+    g = trial % len(task.plans)
+    sensed = simulate_sensed(task, scene, subject, g, (cfg.seed, 100 + si, trial), cfg.kinect)
+    return score_trial(recognizer, sensed, name, g)
+
+
+def run_recognition(
+    cfg: RecognitionConfig,
+    progress: Callable[[int, int], None] | None = None,
+    jobs: int = 1,
+    scheduler: str | None = None,
+) -> RecognitionResult:
+    """Simulated Table I: every subject does every plan; the recognizer is scored frame by frame. The trials run
+    in ``jobs`` processes or on a dask cluster (``scheduler``, see :func:`~workmate.experiments.parallel.run_jobs`);
+    the numbers depend on neither."""
+    from scipy.stats import pearsonr
+
+    _, _, recognizer = _setup(cfg)  # here too: a bad model or config fails before any worker starts
+    model = recognizer.model
+    work = [(cfg, si, trial) for si in range(len(cfg.subjects)) for trial in range(cfg.trials_per_subject)]
+    trials: list[TrialScore] = run_jobs(_trial, work, jobs, progress, scheduler)
     subjects = []
     for name in cfg.subjects:
         ts = [t for t in trials if t.subject == name]

@@ -43,6 +43,7 @@ import numpy as np
 import numpy.typing as npt
 
 from workmate.errors import ConfigError
+from workmate.experiments.parallel import run_jobs
 from workmate.planning import DEFAULT_THRESHOLD
 from workmate.recognition.plan_inference import PlanInference, PlanInferenceConfig
 from workmate.task.loader import load_task
@@ -312,44 +313,44 @@ def _trial_inputs(task: Task, cfg: RobustnessConfig) -> list[tuple[Plan, int, In
     return inputs
 
 
-def run_robustness(cfg: RobustnessConfig, progress: Any = None) -> RobustnessResult:
-    """Run the experiment; ``progress(n_done, n_total)`` is called after every trial if given."""
+def _delta_trials(job: tuple[RobustnessConfig, float | None, str, int]) -> list[Any]:
+    """The trials of one (partial cost, error model, delta) of :func:`run_robustness` (a top-level function, so
+    that worker processes can run it)."""
+    cfg, c, model, di = job
     task = load_task(cfg.task)
-    inputs = _trial_inputs(task, cfg)
+    inference = PlanInference(
+        task,
+        PlanInferenceConfig(
+            beta=cfg.beta,
+            step_pattern=cfg.step_pattern,
+            partial_cost=1.0 if c is None else c,
+            reference_rate_hz=cfg.reference_rate_hz,
+        ),
+    )
+    tpr = _tpr_vector(task, cfg.tpr, cfg.deltas[di])
+    trials = []
+    for plan, trial, frames in _trial_inputs(task, cfg):
+        codes = np.array([task.encode(s.action)[0] for s in plan.steps])
+        true_m = np.repeat(codes, frames)
+        rng = np.random.default_rng([cfg.seed, plan.index, trial, ERROR_MODELS.index(model), di])
+        observed = corrupt_motions(true_m, tpr, model, rng, cfg.mean_burst_frames)
+        trials.append(run_trial(inference, plan, frames, observed, cfg.threshold, cfg.rate_hz))
+    return trials
+
+
+def run_robustness(
+    cfg: RobustnessConfig, progress: Any = None, jobs: int = 1, scheduler: str | None = None
+) -> RobustnessResult:
+    """Run the experiment; ``progress(n_done, n_total)`` is called after every delta of every error model. The
+    deltas run in ``jobs`` processes or on a dask cluster (``scheduler``, see
+    :func:`~workmate.experiments.parallel.run_jobs`); the numbers depend on neither."""
+    load_task(cfg.task)  # a bad task fails here, before any worker starts
     costs: list[float | None] = [None] if cfg.partial_cost is None else [None, cfg.partial_cost]
-    infs = {
-        c: PlanInference(
-            task,
-            PlanInferenceConfig(
-                beta=cfg.beta,
-                step_pattern=cfg.step_pattern,
-                partial_cost=1.0 if c is None else c,
-                reference_rate_hz=cfg.reference_rate_hz,
-            ),
-        )
-        for c in costs
-    }
-    total = len(costs) * len(cfg.error_models) * len(cfg.deltas) * len(inputs)
-    done = 0
+    work = [(cfg, c, model, di) for c in costs for model in cfg.error_models for di in range(len(cfg.deltas))]
+    done = iter(run_jobs(_delta_trials, work, jobs, progress, scheduler))
     results: dict[float | None, dict[str, ModelCurve]] = {}
     for c in costs:
-        results[c] = {}
-        for model in cfg.error_models:
-            per_delta = []
-            for di, delta in enumerate(cfg.deltas):
-                tpr = _tpr_vector(task, cfg.tpr, delta)
-                trials = []
-                for plan, trial, frames in inputs:
-                    codes = np.array([task.encode(s.action)[0] for s in plan.steps])
-                    true_m = np.repeat(codes, frames)
-                    rng = np.random.default_rng([cfg.seed, plan.index, trial, ERROR_MODELS.index(model), di])
-                    observed = corrupt_motions(true_m, tpr, model, rng, cfg.mean_burst_frames)
-                    trials.append(run_trial(infs[c], plan, frames, observed, cfg.threshold, cfg.rate_hz))
-                    done += 1
-                    if progress is not None:
-                        progress(done, total)
-                per_delta.append(trials)
-            results[c][model] = _curve(cfg.deltas, per_delta)
+        results[c] = {model: _curve(cfg.deltas, [next(done) for _ in cfg.deltas]) for model in cfg.error_models}
     return RobustnessResult(
         config=cfg,
         curves=results[None],
