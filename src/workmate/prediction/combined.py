@@ -381,6 +381,11 @@ class CombinedPredictor:
             self._pulled = tau <= override.horizon + TIME_EPS
         self._pending: deque[_Pending] = deque()
         self._cached: Prediction | None = None
+        # the buffer and the components are fed the same frames: an interpolation is done once a frame for all
+        self._interpolations: dict[tuple[Any, ...], FloatArray] = {}
+        for h in (self._buffer, *self._all()):
+            if isinstance(h, HistoryPredictor):
+                h._shared = self._interpolations
         self._reset_state()
 
     # ------------------------------------------------------------------------------------------------ interface
@@ -455,6 +460,7 @@ class CombinedPredictor:
     def observe(self, t: float, positions: npt.ArrayLike, motion: str | None = None, obj: str | None = None) -> None:
         """A new frame (see :meth:`HistoryPredictor.observe`), forwarded to every component."""
         P = np.asarray(positions, dtype=np.float64)
+        self._interpolations.clear()
         n_ok = self._buffer.counters.frames - self._buffer.counters.frames_ignored
         self._buffer.observe(t, P, motion, obj)  # raises on a wrong shape; resolves the kept predictions
         if self._buffer.counters.frames - self._buffer.counters.frames_ignored != n_ok:

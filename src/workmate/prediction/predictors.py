@@ -36,7 +36,7 @@ from abc import ABC, abstractmethod
 from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import NamedTuple, Protocol
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -167,6 +167,9 @@ class HistoryPredictor(ABC):
         # frames kept: the history, the horizon (for the adaptation targets) and the gaps at either end
         self._keep = (spec.history + spec.horizon) * spec.dt + 3 * self.max_gap
         self._capacity = 256
+        #: Interpolations shared with predictors fed the same frames (a CombinedPredictor's components): one
+        #: dict per frame, keyed by what determines the result; None: not shared.
+        self._shared: dict[tuple[Any, ...], FloatArray] | None = None
         self.reset()
 
     @property
@@ -195,6 +198,7 @@ class HistoryPredictor(ABC):
         self._p = np.empty((self._capacity, self._J, 3))
         self._v = np.zeros((self._capacity, self._J), dtype=bool)
         self._n = 0
+        self._stored = 0  # frames stored since the history was cleared
         self._t_last = -math.inf  # the latest accepted time stamp (s), stored frame or not
         self._anchor: tuple[int, float, str | None, str | None] | None = None  # index, t, motion, object
         self._cached: Prediction | None = None
@@ -224,6 +228,7 @@ class HistoryPredictor(ABC):
         self._p[k] = P
         self._v[k] = valid
         self._n = k + 1
+        self._stored += 1
         if bool(valid.all()):
             self._anchor = (k, t, motion, obj)
         self._after_observe()
@@ -261,11 +266,22 @@ class HistoryPredictor(ABC):
         """Hook: a frame was appended."""
 
     def _interpolate(self, tq: FloatArray) -> FloatArray:
-        """Positions (Q, J, 3) at increasing times ``tq`` from the buffer (NaN where not interpolable)."""
+        """Positions (Q, J, 3) at increasing times ``tq`` from the buffer (NaN where not interpolable); read-only
+        when shared (see ``_shared``)."""
+        shared = self._shared
+        if shared is not None:
+            key = (self._t_last, self._stored, self._keep, self.max_gap, self._J, tq.tobytes())
+            hit = shared.get(key)
+            if hit is not None:
+                return hit
         n = self._n
         lo = int(np.searchsorted(self._t[:n], tq[0] - self.max_gap, side="left"))
         hi = int(np.searchsorted(self._t[:n], tq[-1] + self.max_gap, side="right"))
-        return interpolate_valid(self._t[lo:hi], self._p[lo:hi], self._v[lo:hi], tq, self.max_gap)
+        out = interpolate_valid(self._t[lo:hi], self._p[lo:hi], self._v[lo:hi], tq, self.max_gap)
+        if shared is not None:
+            out.setflags(write=False)
+            shared[key] = out
+        return out
 
     def history(self) -> tuple[float, FloatArray, str | None, str | None] | None:
         """``(t0, history (n, J, 3) world positions (m), motion, object)`` at the anchor, or None (see the module
