@@ -236,21 +236,50 @@ def test_an_estimate_is_consistent_with_itself_and_with_the_exact_corrected_acti
     pi = PlanInference(task, PlanInferenceConfig(reference_rate_hz=10.0))
     slots = li.lattice.slots()
     assert slots == (*task.robot_actions, "no more")
-    corrected = 0
+    corrected = evidence = 0
     stream = _stream(task, 1000, np.random.default_rng(5))
     for code in stream:
         est, exact = li.step_code(code), pi.step_code(code)
         corrected += est.corrected_action == exact.corrected_action
         assert abs(est.posterior.sum() - 1.0) < 1e-9 and est.best_probability == est.candidates[0][2]
-        assert slots[est.best] == (est.next_robot_action or "no more") == (est.candidates[0][0] or "no more")
+        assert slots[est.best] == (est.candidates[0][0] or "no more")
+        assert [c for _, _, c in est.candidates] == sorted((c for _, _, c in est.candidates), reverse=True)
+        assert est.next_robot_action in [a for a, _, _ in est.candidates]
         assert est.corrected_action == task.actions[task.subtask_by_name[est.subtask].steps[est.step].action]
         for (action, _, conf), rest in zip(est.candidates, est.rests, strict=True):
             assert conf == est.posterior[slots.index(action or "no more")]
             if action is not None:
                 assert rest[0] == action and len(set(rest)) == len(rest)
             assert set(rest) <= set(task.robot_actions)
-        assert est.log_evidence == pytest.approx(-li.beta * est.distance - math.log(6))
+        gap = abs(est.log_evidence - exact.log_evidence)  # the sum over plans, approximated by the candidates'
+        assert gap <= math.log(2) + 1e-9
+        evidence += gap < 1e-6
         assert est.state.endswith(f"next {est.next_robot_action}")
     assert corrected >= 0.99 * len(stream), corrected
+    assert evidence >= 0.8 * len(stream), evidence  # measured: 92 %
     with pytest.raises(ConfigError, match="prior over plans"):
         LatticeInference.for_task(task, PlanInferenceConfig(prior=(1, 1, 1, 1, 1, 1)))
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(task=tasks())
+def test_completions_are_counted_by_the_robot_action_they_need_first(task: Task) -> None:
+    """The weights of the candidates: for every done set, how many completions need each robot action first,
+    counted without listing plans, equal the count over the listed plans."""
+    lat = ReferenceLattice.build(task)
+    index = {s.name: i for i, s in enumerate(task.subtasks)}
+    robot = {a: i for i, a in enumerate(lat.robot_actions)}
+    completions: dict[int, set[tuple[str, ...]]] = {}  # done set -> the distinct orders of the rest
+    for plan in task.plans:
+        done = 0
+        for k in range(len(plan.subtasks) + 1):
+            completions.setdefault(done, set()).add(plan.subtasks[k:])
+            if k < len(plan.subtasks):
+                done |= 1 << index[plan.subtasks[k]]
+    for done, rests in completions.items():
+        want: dict[int, int] = {}
+        for rest in rests:
+            needs = [st.needs for name in rest for st in task.subtask_by_name[name].steps if st.needs]
+            first = robot[needs[0]] if needs else -1
+            want[first] = want.get(first, 0) + 1
+        assert lat.first_need_counts(done) == want

@@ -30,6 +30,7 @@ them in the world at joint angles ``q``.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -107,6 +108,14 @@ def _vector(name: str, value: ArrayLike, n: int = N_JOINTS) -> FloatArray:
         raise ConfigError(f"{name}: not finite: {v.tolist()}")
     v.setflags(write=False)
     return v
+
+
+def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
+    """``np.cross`` of 3-vectors along the last axis, as numpy computes it (``a1 b2 - a2 b1``, ...) without its
+    axis handling (a tenth of its time on small arrays)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 def _transforms(name: str, value: ArrayLike, shape: tuple[int, ...]) -> FloatArray:
@@ -216,6 +225,9 @@ class RobotModel:
         if len(names) != N_JOINTS + 1 or len(set(names)) != len(names):
             raise ConfigError(f"link_names: need {N_JOINTS + 1} distinct names, got {names!r}")
         object.__setattr__(self, "link_names", names)
+        # the DH frames of the last q asked for (the loop asks several times a step for one q; everything else
+        # is read-only)
+        object.__setattr__(self, "_last_frames", (b"", np.empty((N_JOINTS + 1, 4, 4))))
 
     # -- kinematics ---------------------------------------------------------------------------------------------
 
@@ -239,13 +251,20 @@ class RobotModel:
 
         Joint i (1..6) turns about ``joint_sign[i-1] * z`` of DH frame i-1, through its origin.
         """
+        q_ = self._q(q)
+        key = q_.tobytes()
+        last_key, last = self._last_frames  # type: ignore[attr-defined]
+        if key == last_key:
+            hit: FloatArray = last.copy()
+            return hit
         # theta = s * q + offset
-        theta = self.joint_sign * self._q(q) + self.theta_offset
+        theta = self.joint_sign * q_ + self.theta_offset
         A = dh_transforms(theta, self.d, self.a, self.alpha)
         T = np.empty((N_JOINTS + 1, 4, 4))
         T[0] = self.base
         for i in range(N_JOINTS):
             T[i + 1] = T[i] @ A[i]
+        object.__setattr__(self, "_last_frames", (key, T.copy()))
         return T
 
     def fk(self, q: ArrayLike) -> FloatArray:
@@ -290,7 +309,7 @@ class RobotModel:
         z = T_dh[:N_JOINTS, :3, 2] * self.joint_sign[:, None]  # (6, 3) signed joint axes
         o = T_dh[:N_JOINTS, :3, 3]  # (6, 3) points on the axes
         # J_j = s_j z_{j-1} x (p - o_{j-1}) for j <= k, 0 after
-        J = np.cross(z, p_world[..., None, :] - o)  # (..., 6, 3)
+        J = _cross(z, p_world[..., None, :] - o)  # (..., 6, 3)
         J[..., k:, :] = 0.0
         return np.asarray(np.swapaxes(J, -1, -2), dtype=np.float64)
 
@@ -304,7 +323,7 @@ class RobotModel:
             raise ArrayInputError(f"links: {k.shape[0]} indices in 0..{N_JOINTS} expected, one per point")
         z = T_dh[:N_JOINTS, :3, 2] * self.joint_sign[:, None]
         o = T_dh[:N_JOINTS, :3, 3]
-        J = np.cross(z[None], P[:, None, :] - o[None])  # (N, 6, 3)
+        J = _cross(z[None], P[:, None, :] - o[None])  # (N, 6, 3)
         J[np.arange(N_JOINTS)[None, :] >= k[:, None]] = 0.0  # joints after the point's link do not move it
         return np.asarray(np.swapaxes(J, -1, -2), dtype=np.float64)
 
@@ -418,16 +437,25 @@ def robot_capsules(
     model: RobotModel, q: ArrayLike, tool: ToolCapsule | None = None
 ) -> tuple[CapsuleArray, RobotCapsuleSpec]:
     """World capsules of the LR Mate links (plus ``tool`` on link 6) at joint angles ``q`` (rad), and their spec."""
+    spec, radius, names = _capsule_spec(tool)
+    T = model.fk(q)
+    links = list(spec.links)
+    R = T[links, :3, :3]
+    t = T[links, :3, 3]
+    wp = np.einsum("nij,nj->ni", R, spec.local_p) + t
+    wq = np.einsum("nij,nj->ni", R, spec.local_q) + t
+    return CapsuleArray(p=wp, q=wq, radius=radius, names=names), spec
+
+
+@functools.lru_cache(maxsize=16)
+def _capsule_spec(tool: ToolCapsule | None) -> tuple[RobotCapsuleSpec, FloatArray, tuple[str, ...]]:
+    """The capsules' spec (read-only), radii and names, with ``tool`` or without."""
     rows = list(LR_MATE_CAPSULES)
     if tool is not None:
         rows.append(("tool", TOOL_LINK, tool.p, tool.q, float(tool.radius)))
-    T = model.fk(q)
-    links = tuple(r[1] for r in rows)
     lp = np.array([r[2] for r in rows], dtype=np.float64)
     lq = np.array([r[3] for r in rows], dtype=np.float64)
-    R = T[list(links), :3, :3]
-    t = T[list(links), :3, 3]
-    wp = np.einsum("nij,nj->ni", R, lp) + t
-    wq = np.einsum("nij,nj->ni", R, lq) + t
-    caps = CapsuleArray(p=wp, q=wq, radius=np.array([r[4] for r in rows]), names=tuple(r[0] for r in rows))
-    return caps, RobotCapsuleSpec(links=links, local_p=lp, local_q=lq)
+    radius = np.array([r[4] for r in rows], dtype=np.float64)
+    for a in (lp, lq, radius):
+        a.setflags(write=False)
+    return RobotCapsuleSpec(links=tuple(r[1] for r in rows), local_p=lp, local_q=lq), radius, tuple(r[0] for r in rows)

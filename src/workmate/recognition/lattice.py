@@ -18,8 +18,14 @@ PlanInference`):
   every node as a candidate made a later step of the subtask under way look like another plan: in the desktop
   closed loop the robot then fetched the next subtask's tool too early, and episodes took 150-174 s against
   54-65 s with listed plans; one-off run, seed (0, g) for plan g);
-* the posterior sums over plans; the lattice's confidence is a softmax of those minima over the candidate robot
-  actions (max-product rather than sum-product), not the probability of a plan;
+* the posterior sums over plans; the lattice's confidence of a candidate is ``exp(-beta * distance)`` times the
+  number of completions from its node that need it next (counted by done set, not listed:
+  :meth:`ReferenceLattice.first_need_counts`), normalized over the candidates: the plans through a node that
+  share its cost, summed as the exact posterior sums them, but only at each candidate's best node, and with one
+  order of the done set (the others may cost the same, as with the paper's reference). Without the counts
+  (max-product), an alternative next robot action got a share of one plan where the exact posterior sums
+  several; in the desktop closed loop that committed tools too early (16 carried back in 48 episodes against 1
+  with listed plans; one-off run);
 * nothing on ties: every node carries the order of its done set along its best path (a base-n number, the
   smaller among equal costs, as a Viterbi label), so a tie between nodes goes to the plan of the lowest index
   (lexicographic order), as the exact posterior's; its next robot action is the one that plan needs next. This
@@ -37,7 +43,7 @@ its normalized distance, and the candidate next robot actions with their distanc
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
@@ -101,10 +107,34 @@ class ReferenceLattice:
     rest_scale: IntArray
     robot_actions: tuple[str, ...]
     n_nodes: int
+    first_needs: tuple[int, ...] = ()  # per subtask: the robot action its steps need first, -1 none
+    pred_masks: tuple[int, ...] = ()  # per subtask: the bit mask of the subtasks that must precede it
+    _counts: dict[int, dict[int, int]] = field(default_factory=dict, repr=False)
 
     @property
     def n_chunks(self) -> int:
         return int(self.sub.size)
+
+    def first_need_counts(self, done: int) -> dict[int, int]:
+        """How many completions of the done set ``done`` (a bit mask) need each robot action first (-1: none
+        needs any), counted without listing them (memoized by done set)."""
+        hit = self._counts.get(done)
+        if hit is not None:
+            return hit
+        n = len(self.first_needs)
+        if done == (1 << n) - 1:
+            out = {-1: 1}
+        else:
+            out = {}
+            for s in range(n):
+                if done >> s & 1 or self.pred_masks[s] & ~done:
+                    continue
+                f = self.first_needs[s]
+                for r, k in ({f: sum(self.first_need_counts(done | 1 << s).values())} if f >= 0 else
+                             self.first_need_counts(done | 1 << s)).items():  # fmt: skip
+                    out[r] = out.get(r, 0) + k
+        self._counts[done] = out
+        return out
 
     def slots(self) -> tuple[str, ...]:
         """The names of :attr:`LatticeEstimate.posterior`'s entries: the robot actions, then ``no more``."""
@@ -221,7 +251,8 @@ class ReferenceLattice:
         }  # fmt: skip
         for a in arrays.values():
             a.setflags(write=False)
-        return cls(task=task, rate_hz=rate_hz, robot_actions=robot, n_nodes=n_nodes, **arrays)
+        return cls(task=task, rate_hz=rate_hz, robot_actions=robot, n_nodes=n_nodes, first_needs=tuple(first_needs),
+                   pred_masks=tuple(pred_mask), **arrays)  # fmt: skip
 
 
 @dataclass(frozen=True, eq=False)
@@ -232,14 +263,15 @@ class LatticeEstimate:
     minimum of the normalized cost (``distance``); ``corrected_action`` the action of that step (the posterior
     action correction of the exact inference). ``next_robot_action``: the robot action needed next from there
     along the lexicographically smallest completion (None: no more). ``candidates``: every robot action some
-    completion can need next, with None for "no more robot actions", as (action, distance, confidence), best
-    first (``next_robot_action`` first among equal distances): distance the least chunk minimum that leads to
-    it (see the module docstring), confidence the softmax of ``-beta * distance`` over the candidates. ``rests``: per
+    completion can need next, with None for "no more robot actions", as (action, distance, confidence), most
+    confident first (the best node's first among equals): distance the least chunk minimum that leads to it,
+    confidence ``exp(-beta * distance)`` times the completions behind it, normalized (see the module
+    docstring). ``rests``: per
     candidate, the robot actions still needed from its node, the candidate first, then the rest of its subtask
     and the subtasks not done in the task's order. ``posterior`` and ``best``: the confidence over
     :meth:`ReferenceLattice.slots` (the task's robot actions, then "no more") and the best candidate's slot.
-    ``log_evidence``: ``-beta * distance - log(plans)``, the largest term of the exact log evidence (for
-    comparing tasks; a lower bound of it).
+    ``log_evidence``: the log of the candidates' weights summed, less the log of the plan count: the exact log
+    evidence's sum over plans, approximated as the confidence is (for comparing tasks).
     """
 
     k: int
@@ -355,11 +387,17 @@ class LatticeInference:
         if not d[slot] <= self._best_x[0]:  # the best node's own candidate (its chunk's minimum may be a tie)
             d[slot], self._dist_node[slot] = self._best_x[0], node
         ok = np.flatnonzero(np.isfinite(d))
-        order = ok[np.lexsort((ok, ok != slot, d[ok]))]
-        w = np.exp(-self.beta * (d[order] - d[order[0]])) if order.size else np.zeros(0)
-        conf = w / w.sum() if order.size else w
+        # log P(candidate) = -beta d + log(plans behind it) - log Z: each candidate counts the completions from
+        # its node that need it next, as the exact posterior sums the plans that do
+        logit = np.array([-self.beta * (d[i] - self._best_x[0]) + math.log(self._completions(int(i))) for i in ok])
+        top = float(logit.max()) if ok.size else 0.0
+        w = np.exp(logit - top)
+        order_in = np.lexsort((ok, ok != slot, -w))
+        order = ok[order_in]
+        conf = w[order_in] / w.sum() if ok.size else w
         posterior = np.zeros(d.size)
         posterior[order] = conf
+        log_z = top + math.log(float(w.sum())) - self.beta * float(self._best_x[0]) if ok.size else -math.inf
         subs = self.task.subtasks
         done_mask = int(lat.done[chunk])
         sub = subs[int(lat.sub[chunk])]
@@ -376,8 +414,20 @@ class LatticeInference:
             rests=tuple(self._rest(int(i)) for i in order),
             posterior=posterior,
             best=int(order[0]) if order.size else slot,
-            log_evidence=-self.beta * float(self._best_x[0]) - self._log_plans,
+            log_evidence=log_z - self._log_plans,
         )
+
+    def _completions(self, slot: int) -> int:
+        """The completions of the node behind a candidate that need it next (all of them when its subtask
+        still needs it)."""
+        lat = self.lattice
+        node = int(self._dist_node[slot])
+        chunk = int(np.searchsorted(lat.start, node, side="right")) - 1
+        s = int(lat.sub[chunk])
+        counts = lat.first_need_counts(int(lat.done[chunk]) | 1 << s)
+        if lat.elem_next[int(lat.sub_off[s]) + node - int(lat.start[chunk])] >= 0:
+            return sum(counts.values())
+        return counts.get(slot if slot < len(lat.robot_actions) else -1, 0)
 
     def _rest(self, slot: int) -> tuple[str, ...]:
         """The robot actions still needed from the node behind a candidate (see :class:`LatticeEstimate`)."""
