@@ -109,7 +109,7 @@ class ReferenceLattice:
     n_nodes: int
     first_needs: tuple[int, ...] = ()  # per subtask: the robot action its steps need first, -1 none
     pred_masks: tuple[int, ...] = ()  # per subtask: the bit mask of the subtasks that must precede it
-    _counts: dict[int, dict[int, int]] = field(default_factory=dict, repr=False)
+    _counts: dict[int, dict[int, int]] = field(default_factory=dict, init=False, repr=False)
 
     @property
     def n_chunks(self) -> int:
