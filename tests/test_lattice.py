@@ -246,11 +246,13 @@ def test_an_estimate_is_consistent_with_itself_and_with_the_exact_corrected_acti
         assert [c for _, _, c in est.candidates] == sorted((c for _, _, c in est.candidates), reverse=True)
         assert est.next_robot_action in [a for a, _, _ in est.candidates]
         assert est.corrected_action == task.actions[task.subtask_by_name[est.subtask].steps[est.step].action]
-        for (action, _, conf), rest in zip(est.candidates, est.rests, strict=True):
+        for (action, _, conf), inside, after in zip(est.candidates, est.inside, est.after, strict=True):
             assert conf == est.posterior[slots.index(action or "no more")]
-            if action is not None:
-                assert rest[0] == action and len(set(rest)) == len(rest)
-            assert set(rest) <= set(task.robot_actions)
+            if inside:  # the node's subtask needs it next
+                assert inside[0] == action
+            else:  # some completion after the subtask needs it first
+                slot = slots.index(action or "no more")
+                assert li.lattice.first_need_counts(after).get(slot if action else -1, 0) > 0
         gap = abs(est.log_evidence - exact.log_evidence)  # the sum over plans, approximated by the candidates'
         assert gap <= math.log(2) + 1e-9
         evidence += gap < 1e-6

@@ -459,3 +459,30 @@ def test_reactive_brings_a_first_step_tool_only_when_the_next_subtask_is_forced(
     assert chain.step(0.0, None, done=[], current=None, finished_human=[]).execute is None  # a, no tool
     d = chain.step(1.0, None, done=[], current=None, finished_human=["F"])
     assert d.execute == "T" and d.commit
+
+
+def test_candidates_from_the_lattice_do_not_guess_the_order_of_the_subtasks_to_come() -> None:
+    """At the end of the first subtask, its tool delivered, the lattice's best candidate needs nothing more in
+    its subtask: it is split by what comes first after it (R2 or R3, one completion each), so the robot holds a
+    tool instead of carrying one to the person; told R1 only, each split hypothesis lists the others after."""
+    from workmate.recognition.lattice import LatticeInference
+
+    lattice_task = dataclasses.replace(DESKTOP, inference="lattice")
+    li = LatticeInference.for_task(lattice_task)
+    est = None
+    for a in ("H1", "H2", "H3"):
+        for _ in range(10):
+            est = li.step(a)
+    assert est is not None
+    b = Candidates.from_lattice(est, done=["R1"])
+    top = {n: float(p) for n, p in zip(b.names, b.posterior, strict=True) if p > 0.05}
+    assert set(top) == {"next R2, R3", "next R3, R2"} and abs(top["next R2, R3"] - 0.5) < 0.05
+    assert set(b.rests[:2]) == {("R2", "R3"), ("R3", "R2")}
+    d = Planner(lattice_task).step(0.0, b, done=["R1"], current=None)
+    assert d.execute in ("R2", "R3") and not d.commit  # fetched and held, not carried
+    li.reset()
+    for a in ("H1", "H2"):
+        for _ in range(10):
+            est = li.step(a)
+    waiting = Candidates.from_lattice(est)  # waiting for R1: the subtask's own step needs it, then R2 and R3
+    assert waiting.names[0] == "next R1, R2, R3" and waiting.posterior[0] > 0.9

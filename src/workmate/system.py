@@ -574,7 +574,9 @@ class CollaborativeSystem:
             if self._estimate is None:
                 return None
             est = self._estimate.best.plan
-            return Candidates.from_lattice(est) if isinstance(est, LatticeEstimate) else Belief.from_estimate(est)
+            if isinstance(est, LatticeEstimate):
+                return Candidates.from_lattice(est, self.done)
+            return Belief.from_estimate(est)
         if mode in ("oracle", "causal"):
             if belief is None:
                 raise ConfigError(f"CollaborativeSystem.step: the {mode} mode needs the belief it is told (belief=)")

@@ -436,7 +436,13 @@ class ToolCapsule:
 def robot_capsules(
     model: RobotModel, q: ArrayLike, tool: ToolCapsule | None = None
 ) -> tuple[CapsuleArray, RobotCapsuleSpec]:
-    """World capsules of the LR Mate links (plus ``tool`` on link 6) at joint angles ``q`` (rad), and their spec."""
+    """World capsules of the LR Mate links (plus ``tool`` on link 6) at joint angles ``q`` (rad), and their spec
+    (read-only; the last result is kept, as the loop asks for the same several times a step)."""
+    global _last_capsules
+    key = (model, np.asarray(q, dtype=np.float64).tobytes(), tool)
+    last_key, last = _last_capsules
+    if last is not None and key[0] is last_key[0] and key[1:] == last_key[1:]:
+        return last
     spec, radius, names = _capsule_spec(tool)
     T = model.fk(q)
     links = list(spec.links)
@@ -444,7 +450,12 @@ def robot_capsules(
     t = T[links, :3, 3]
     wp = np.einsum("nij,nj->ni", R, spec.local_p) + t
     wq = np.einsum("nij,nj->ni", R, spec.local_q) + t
-    return CapsuleArray(p=wp, q=wq, radius=radius, names=names), spec
+    out = CapsuleArray(p=wp, q=wq, radius=radius, names=names), spec
+    _last_capsules = (key, out)
+    return out
+
+
+_last_capsules: tuple[tuple[Any, ...], tuple[CapsuleArray, RobotCapsuleSpec] | None] = ((None,), None)
 
 
 @functools.lru_cache(maxsize=16)

@@ -183,18 +183,48 @@ class Candidates:
         return 1 if self.posterior.size > 1 else None
 
     @classmethod
-    def from_lattice(cls, est: LatticeEstimate) -> Candidates:
-        """The lattice's candidate next robot actions (``next <action>``; ``no more`` for None) with their
-        confidence and rests."""
+    def from_lattice(cls, est: LatticeEstimate, done: Sequence[str] = ()) -> Candidates:
+        """The lattice's candidates as hypotheses about the robot actions still needed, given those ``done``
+        (delivered). Candidates from the same state (what their subtask still needs, the done set after it)
+        pool their confidence. A state whose subtask still needs a robot action not done is one hypothesis:
+        that action next, then the others. One whose subtask needs none any more is split by what the
+        completions after it need first, not done, each its share of the completions: the order of the
+        subtasks to come is not known, and a plan posterior splits alike. Names: ``next R2, R3`` (the rest)."""
         from workmate.recognition.lattice import NO_MORE
 
-        names = tuple(f"next {a}" if a is not None else NO_MORE for a, _, _ in est.candidates)
-        return cls(names, np.array([c for _, _, c in est.candidates]), est.rests)
+        lat = est.lattice
+        skip = sum(1 << i for i, a in enumerate(lat.robot_actions) if a in done)
+        mass: dict[tuple[tuple[str, ...], int], float] = {}
+        for (_, _, conf), inside, after in zip(est.candidates, est.inside, est.after, strict=True):
+            mass[(inside, after)] = mass.get((inside, after), 0.0) + conf
+        hyps: dict[tuple[str, ...], float] = {}
+        for (inside, after), m in mass.items():
+            later = [lat.robot_actions[r] for t, needs in enumerate(lat.needs) if not after >> t & 1 for r in needs]
+            later = [a for a in later if a not in done]
+            left = tuple(a for a in inside if a not in done)
+            if left:
+                split = [((*left, *later), 1.0)]
+            else:
+                counts = lat.first_need_counts(after, skip)
+                total = sum(counts.values())
+                split = [(_first(lat.robot_actions[r], later) if r >= 0 else (), k / total) for r, k in counts.items()]
+            for rest, share in split:
+                hyps[rest] = hyps.get(rest, 0.0) + m * share
+        ranked = sorted(hyps.items(), key=lambda h: -h[1])  # stable: the lattice's order among equals
+        p = np.array([v for _, v in ranked])
+        names = tuple(f"next {', '.join(r)}" if r else NO_MORE for r, _ in ranked)
+        return cls(names, p / p.sum(), tuple(r for r, _ in ranked))
 
     @classmethod
     def of_plan(cls, plan: Plan, position: int) -> Candidates:
         """Perfect knowledge of a plan that is not listed (the oracle of a lattice task): at step ``position``."""
         return cls((plan.name,), np.ones(1), (plan.robot_actions_from(position),))
+
+
+def _first(action: str, rest: Sequence[str]) -> tuple[str, ...]:
+    """``rest`` with one ``action`` moved to the front."""
+    k = list(rest).index(action)
+    return (action, *rest[:k], *rest[k + 1 :])
 
 
 @dataclass(frozen=True)

@@ -252,9 +252,10 @@ class _Buffer(HistoryPredictor):
 
 
 class _Pending:
-    """A kept prediction: its components' positions, the combined one and the radius in use, per step."""
+    """A kept prediction: its components' positions and the combined one (stacked, the combined last), the
+    radius in use, per step."""
 
-    __slots__ = ("t0", "positions", "present", "combined", "r_used", "r_out", "count", "done")
+    __slots__ = ("t0", "positions", "present", "r_used", "r_out", "count", "done")
 
     def __init__(
         self,
@@ -267,9 +268,9 @@ class _Pending:
         count: IntArray,
     ) -> None:
         self.t0 = t0
-        self.positions = positions  # (N, H, J, 3), NaN for an absent component
+        # (N + 1, H, J, 3): the components' (NaN for an absent one), then the combined one
+        self.positions = np.concatenate([positions, combined[None]])
         self.present = present  # (N,)
-        self.combined = combined  # (H, J, 3)
         self.r_used = r_used  # (H,) the tracker's radius at t0
         self.r_out = r_out  # (H,) the radius returned at t0
         self.count = count  # (H,) updates of r_h before t0
@@ -553,7 +554,7 @@ class CombinedPredictor:
         r_out = self.radius
         if t0 >= self._last_stored + self._spec.dt * (1.0 - 1e-6):
             self._pending.append(
-                _Pending(t0, P, present, combined.copy(), self._r.copy(), r_out.copy(), self._tracking.resolved.copy())
+                _Pending(t0, P, present, combined, self._r.copy(), r_out.copy(), self._tracking.resolved.copy())
             )
             self._last_stored = t0
         combined.setflags(write=False)
@@ -591,6 +592,7 @@ class CombinedPredictor:
         t_valid = self._buffer.valid_time()
         t_last = self._buffer.last_time()
         keep: deque[_Pending] = deque()
+        updates: list[tuple[_Pending, int, FloatArray]] = []
         for e in self._pending:
             ends = e.t0 + self._tau
             ready = e.done
@@ -601,7 +603,7 @@ class CombinedPredictor:
                 for k, h in enumerate(range(e.done, ready)):
                     y = truth[k]
                     if np.isfinite(y).all():
-                        self._update(e, h, y)
+                        updates.append((e, h, y))
                     else:
                         self._tracking.skipped[h] += 1
                 e.done = ready
@@ -611,33 +613,55 @@ class CombinedPredictor:
             if e.done < self._H:
                 keep.append(e)
         self._pending = keep
+        if len({h for _, h, _ in updates}) == len(updates):
+            self._update(updates)  # one step each: independent, all at once
+        else:
+            for u in updates:  # a step twice (frames came late): in order
+                self._update([u])
 
-    def _update(self, e: _Pending, h: int, y: FloatArray) -> None:
-        s = self._tracking
+    def _update(self, updates: list[tuple[_Pending, int, FloatArray]]) -> None:
+        """Learn from resolved steps ``(prediction, step h, observed positions (J, 3))``, each h at most once
+        (the steps are independent; the arithmetic is that of one step at a time, row by row)."""
+        if not updates:
+            return
+        s, N = self._tracking, self._N
+        hs = np.array([h for _, h, _ in updates])
+        y = np.stack([y for _, _, y in updates])  # (K, J, 3)
+        present = np.stack([e.present for e, _, _ in updates])  # (K, N)
+        # distances per joint of each component's position and of the combined one (the norm as numpy's)
+        diff = np.stack([e.positions[:, h] for e, h, _ in updates]) - y[:, None]
+        dist = np.sqrt(np.add.reduce(diff * diff, axis=3))  # (K, N + 1, J)
         # the aggregation: losses in [0, 1], absent components take the mixture's loss
-        err = np.linalg.norm(e.positions[:, h] - y, axis=2).mean(axis=1)  # (N,), NaN when absent
-        loss = np.where(e.present, np.clip(err / self._scale[h], 0.0, 1.0), 0.0)
-        w = self._w[:, h]
-        wp = np.where(e.present, w, 0.0)
-        mix = float((wp * loss).sum() / wp.sum()) if wp.sum() > 0 else float(loss[e.present].mean())
-        loss = np.where(e.present, loss, mix)
-        w = w * np.exp(-self.eta * (loss - loss.min()))  # shifted: the same after normalization, no underflow
-        w /= w.sum()
-        self._w[:, h] = (1.0 - self.share) * w + self.share / self._N
-        s.component_loss[:, h] += loss
+        err = dist[:, :N].mean(axis=2)  # (K, N), NaN when absent
+        scale = self._scale[hs]
+        loss = np.where(present, np.clip(err / scale[:, None], 0.0, 1.0), 0.0)
+        w = self._w[:, hs].T  # (K, N)
+        wp = np.where(present, w, 0.0)
+        total = wp.sum(axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mix = np.where(total > 0, (wp * loss).sum(axis=1) / np.where(total > 0, total, 1.0),
+                           (loss * present).sum(axis=1) / present.sum(axis=1))  # fmt: skip
+        loss = np.where(present, loss, mix[:, None])
+        w = w * np.exp(-self.eta * (loss - loss.min(axis=1, keepdims=True)))  # shifted: no underflow
+        w /= w.sum(axis=1, keepdims=True)
+        self._w[:, hs] = ((1.0 - self.share) * w + self.share / self._N).T
+        s.component_loss[:, hs] += loss.T
         # the radius: per-joint scores of the combined position, miss against the radius in use at t0
-        score = np.linalg.norm(e.combined[h] - y, axis=1)  # (J,)
-        s.loss[h] += min(float(score.mean()) / self._scale[h], 1.0)
-        miss = float((score > e.r_used[h]).mean())
-        s.misses[h] += miss
-        s.misses_returned[h] += float((score > e.r_out[h]).mean())
-        s.max_score[h] = max(s.max_score[h], float(score.max()))
-        s.max_delay[h] = max(s.max_delay[h], int(s.resolved[h] - e.count[h]))
-        r = self._r[h] + self.radius_step[h] * (miss - (1.0 - self.coverage))
-        clipped = min(max(r, self.radius_min[h]), self.radius_max[h])
-        s.clamp[h] += clipped - r
-        self._r[h] = clipped
-        s.resolved[h] += 1
+        score = dist[:, N]  # (K, J)
+        s.loss[hs] += np.minimum(score.mean(axis=1) / scale, 1.0)
+        r_used = np.array([e.r_used[h] for e, h, _ in updates])
+        r_out = np.array([e.r_out[h] for e, h, _ in updates])
+        miss = (score > r_used[:, None]).mean(axis=1)
+        s.misses[hs] += miss
+        s.misses_returned[hs] += (score > r_out[:, None]).mean(axis=1)
+        s.max_score[hs] = np.maximum(s.max_score[hs], score.max(axis=1))
+        count = np.array([e.count[h] for e, h, _ in updates])
+        s.max_delay[hs] = np.maximum(s.max_delay[hs], s.resolved[hs] - count)
+        r = self._r[hs] + self.radius_step[hs] * (miss - (1.0 - self.coverage))
+        clipped = np.minimum(np.maximum(r, self.radius_min[hs]), self.radius_max[hs])
+        s.clamp[hs] += clipped - r
+        self._r[hs] = clipped
+        s.resolved[hs] += 1
 
 
 def combined_predictor(

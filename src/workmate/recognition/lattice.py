@@ -107,21 +107,22 @@ class ReferenceLattice:
     rest_scale: IntArray
     robot_actions: tuple[str, ...]
     n_nodes: int
-    first_needs: tuple[int, ...] = ()  # per subtask: the robot action its steps need first, -1 none
+    needs: tuple[tuple[int, ...], ...] = ()  # per subtask: the robot actions its steps need, in order
     pred_masks: tuple[int, ...] = ()  # per subtask: the bit mask of the subtasks that must precede it
-    _counts: dict[int, dict[int, int]] = field(default_factory=dict, init=False, repr=False)
+    _counts: dict[tuple[int, int], dict[int, int]] = field(default_factory=dict, init=False, repr=False)
 
     @property
     def n_chunks(self) -> int:
         return int(self.sub.size)
 
-    def first_need_counts(self, done: int) -> dict[int, int]:
-        """How many completions of the done set ``done`` (a bit mask) need each robot action first (-1: none
-        needs any), counted without listing them (memoized by done set)."""
-        hit = self._counts.get(done)
+    def first_need_counts(self, done: int, skip: int = 0) -> dict[int, int]:
+        """How many completions of the done set ``done`` (a bit mask over subtasks) need each robot action first
+        (-1: none needs any), leaving out the robot actions in ``skip`` (a bit mask over robot actions: those
+        delivered); counted without listing them (memoized)."""
+        hit = self._counts.get((done, skip))
         if hit is not None:
             return hit
-        n = len(self.first_needs)
+        n = len(self.needs)
         if done == (1 << n) - 1:
             out = {-1: 1}
         else:
@@ -129,11 +130,11 @@ class ReferenceLattice:
             for s in range(n):
                 if done >> s & 1 or self.pred_masks[s] & ~done:
                     continue
-                f = self.first_needs[s]
-                for r, k in ({f: sum(self.first_need_counts(done | 1 << s).values())} if f >= 0 else
-                             self.first_need_counts(done | 1 << s)).items():  # fmt: skip
+                f = next((r for r in self.needs[s] if not skip >> r & 1), -1)
+                after = self.first_need_counts(done | 1 << s, skip)
+                for r, k in ({f: sum(after.values())} if f >= 0 else after).items():
                     out[r] = out.get(r, 0) + k
-        self._counts[done] = out
+        self._counts[(done, skip)] = out
         return out
 
     def slots(self) -> tuple[str, ...]:
@@ -251,7 +252,8 @@ class ReferenceLattice:
         }  # fmt: skip
         for a in arrays.values():
             a.setflags(write=False)
-        return cls(task=task, rate_hz=rate_hz, robot_actions=robot, n_nodes=n_nodes, first_needs=tuple(first_needs),
+        sub_needs = tuple(tuple(r_index[x.needs] for x in sub.steps if x.needs is not None) for sub in task.subtasks)
+        return cls(task=task, rate_hz=rate_hz, robot_actions=robot, n_nodes=n_nodes, needs=sub_needs,
                    pred_masks=tuple(pred_mask), **arrays)  # fmt: skip
 
 
@@ -266,10 +268,11 @@ class LatticeEstimate:
     completion can need next, with None for "no more robot actions", as (action, distance, confidence), most
     confident first (the best node's first among equals): distance the least chunk minimum that leads to it,
     confidence ``exp(-beta * distance)`` times the completions behind it, normalized (see the module
-    docstring). ``rests``: per
-    candidate, the robot actions still needed from its node, the candidate first, then the rest of its subtask
-    and the subtasks not done in the task's order. ``posterior`` and ``best``: the confidence over
-    :meth:`ReferenceLattice.slots` (the task's robot actions, then "no more") and the best candidate's slot.
+    docstring). Per candidate, ``inside``: what the subtask of its node still needs from its step on, and
+    ``after``: the done set (a bit mask) once that subtask is done, from which ``lattice`` counts what can come
+    next (:meth:`ReferenceLattice.first_need_counts`, as :meth:`~workmate.planning.Candidates.from_lattice`
+    does). ``posterior`` and ``best``: the confidence over :meth:`ReferenceLattice.slots` (the task's robot
+    actions, then "no more") and the best candidate's slot.
     ``log_evidence``: the log of the candidates' weights summed, less the log of the plan count: the exact log
     evidence's sum over plans, approximated as the confidence is (for comparing tasks).
     """
@@ -282,7 +285,9 @@ class LatticeEstimate:
     next_robot_action: str | None
     candidates: tuple[tuple[str | None, float, float], ...]
     corrected_action: Action
-    rests: tuple[tuple[str, ...], ...]
+    inside: tuple[tuple[str, ...], ...]
+    after: tuple[int, ...]
+    lattice: ReferenceLattice
     posterior: FloatArray
     best: int
     log_evidence: float
@@ -411,7 +416,9 @@ class LatticeInference:
             next_robot_action=None if nxt < 0 else lat.robot_actions[nxt],
             candidates=tuple((names[i], float(d[i]), float(c)) for i, c in zip(order, conf, strict=True)),
             corrected_action=self.task.actions[sub.steps[step].action],
-            rests=tuple(self._rest(int(i)) for i in order),
+            inside=tuple(self._inside(int(i)) for i in order),
+            after=tuple(self._after(int(i)) for i in order),
+            lattice=lat,
             posterior=posterior,
             best=int(order[0]) if order.size else slot,
             log_evidence=log_z - self._log_plans,
@@ -429,19 +436,23 @@ class LatticeInference:
             return sum(counts.values())
         return counts.get(slot if slot < len(lat.robot_actions) else -1, 0)
 
-    def _rest(self, slot: int) -> tuple[str, ...]:
-        """The robot actions still needed from the node behind a candidate (see :class:`LatticeEstimate`)."""
+    def _node(self, slot: int) -> tuple[int, int, int]:
+        """The node behind a candidate: its chunk, subtask and step."""
         lat = self.lattice
         node = int(self._dist_node[slot])
         chunk = int(np.searchsorted(lat.start, node, side="right")) - 1
         s = int(lat.sub[chunk])
-        step = int(lat.elem_step[int(lat.sub_off[s]) + node - int(lat.start[chunk])])
-        done = int(lat.done[chunk]) | 1 << s
-        rest = [*self._needs[s][step], *(a for t, n in enumerate(self._needs) if not done >> t & 1 for a in n[0])]
-        if slot < len(lat.robot_actions):
-            first = lat.robot_actions[slot]
-            rest = [first, *(a for a in rest if a != first)]
-        return tuple(rest)
+        return chunk, s, int(lat.elem_step[int(lat.sub_off[s]) + node - int(lat.start[chunk])])
+
+    def _inside(self, slot: int) -> tuple[str, ...]:
+        """The robot actions the subtask of a candidate's node still needs from its step on."""
+        _, s, step = self._node(slot)
+        return self._needs[s][step]
+
+    def _after(self, slot: int) -> int:
+        """The done set (bit mask) once the subtask of a candidate's node is done."""
+        chunk, s, _ = self._node(slot)
+        return int(self.lattice.done[chunk]) | 1 << s
 
     def g_of(self, chunk: int) -> FloatArray:
         """The last cumulative cost row over one chunk's elements (for checks)."""

@@ -295,7 +295,11 @@ class ObjectFilter:
         #: The task's reaching motions (the others are in-place).
         self.reaching = tuple(m for m in task.motions if m in reaching)
         self.candidates = motion_candidates(task)
+        self.candidates.setflags(write=False)
         self._reaching = np.array([m in reaching for m in task.motions], dtype=np.bool_)
+        # the transition and motion models depend on the previous motion only: once per motion
+        self._models: dict[int | None, tuple[FloatArray, FloatArray]] = {}
+        self._models_of = self.config
         self.reset()
 
     def reset(self) -> None:
@@ -304,6 +308,30 @@ class ObjectFilter:
         self.posterior: FloatArray = np.full(n_o, 1.0 / n_o)
         self.m_prev: int | None = None
         self.k = 0
+
+    def _positions(self, object_positions: Mapping[str, npt.ArrayLike]) -> FloatArray:
+        """The task's object positions (objects, 3), NaN for an object not given or not finite (every position
+        checked as :func:`_vector3` checks it; all at once when they stack)."""
+        index = self.task.object_index
+        rows = [(index[name], pos) for name, pos in object_positions.items() if name in index]
+        out = np.full((len(self.task.objects), 3), np.nan)
+        if not rows:
+            return out
+        try:
+            stacked = np.array([pos for _, pos in rows], dtype=np.float64)
+        except (TypeError, ValueError):
+            stacked = None
+        if stacked is not None and stacked.shape == (len(rows), 3):
+            ok = np.isfinite(stacked).all(axis=1)
+            idx = np.array([i for i, _ in rows])
+            out[idx[ok]] = stacked[ok]
+            return out
+        names = [name for name in object_positions if name in index]
+        for (i, pos), name in zip(rows, names, strict=True):  # one of them is malformed: name it
+            p = _vector3(pos, f"position of {name!r}")
+            if p is not None:
+                out[i] = p
+        return out
 
     def _motion_posterior(self, motion_posterior: npt.ArrayLike | str) -> FloatArray | None:
         n_m = len(self.task.motions)
@@ -347,21 +375,23 @@ class ObjectFilter:
             q = np.full(len(self.task.motions), 1.0 / len(self.task.motions))
         p_wrist = _vector3(wrist, "wrist")
         v_wrist = _vector3(wrist_velocity, "wrist_velocity")
-        p_objects = np.full((len(objects), 3), np.nan)
-        for name, pos in object_positions.items():
-            if name in self.task.object_index:
-                p = _vector3(pos, f"position of {name!r}")
-                if p is not None:
-                    p_objects[self.task.object_index[name]] = p
+        p_objects = self._positions(object_positions)
         observed = np.all(np.isfinite(p_objects), axis=1)
         ignored = tuple(sorted(n for n in object_positions if n not in self.task.object_index))
         unobserved = tuple(o for o, seen in zip(objects, observed, strict=True) if not seen)
 
         # Σ_o' P(o_k | m_k-1, o') P(o' | h_1:k-1, m_1:k-1)
-        T = transition_matrix(self.candidates, cfg.stickiness, cfg.switch_floor, self.m_prev)
+        if self._models_of is not cfg:  # the config was replaced
+            self._models, self._models_of = {}, cfg
+        models = self._models.get(self.m_prev)
+        if models is None:
+            models = self._models[self.m_prev] = (
+                transition_matrix(self.candidates, cfg.stickiness, cfg.switch_floor, self.m_prev),
+                # P(m | o_k, m_k-1) for every m  [m, o]
+                motion_model(self.candidates, cfg.eps, cfg.motion_stickiness, self.m_prev),
+            )
+        T, p_motion = models
         predicted = self.posterior @ T
-        # P(m | o_k, m_k-1) for every m  [m, o]
-        p_motion = motion_model(self.candidates, cfg.eps, cfg.motion_stickiness, self.m_prev)
         # P(h_k | o_k, m) ∝ exp(beta V(h_k; o_k, m)) for every m  [m, o]; flat without a wrist
         p_hand = np.ones_like(p_motion)
         boltzmann_used = p_wrist is not None and bool(observed.any())
