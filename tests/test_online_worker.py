@@ -57,3 +57,36 @@ def test_bad_arguments() -> None:
         OnlineWorker(TASK, TASK.plans[0], SCENE, SUBJECTS[0], 0, time_limit=float("nan"))
     with pytest.raises(ConfigError, match="unknown object 'hammer'.*screwdriver_a"):
         make().tool_ready("hammer", 1.0)
+
+
+def test_the_loop_sees_what_a_whole_re_simulation_gives() -> None:
+    """Re-simulation is incremental and spread: the joints are simulated only a horizon ahead of the latest
+    time asked for and extended as the loop goes on, each report recomputing only from shortly before it. What
+    the loop can see (the trial up to now, the frames sensed up to now), its steps and its duration equal, bit
+    for bit, a whole simulation with the same reports; the joints past the horizon are not computed."""
+    from workmate.sim.online import HORIZON
+    from workmate.sim.sensor import sense
+    from workmate.sim.worker import simulate_worker
+
+    w = make(seed=5)
+    reports = {12.0: "screwdriver_a", 31.0: "screwdriver_b", 47.5: "scissors"}
+    for k in range(0, 90 * 30, 3):  # every tenth of a second, as a loop asks
+        t = k / 30.0
+        w.sample(t)
+        for t_r, tool in reports.items():
+            if abs(t - t_r) < 0.05:
+                w.tool_ready(tool, t)
+        if k % 300 == 0 or any(abs(t - t_r) < 0.05 for t_r in reports):
+            rng = np.random.default_rng(w.seed)
+            full = simulate_worker(TASK, w.plan, SCENE, w.subject, rng, robot_ready=w._robot_ready,
+                                   wait_before_reach=True, noise_duration=w._noise_duration)  # fmt: skip
+            i = w.sample(t) + 1
+            np.testing.assert_array_equal(w.trial.xyz[:i], full.xyz[:i])
+            np.testing.assert_array_equal(w.trial.step, full.step)
+            assert w.trial.duration == full.duration
+            seen = sense(full, w.kinect, np.random.default_rng([*w.seed, 2]), duration=w.time_limit)
+            f = int(np.searchsorted(seen.t, t))
+            np.testing.assert_array_equal(w.sensed.xyz[:f], seen.xyz[:f])
+            ahead = int(round((t + HORIZON + 3.0) * w.trial.rate_hz))  # (asking sample() would extend)
+            if t + HORIZON + 3.0 < w.trial.duration:
+                assert np.isnan(w.trial.xyz[ahead]).all()  # not computed (yet)

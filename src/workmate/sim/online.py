@@ -11,6 +11,11 @@ simulated trunk follows a Gaussian-smoothed hand path (sigma 0.3 s, cut at 4 sig
 that keeps the poses it used at each step (as the experiments do) is unaffected. The sensor is applied over a
 fixed ``time_limit``, so its noise and drops agree likewise.
 
+Re-simulation is incremental and spread (:class:`~workmate.sim.worker.SimulationCache`): the motor noise is
+drawn once; the joints are computed only from shortly before the report on, and only :data:`HORIZON` s ahead of
+the latest time asked for (:meth:`OnlineWorker.sample`), extended as the loop goes on. What the loop sees is the
+same, bit for bit, as simulating the whole trial anew each time (tested); joints past the horizon are NaN.
+
 The person waits where they are and reaches for a tool once it is ready (``wait_before_reach``): the robot sets
 tools down at the handover point (:class:`~workmate.control.efficiency.EfficiencyConfig` ``handover="place"``).
 A tool not reported within ``patience`` s of the moment the person would have reached for it is taken anyway
@@ -27,11 +32,16 @@ import numpy as np
 from workmate.errors import ConfigError
 from workmate.scene.model import Scene
 from workmate.sim.sensor import KinectConfig, SensedTrial, sense
-from workmate.sim.worker import Subject, WorkerTrial, simulate_worker
+from workmate.sim.worker import SimulationCache, Subject, WorkerTrial, simulate_worker
 from workmate.task.model import Plan, Task
 
 #: How far (s) the simulated posture looks ahead: 4 x the 0.3 s sigma of the worker's posture filter.
 POSTURE_LOOKAHEAD = 1.2 + 0.05
+#: How far ahead (s) of the latest time asked for the joints are simulated; they are extended once that time
+#: comes within :data:`EXTEND_MARGIN` of the end (more than the sensor's latency, so that every frame that has
+#: arrived was sensed from computed joints).
+HORIZON = 10.0
+EXTEND_MARGIN = 2.0
 
 
 class OnlineWorker:
@@ -69,6 +79,8 @@ class OnlineWorker:
         # longer than any trial this worker can produce (every tool waited for in full)
         n_tools = sum(st.needs is not None for st in plan.steps)
         self._noise_duration = self.time_limit + self.patience * (n_tools + 1)
+        self._cache = SimulationCache()
+        self._until = HORIZON  # the joints are simulated up to this time (s)
         self.trial: WorkerTrial = self._simulate()
         self.sensed: SensedTrial = self._sense()
 
@@ -86,6 +98,8 @@ class OnlineWorker:
             change_plan=self.change_plan,
             wait_before_reach=True,
             noise_duration=self._noise_duration,
+            cache=self._cache,
+            skeleton_until=self._until,
         )
 
     def _sense(self) -> SensedTrial:
@@ -101,12 +115,25 @@ class OnlineWorker:
         if tool in self.ready:
             return False
         self.ready[tool] = float(t)
+        # incremental: the trial so far is kept where the new one equals it, before t (less the posture's reach)
+        self._cache.unchanged_before = float(t)
+        self._until = max(self._until, float(t) + HORIZON)
         self.trial = self._simulate()
         self.sensed = self._sense()
         return True
 
+    def _extend(self, t: float) -> None:
+        """Simulate the joints further, to ``t + HORIZON`` (the trial is otherwise the same)."""
+        self._cache.unchanged_before = self._until
+        self._until = t + HORIZON
+        self.trial = self._simulate()
+        self.sensed = self._sense()
+
     def sample(self, t: float) -> int:
-        """Index of the trial's sample nearest to time ``t`` (s), clipped to the trial."""
+        """Index of the trial's sample nearest to time ``t`` (s), clipped to the trial; the joints are simulated
+        further first when ``t`` comes near the end of those simulated so far."""
+        if t > self._until - EXTEND_MARGIN and self._until < self.trial.duration + EXTEND_MARGIN:
+            self._extend(t)
         return min(max(int(round(t * self.trial.rate_hz)), 0), len(self.trial) - 1)
 
     def waiting_for(self, t: float) -> str | None:

@@ -727,6 +727,8 @@ def simulate_worker(
     change_plan: tuple[float, Plan] | None = None,
     wait_before_reach: bool = False,
     noise_duration: float | None = None,
+    cache: SimulationCache | None = None,
+    skeleton_until: float | None = None,
 ) -> WorkerTrial:
     """Simulate ``subject`` performing ``plan`` of ``task`` in ``scene``; samples at ``rate_hz`` from t = 0.
 
@@ -735,6 +737,10 @@ def simulate_worker(
     they are instead and starts reaching for the tool when it is ready (a tool the robot sets down, rather than
     hands over: no hand waits under the robot). ``noise_duration`` (s): draw the motor noise and sway over at
     least this long, so that trials differing only in their waits share it (see :mod:`workmate.sim.online`).
+    ``cache``: a :class:`SimulationCache` of a previous simulation of the same worker (seed, plan, scene,
+    ``noise_duration``): its noise is reused, and before its ``unchanged_before`` its skeleton (the result is
+    the same, bit for bit, as simulating anew). ``skeleton_until`` (s): compute the joints only that far (NaN
+    after; the rest of the trial, its steps, labels and timings, is whole): a loop extends it as time goes on.
 
     ``change_plan = (t_switch, new_plan)``: the step in progress at ``t_switch`` is finished; from the first step
     start at or after ``t_switch`` the person follows the steps of ``new_plan`` not done yet, in ``new_plan``'s
@@ -808,17 +814,43 @@ def simulate_worker(
     #    the skeleton
     dt = 1.0 / rate_hz
     n_noise = max(n, int(math.floor(noise_duration * rate_hz + 1e-9)) + 1) if noise_duration is not None else n
-    state[:, :3] += subject.noise * _smooth_noise(gen, n_noise, 3, POSTURE.tremor_time / dt)[:n]
-    state[:, 3] += 0.04 * _smooth_noise(gen, n_noise, 1, 0.1 / dt)[:n, 0]
-    state[:, 4] += 0.02 * _smooth_noise(gen, n_noise, 1, 0.1 / dt)[:n, 0]
-    state[:, 5] += 0.06 * _smooth_noise(gen, n_noise, 1, 0.5 / dt)[:n, 0]
-    sway = POSTURE.sway_std * _smooth_noise(gen, n_noise, 2, POSTURE.sway_time / dt)[:n]
-    left = POSTURE.left_noise * _smooth_noise(gen, n_noise, 3, 0.8 / dt)[:n]
-    joints = _skeleton(state, sway, left, subject, scene, dt)
-    xyz = np.stack([joints[name] for name in JOINTS], axis=1)
+    if cache is not None and cache.noise is not None and cache.noise[0].shape[0] == n_noise:
+        noise = cache.noise  # the same draws: they come after the steps', whose number waits do not change
+    else:
+        noise = (
+            _smooth_noise(gen, n_noise, 3, POSTURE.tremor_time / dt),
+            _smooth_noise(gen, n_noise, 1, 0.1 / dt),
+            _smooth_noise(gen, n_noise, 1, 0.1 / dt),
+            _smooth_noise(gen, n_noise, 1, 0.5 / dt),
+            _smooth_noise(gen, n_noise, 2, POSTURE.sway_time / dt),
+            _smooth_noise(gen, n_noise, 3, 0.8 / dt),
+        )
+    state[:, :3] += subject.noise * noise[0][:n]
+    state[:, 3] += 0.04 * noise[1][:n, 0]
+    state[:, 4] += 0.02 * noise[2][:n, 0]
+    state[:, 5] += 0.06 * noise[3][:n, 0]
+    sway = POSTURE.sway_std * noise[4][:n]
+    left = POSTURE.left_noise * noise[5][:n]
+    # the skeleton is sample by sample but for the posture's smoothing, whose reach is a few hundred samples: the
+    # cached trial's samples more than that before its unchanged_before are kept, and with skeleton_until the
+    # samples past it are left NaN (each computed from enough samples around it to be exact)
+    reach = int(4.0 * POSTURE.smoothing_time / dt + 0.5) + 2  # gaussian_filter1d's radius (truncate 4), and 2
+    keep = 0
+    if cache is not None and cache.trial is not None:
+        keep = min(int(math.floor(cache.unchanged_before * rate_hz)) - reach, cache.computed, n)
+        keep = keep if keep > reach else 0
+    stop = n if skeleton_until is None else max(int(math.ceil(skeleton_until * rate_hz)) + 1, keep)
+    stop = n if stop >= n - reach else stop
+    start, stop_in = (keep - reach if keep else 0), min(stop + reach, n)
+    joints = _skeleton(state[start:stop_in], sway[start:stop_in], left[start:stop_in], subject, scene, dt)
+    xyz = np.full((n, len(JOINTS), 3), np.nan)
+    xyz[keep:stop] = np.stack([joints[name][keep - start : stop - start] for name in JOINTS], axis=1)
+    if keep:
+        assert cache is not None and cache.trial is not None
+        xyz[:keep] = cache.trial.xyz[:keep]
 
     # 4. objects: static, presented by the robot, carried by the hand (a rigid translation with the wrist)
-    hand = joints["wrist_right"]
+    hand = xyz[:, JOINTS.index("wrist_right")]
     objects = {name: np.broadcast_to(p, (n, 3)).copy() for name, p in scene.object_positions.items()}
     for k, b in enumerate(built):
         if b.appear is not None:
@@ -841,7 +873,7 @@ def simulate_worker(
     action = np.array([a.name for a in acts])[step_idx]
     motion = np.array([a.motion for a in acts])[step_idx]
     obj = np.array([a.object for a in acts])[step_idx]
-    return WorkerTrial(
+    trial = WorkerTrial(
         task=task.name,
         scene=scene.name,
         subject=subject,
@@ -860,6 +892,22 @@ def simulate_worker(
         waiting=waiting,
         object_positions=objects,
     )
+    if cache is not None:
+        cache.noise, cache.trial, cache.computed = noise, trial, stop
+    return trial
+
+
+@dataclass
+class SimulationCache:
+    """What re-simulating one worker can reuse (:class:`~workmate.sim.online.OnlineWorker`): the motor noise,
+    which depends on the seed only, and the last ``trial`` (its skeleton computed for its first ``computed``
+    samples), which the next simulation equals before ``unchanged_before`` (s, set by the caller: the time from
+    which its robot-ready times differ). :func:`simulate_worker` fills it."""
+
+    noise: tuple[FloatArray, ...] | None = None
+    trial: WorkerTrial | None = None
+    computed: int = 0
+    unchanged_before: float = 0.0
 
 
 # -- the skeleton ------------------------------------------------------------------------------------------
