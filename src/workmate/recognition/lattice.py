@@ -22,10 +22,14 @@ PlanInference`):
   number of completions from its node that need it next (counted by done set, not listed:
   :meth:`ReferenceLattice.first_need_counts`), normalized over the candidates: the plans through a node that
   share its cost, summed as the exact posterior sums them, but only at each candidate's best node, and with one
-  order of the done set (the others may cost the same, as with the paper's reference). Without the counts
-  (max-product), an alternative next robot action got a share of one plan where the exact posterior sums
-  several; in the desktop closed loop that committed tools too early (16 carried back in 48 episodes against 1
-  with listed plans; one-off run);
+  order of the done set (the others may cost the same, as with the paper's reference). The counts bring the
+  candidates' distribution nearer the exact one (total variation on the benchmark's streams: 0.079 to 0.048
+  with precedence, 0.039 to 0.031 on 5 subtasks, the paper's reference); in the desktop closed loop they
+  changed no decision;
+* the order of the subtasks still to come is not known past the best state's subtask: the planner's hypotheses
+  split it by the completions' counts (:meth:`~workmate.planning.Candidates.from_lattice`). Taking the task's
+  order there instead committed tools too early: 16 carried back in 48 desktop episodes against 1 with listed
+  plans (``benchmarks/lattice_loop.py``, run on that form);
 * nothing on ties: every node carries the order of its done set along its best path (a base-n number, the
   smaller among equal costs, as a Viterbi label), so a tie between nodes goes to the plan of the lowest index
   (lexicographic order), as the exact posterior's; its next robot action is the one that plan needs next. This
