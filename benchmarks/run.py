@@ -795,6 +795,8 @@ class LoopBench:
     mcap_median_us: float = math.nan  # the same episodes writing the MCAP log as the demo does
     mcap_added_us: float = math.nan  # mcap_median_us - median_us
     mcap_target_us: float = 500.0  # issue 17: logging adds under 0.5 ms
+    max_us: float = math.nan  # the slowest step (a worker re-simulation falls in one)
+    resim_ms: tuple[float, float] = (math.nan, math.nan)  # one worker re-simulation (tool_ready): median, max
 
 
 def bench_loop(repeats: int) -> LoopBench:
@@ -813,10 +815,20 @@ def bench_loop(repeats: int) -> LoopBench:
     times: list[int] = []
     logged: list[int] = []
     sim = wall = 0.0
+    resim: list[int] = []
     with tempfile.TemporaryDirectory() as tmp:
         for r in range(repeats):
             for log in (False, True):
                 ep = Episode(task, scene, SUBJECTS[r % 8], r % 6, (98, r), EpisodeConfig(), radius=np.full(10, 0.08))
+                ready = ep.worker.tool_ready
+
+                def timed(tool: str, t: float, ready: Any = ready) -> bool:
+                    t0 = clock()
+                    out = bool(ready(tool, t))
+                    resim.append(clock() - t0)
+                    return out
+
+                ep.worker.tool_ready = timed  # type: ignore[method-assign]
                 writer = EpisodeMcapWriter(Path(tmp) / f"{r}.mcap") if log else None
                 if writer is not None:  # as Episode.run(mcap=) attaches it
                     ep._mcap = writer
@@ -847,6 +859,8 @@ def bench_loop(repeats: int) -> LoopBench:
         median_met=median < TARGET_US_LOOP,
         mcap_median_us=mcap_median,
         mcap_added_us=mcap_median - median,
+        max_us=float(us.max()),
+        resim_ms=(float(np.median(resim)) / 1e6, float(np.max(resim)) / 1e6) if resim else (math.nan, math.nan),
     )
 
 
@@ -881,6 +895,8 @@ def print_loop(r: LoopBench) -> None:
         )
     )
     print("   'with MCAP log': the same episodes writing the MCAP log as the demo does (median per step).")
+    print(f"   slowest step {r.max_us / 1e3:.1f} ms; a worker re-simulation (a tool reported ready, incremental):"
+          f" median {r.resim_ms[0]:.1f} ms, max {r.resim_ms[1]:.1f} ms")  # fmt: skip
 
 
 # -- 7. recognition over the lattice of done-subtask sets -------------------------------------------------------
