@@ -53,3 +53,19 @@ def test_recognition_and_robustness_on_a_local_cluster_equal_the_local_runs() ->
 def same(a: object, b: object) -> bool:
     """Equal as JSON text (NaN equals NaN there)."""
     return json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)
+
+
+@pytest.mark.parametrize(
+    "command", [["recognition", "--trials", "1", "--subject", "S1"], ["robustness", "--trials", "1"]]
+)
+def test_every_experiment_command_takes_a_scheduler(command: list[str]) -> None:
+    """--scheduler and --jobs reach the experiments beyond H1 and H2: a bad address is refused with the allowed
+    forms, a bad --jobs before anything runs."""
+    from typer.testing import CliRunner
+
+    from workmate.cli import app
+
+    res = CliRunner().invoke(app, ["experiment", *command, "--scheduler", "garbage"])
+    assert res.exit_code == 2 and "no dask scheduler reached" in res.output and "'local'" in res.output, res.output
+    res = CliRunner().invoke(app, ["experiment", *command, "--jobs", "0"])
+    assert res.exit_code == 2 and "--jobs" in res.output, res.output
