@@ -564,9 +564,11 @@ class CollaborativeSystem:
         if self.predictor is not None:
             self.predictor.observe(frame.t, _select(frame, self.predictor.joints), motion, obj)
             wrist, *hand = _select(frame, ("wrist_right", *HAND_JOINTS))
-            for name, p in zip(HAND_JOINTS, hand, strict=True):
-                if np.isfinite(wrist).all() and np.isfinite(p).all():
-                    self._hand_offset[name] = p - wrist
+            finite = np.isfinite(np.stack([wrist, *hand])).all(axis=1)
+            if finite[0]:
+                for name, p, ok in zip(HAND_JOINTS, hand, finite[1:], strict=True):
+                    if ok:
+                        self._hand_offset[name] = p - wrist
 
     def _belief(self, belief: Belief | Candidates | None) -> Belief | Candidates | None:
         mode = self.config.mode

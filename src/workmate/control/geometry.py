@@ -71,10 +71,23 @@ class CapsuleDistance(NamedTuple):
     c1: FloatArray
     c2: FloatArray
     n: FloatArray
-    grad_p1: FloatArray
-    grad_q1: FloatArray
-    grad_p2: FloatArray
-    grad_q2: FloatArray
+
+    # the gradients, computed when asked (the controllers use d, s, t and n only)
+    @property
+    def grad_p1(self) -> FloatArray:
+        return (1.0 - self.s[..., None]) * self.n
+
+    @property
+    def grad_q1(self) -> FloatArray:
+        return self.s[..., None] * self.n
+
+    @property
+    def grad_p2(self) -> FloatArray:
+        return -(1.0 - self.t[..., None]) * self.n
+
+    @property
+    def grad_q2(self) -> FloatArray:
+        return -self.t[..., None] * self.n
 
 
 def segment_distance(p1: npt.ArrayLike, q1: npt.ArrayLike, p2: npt.ArrayLike, q2: npt.ArrayLike) -> SegmentDistance:
@@ -140,20 +153,7 @@ def capsule_distance(
     # n = (c1 - c2) / |c1 - c2|, zero where the closest points coincide.
     n = (seg.c1 - seg.c2) / np.where(apart, seg.d, 1.0)[..., None] * apart[..., None]
     d = seg.d - np.asarray(r1, dtype=np.float64) - np.asarray(r2, dtype=np.float64)
-    s = seg.s[..., None]
-    t = seg.t[..., None]
-    return CapsuleDistance(
-        d=d,
-        s=seg.s,
-        t=seg.t,
-        c1=seg.c1,
-        c2=seg.c2,
-        n=n,
-        grad_p1=(1.0 - s) * n,
-        grad_q1=s * n,
-        grad_p2=-(1.0 - t) * n,
-        grad_q2=-t * n,
-    )
+    return CapsuleDistance(d=d, s=seg.s, t=seg.t, c1=seg.c1, c2=seg.c2, n=n)
 
 
 @dataclass(frozen=True)

@@ -61,7 +61,7 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Literal
@@ -326,10 +326,11 @@ class SafetyController:
         c: Constraints,
         lb: FloatArray,
         ub: FloatArray,
-        evasion: tuple[FloatArray, FloatArray] | None = None,
+        evasion: tuple[FloatArray, FloatArray] | Callable[[], tuple[FloatArray, FloatArray]] | None = None,
     ) -> tuple[FloatArray | None, int, bool]:
         """The command closest to ``u_ref`` within the constraints and the box; where none satisfies them all,
-        the one closest to ``u_ref`` that does within the ``evasion`` box (a wider one, if given), else the
+        the one closest to ``u_ref`` that does within the ``evasion`` box (a wider one, if given; or a function
+        giving it, called only then), else the
         least-violating one within it (third value True for either); None when only a stop is left (a pair no
         command can influence, already inside D) or the solver failed. Also returns the number of constraints
         ``u_ref`` violates."""
@@ -367,7 +368,7 @@ class SafetyController:
         for box, evading in (((lb, ub), False), (evasion, True)):
             if box is None:
                 continue
-            lb, ub = box
+            lb, ub = box() if callable(box) else box
             u = _solve(np.eye(N_JOINTS), -u_ref, Ls, Ss, lb, ub)
             if u is not None and not np.any(L @ u - S > 1e-6 * np.maximum(1.0, np.abs(S))):
                 return u, n_active, evading
@@ -440,7 +441,7 @@ class SafetyController:
         self.separation = c.min_distance
         lb, ub = self.box(q_, dt, self.speed_scale())
         e = self.params.evasion_scale
-        wide = self.box(q_, dt, max(e, self.speed_scale()), e) if e > 1.0 else None
+        wide = (lambda: self.box(q_, dt, max(e, self.speed_scale()), e)) if e > 1.0 else None  # when needed
         u, n_active, relaxed = self.project(ur, c, lb, ub, wide)
         if u is None:
             if not self._infeasible:  # once when it begins, not every step it lasts

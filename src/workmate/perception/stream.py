@@ -367,13 +367,13 @@ class StreamCleaner:
         s, pol = self._stats, self.policy
         cand = self._joint_candidate.get(name)
         # a tracking jump: |p - p_last| > v_max * (t - t_last)
-        if last is None or float(np.linalg.norm(p - last[0])) <= pol.max_joint_speed * (t - last[1]):
+        if last is None or _norm3(p - last[0]) <= pol.max_joint_speed * (t - last[1]):
             if cand is not None:  # the rejected positions were outliers
                 s.position_outliers += cand[2]
                 del self._joint_candidate[name]
             return True
         # consistent with the candidate: |p - p_cand| <= v_max * (t - t_cand)
-        if cand is not None and float(np.linalg.norm(p - cand[0])) <= pol.max_joint_speed * (t - cand[1]):
+        if cand is not None and _norm3(p - cand[0]) <= pol.max_joint_speed * (t - cand[1]):
             n = cand[2] + 1
         else:
             if cand is not None:
@@ -459,3 +459,9 @@ def _finite_time(t: float) -> float | None:
     except (TypeError, ValueError):
         return None
     return v if math.isfinite(v) else None
+
+
+def _norm3(v: FloatArray) -> float:
+    """``np.linalg.norm`` of a 3-vector (the same sum of squares, in order), without its overhead."""
+    x, y, z = v.tolist()
+    return math.sqrt(x * x + y * y + z * z)

@@ -466,8 +466,12 @@ class CombinedPredictor:
         self._buffer.observe(t, P, motion, obj)  # raises on a wrong shape; resolves the kept predictions
         if self._buffer.counters.frames - self._buffer.counters.frames_ignored != n_ok:
             self._cache_valid = False
+        valid = np.asarray(np.isfinite(P).all(axis=1))  # once for every component that keeps a history
         for c in self._all():
-            c.observe(t, P, motion, obj)
+            if isinstance(c, HistoryPredictor) and c._J == self._J:
+                c._observe_valid(t, P, valid, motion, obj)
+            else:
+                c.observe(t, P, motion, obj)
 
     def observe_frame(self, frame: PoseFrame, motion: str | None = None, obj: str | None = None) -> None:
         """:meth:`observe` from a :class:`PoseFrame` (joints picked by name; absent or invalid ones are NaN)."""

@@ -210,6 +210,11 @@ class HistoryPredictor(ABC):
         P = np.asarray(positions, dtype=np.float64)
         if P.shape != (self._J, 3):
             raise PredictionError(f"positions: shape {P.shape} given, ({self._J}, 3) for the joints {self.joints}")
+        self._observe_valid(t, P, np.asarray(np.isfinite(P).all(axis=1)), motion, obj)
+
+    def _observe_valid(self, t: float, P: FloatArray, valid: BoolArray, motion: str | None, obj: str | None) -> None:
+        """:meth:`observe` with the shape checked and each joint's validity (J,) given (a combination checks a
+        frame once for all its predictors)."""
         self._stats.frames += 1
         t = float(t)
         if not math.isfinite(t) or t <= self._t_last:
@@ -217,7 +222,6 @@ class HistoryPredictor(ABC):
             return
         self._t_last = t
         self._cache_valid = False
-        valid = np.isfinite(P).all(axis=1)
         if not valid.any():  # nothing to interpolate from: only the time counts (staleness)
             self._after_observe()
             return
@@ -460,7 +464,14 @@ class NetworkPredictor(HistoryPredictor):
             x[n_pos + m] = 1.0
         if o >= 0:
             x[n_pos + len(spec.motions) + o] = 1.0
-        phi = self.net.features(x)
+        shared = self._shared  # in a combination the frozen and the adapted network share the hidden layers
+        key = ("phi", id(self.model), x.tobytes())
+        phi = shared.get(key) if shared is not None else None
+        if phi is None:
+            phi = self.net.features(x)
+            if shared is not None:
+                phi.setflags(write=False)
+                shared[key] = phi
         # y = theta^T phi
         y = phi @ self.theta
         if self.adapter is not None and t0 >= self._last_stored + spec.dt * (1.0 - 1e-6):
