@@ -23,9 +23,10 @@ PlanInference`):
   :meth:`ReferenceLattice.first_need_counts`), normalized over the candidates: the plans through a node that
   share its cost, summed as the exact posterior sums them, but only at each candidate's best node, and with one
   order of the done set (the others may cost the same, as with the paper's reference). The counts bring the
-  candidates' distribution nearer the exact one (total variation on the benchmark's streams: 0.079 to 0.048
-  with precedence, 0.039 to 0.031 on 5 subtasks, the paper's reference); in the desktop closed loop they
-  changed no decision;
+  candidates' distribution nearer the exact one (mean total variation from the exact distribution over next
+  robot actions, 1,500 frames of the tests' streams, the paper's reference, one-off script: 0.079 to 0.048 on
+  6 subtasks with precedence, 0.039 to 0.031 on 5 unordered; 0.000 either way at 10 Hz); in the desktop closed
+  loop they changed no decision;
 * the order of the subtasks still to come is not known past the best state's subtask: the planner's hypotheses
   split it by the completions' counts (:meth:`~workmate.planning.Candidates.from_lattice`). Taking the task's
   order there instead committed tools too early: 16 carried back in 48 desktop episodes against 1 with listed
