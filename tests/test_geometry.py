@@ -358,3 +358,33 @@ def test_human_capsule_array_matches_human_capsules() -> None:
         ref = stack_capsules(human_capsules({n: xyz[k] for k, n in enumerate(tr.joints)}))
         got = human_capsule_array(tr.joints, xyz)
         assert got.names == ref.names and np.array_equal(got.q, ref.q)
+
+
+def test_the_pairwise_kernel_gives_the_vectorized_distances() -> None:
+    """capsule_distance_matrix runs a compiled pair-by-pair kernel with the vectorized form's arithmetic (on this
+    project's machine bit for bit; elsewhere numpy may sum a dot product in another order, so within 1e-12):
+    random segments, zero-length ones, parallel and coincident ones."""
+    from workmate.control.geometry import capsule_distance
+
+    rng = np.random.default_rng(4)
+    for trial in range(400):
+        n, m = int(rng.integers(1, 9)), int(rng.integers(1, 20))
+        p1 = rng.normal(size=(n, 3))
+        q1 = p1 + rng.normal(size=(n, 3)) * rng.choice([1.0, 1e-13, 0.0, 1e3], size=(n, 1))
+        p2 = rng.normal(size=(m, 3))
+        q2 = p2 + rng.normal(size=(m, 3)) * rng.choice([1.0, 1e-13, 0.0], size=(m, 1))
+        if trial % 7 == 0:
+            q2[0] = p2[0] + 2.5 * (q1[0] - p1[0])  # parallel
+        if trial % 11 == 0:
+            p2[0], q2[0] = p1[0], q1[0]  # the same segment
+        robot = CapsuleArray(p1, q1, rng.uniform(0, 0.1, n), tuple(f"r{i}" for i in range(n)))
+        human = CapsuleArray(p2, q2, rng.uniform(0, 0.1, m), tuple(f"h{i}" for i in range(m)))
+        got = capsule_distance_matrix(robot, human)
+        want = capsule_distance(p1[:, None], q1[:, None], robot.radius[:, None], p2[None], q2[None], human.radius[None])
+        np.testing.assert_allclose(got.d, want.d, rtol=0, atol=1e-12)
+        d1, d2 = q1 - p1, q2 - p2
+        a, e, b = (d1 * d1).sum(1)[:, None], (d2 * d2).sum(1)[None], d1 @ d2.T
+        clear = a * e - b * b > 1e-6 * np.maximum(a * e, 1e-30)  # not near parallel: closest points unique
+        for f in ("s", "t"):
+            np.testing.assert_allclose(getattr(got, f)[clear], getattr(want, f)[clear], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(got.c1[clear], want.c1[clear], rtol=0, atol=1e-9)

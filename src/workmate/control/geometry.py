@@ -26,6 +26,7 @@ from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
+from numba import njit
 
 from workmate.errors import ConfigError
 
@@ -235,9 +236,56 @@ def capsule_distance_matrix(
     """
     R = _as_array(robot_caps)
     H = _as_array(human_caps)
-    return capsule_distance(
-        R.p[:, None, :], R.q[:, None, :], R.radius[:, None], H.p[None, :, :], H.q[None, :, :], H.radius[None, :]
-    )
+    n_r, n_h = len(R), len(H)
+    dd, s, t = np.empty((n_r, n_h)), np.empty((n_r, n_h)), np.empty((n_r, n_h))
+    c1, c2 = np.empty((n_r, n_h, 3)), np.empty((n_r, n_h, 3))
+    _segment_pairs(R.p, R.q, H.p, H.q, dd, s, t, c1, c2)
+    # as capsule_distance does it
+    apart = dd > COINCIDENT
+    n = (c1 - c2) / np.where(apart, dd, 1.0)[..., None] * apart[..., None]
+    return CapsuleDistance(d=dd - R.radius[:, None] - H.radius[None, :], s=s, t=t, c1=c1, c2=c2, n=n)
+
+
+@njit(cache=True, nogil=True)
+def _segment_pairs(P1, Q1, P2, Q2, d_out, s_out, t_out, c1_out, c2_out):  # type: ignore[no-untyped-def]
+    """:func:`segment_distance` of every pair of segments ``P1[i] -> Q1[i]`` and ``P2[j] -> Q2[j]``, pair by pair
+    with the same arithmetic in the same order, the dot products summed as numpy's einsum sums three terms,
+    ``(x0 y0 + x2 y2) + x1 y1`` (the results are the same, bit for bit; tested)."""
+    for i in range(P1.shape[0]):
+        d1x, d1y, d1z = Q1[i, 0] - P1[i, 0], Q1[i, 1] - P1[i, 1], Q1[i, 2] - P1[i, 2]
+        a = (d1x * d1x + d1z * d1z) + d1y * d1y
+        point1 = a <= DEGENERATE_SQ
+        a_safe = 1.0 if point1 else a
+        for j in range(P2.shape[0]):
+            d2x, d2y, d2z = Q2[j, 0] - P2[j, 0], Q2[j, 1] - P2[j, 1], Q2[j, 2] - P2[j, 2]
+            rx, ry, rz = P1[i, 0] - P2[j, 0], P1[i, 1] - P2[j, 1], P1[i, 2] - P2[j, 2]
+            e = (d2x * d2x + d2z * d2z) + d2y * d2y
+            b = (d1x * d2x + d1z * d2z) + d1y * d2y
+            c = (d1x * rx + d1z * rz) + d1y * ry
+            f = (d2x * rx + d2z * rz) + d2y * ry
+            point2 = e <= DEGENERATE_SQ
+            e_safe = 1.0 if point2 else e
+            denom = a * e - b * b
+            s = np.minimum(np.maximum((b * f - c * e) / denom, 0.0), 1.0) if denom > 0.0 else 0.0
+            t = (b * s + f) / e_safe
+            if t < 0.0:
+                s = np.minimum(np.maximum(-c / a_safe, 0.0), 1.0)
+            elif t > 1.0:
+                s = np.minimum(np.maximum((b - c) / a_safe, 0.0), 1.0)
+            t = np.minimum(np.maximum(t, 0.0), 1.0)
+            if point2:
+                s = np.minimum(np.maximum(-c / a_safe, 0.0), 1.0)
+                t = 0.0
+            if point1:
+                t = 0.0 if point2 else np.minimum(np.maximum(f / e_safe, 0.0), 1.0)
+                s = 0.0
+            x1, y1, z1 = P1[i, 0] + s * d1x, P1[i, 1] + s * d1y, P1[i, 2] + s * d1z
+            x2, y2, z2 = P2[j, 0] + t * d2x, P2[j, 1] + t * d2y, P2[j, 2] + t * d2z
+            dx, dy, dz = x1 - x2, y1 - y2, z1 - z2
+            d_out[i, j] = np.sqrt((dx * dx + dz * dz) + dy * dy)
+            s_out[i, j], t_out[i, j] = s, t
+            c1_out[i, j, 0], c1_out[i, j, 1], c1_out[i, j, 2] = x1, y1, z1
+            c2_out[i, j, 0], c2_out[i, j, 1], c2_out[i, j, 2] = x2, y2, z2
 
 
 class MinCapsuleDistance(NamedTuple):
