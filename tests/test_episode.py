@@ -197,5 +197,8 @@ def test_a_lattice_task_takes_a_plan_not_an_index() -> None:
     with pytest.raises(ConfigError, match="causal mode needs them"):
         Episode(LATTICE_TASK, SCENE, SUBJECTS[0], plan_of(LATTICE_TASK, TASK.plans[0].subtasks), 0,
                 EpisodeConfig(mode="causal"))  # fmt: skip
+    with pytest.raises(ConfigError, match="reactive mode needs them"):
+        Episode(LATTICE_TASK, SCENE, SUBJECTS[0], plan_of(LATTICE_TASK, TASK.plans[0].subtasks), 0,
+                EpisodeConfig(mode="reactive"))  # fmt: skip
     with pytest.raises(ConfigError, match="plan True given"):
         Episode(TASK, SCENE, SUBJECTS[0], True, 0)  # type: ignore[arg-type]

@@ -246,7 +246,7 @@ class Episode:
         self.config = cfg = config or EpisodeConfig()
         if task.uses_lattice and cfg.mode == "causal":
             raise ConfigError(f"Episode: task {task.name!r} is recognized over the lattice, whose plans are not "
-                              "listed: the causal mode needs them; use proposed, oracle or reactive")  # fmt: skip
+                              "listed: the causal mode needs them; use proposed or oracle")  # fmt: skip
         followed = _plan_of(task, plan, "plan")
         switch = None if change_plan is None else (change_plan[0], _plan_of(task, change_plan[1], "change_plan"))
         self.task, self.scene, self.subject, self.plan = task, scene, subject, plan
@@ -480,9 +480,11 @@ class Episode:
         trial = self.worker.trial
         if not self.task.uses_lattice:
             return best in self.task.library.consistent_plans(trial.actions_followed[: step + 1])
-        plan = trial.plans[-1] if trial.switch_step is not None and step >= trial.switch_step else trial.plans[0]
-        j = plan.human_actions.index(trial.actions_followed[step])
-        nxt = plan.next_robot_action(j)
+        if trial.switch_step is None:
+            nxt = trial.plans[0].next_robot_action(step)
+        else:  # the steps followed so far, then the new plan's not done: its step by the action
+            plan = trial.plans[-1] if step >= trial.switch_step else trial.plans[0]
+            nxt = plan.next_robot_action(plan.human_actions.index(trial.actions_followed[step]))
         return self.log.plans[best] == (NO_MORE if nxt is None else f"next {nxt}")
 
     # -- the outcome ----------------------------------------------------------------------------------------
