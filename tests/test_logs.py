@@ -572,3 +572,59 @@ def test_transforms_name_the_bad_matrix(tmp_path: Path) -> None:
             w.transforms(0.0, [("a", "b", good), ("a", "d", nan), ("a", "c", skew)])
         with pytest.raises(EpisodeLogError, match="'a' -> 'e': T must be a finite 4x4"):
             w.transforms(0.0, [("a", "e", np.eye(3))])
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    points=st.lists(
+        st.lists(st.tuples(*[st.floats(allow_nan=False, width=64)] * 3), max_size=6), min_size=1, max_size=3
+    ),  # fmt: skip
+    group=st.text(max_size=7),
+    frame=st.text(max_size=7),
+    sec=st.integers(0, 2**31 - 1),
+    nanosec=st.integers(0, 10**9 - 1),
+)
+def test_the_hand_encoded_skeleton_is_the_generic_encoders_bytes(
+    points: list[list[tuple[float, float, float]]], group: str, frame: str, sec: int, nanosec: int
+) -> None:
+    """The skeleton's markers (written every step) are encoded by hand too: the same bytes as the generic encoder
+    of the registered schema, for any number of points (none included) and any name lengths (alignment)."""
+    from mcap_ros2._dynamic import serialize_dynamic
+
+    from workmate.logs import EpisodeMcapWriter, _msgdef, _point_markers_cdr
+
+    schema = "visualization_msgs/msg/MarkerArray"
+    encode = serialize_dynamic(schema, _msgdef(schema))[schema]
+    w = EpisodeMcapWriter.__new__(EpisodeMcapWriter)  # only _marker is used: no file
+    w.robot_frame = frame
+    ns = sec * 10**9 + nanosec
+    markers = [
+        w._marker(ns, group, i, 5 + 2 * (i % 2), scale={"x": 0.1 * i, "y": 0.0, "z": 0.02},
+                  points=[{"x": x, "y": y, "z": z} for x, y, z in pts])
+        for i, pts in enumerate(points)
+    ]  # fmt: skip
+    assert _point_markers_cdr(sec, nanosec, frame, markers) == bytes(encode({"markers": markers}))
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    names=st.lists(st.text(max_size=9), max_size=7),
+    data=st.data(),
+    sec=st.integers(0, 2**31 - 1),
+    nanosec=st.integers(0, 10**9 - 1),
+)
+def test_the_hand_encoded_joint_state_is_the_generic_encoders_bytes(
+    names: list[str], data: st.DataObject, sec: int, nanosec: int
+) -> None:
+    from mcap_ros2._dynamic import serialize_dynamic
+
+    from workmate.logs import _joint_state_cdr, _msgdef
+
+    schema = "sensor_msgs/msg/JointState"
+    encode = serialize_dynamic(schema, _msgdef(schema))[schema]
+    floats = st.lists(st.floats(width=64), min_size=len(names), max_size=len(names))
+    q = data.draw(floats)
+    qd = data.draw(st.one_of(st.just([]), floats))
+    msg = {"header": {"stamp": {"sec": sec, "nanosec": nanosec}, "frame_id": ""}, "name": names, "position": q,
+           "velocity": qd, "effort": []}  # fmt: skip
+    assert _joint_state_cdr(sec, nanosec, names, q, qd) == bytes(encode(msg))

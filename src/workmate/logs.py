@@ -165,28 +165,112 @@ def _quat_from_rotation(R: FloatArray) -> tuple[float, float, float, float]:
     return (x / n, y / n, z / n, w / n)
 
 
-def _tf_cdr(sec: int, nanosec: int, items: Sequence[tuple[str, str, Sequence[float]]]) -> bytes:
-    """A ``tf2_msgs/msg/TFMessage`` in little-endian CDR, the bytes the generic encoder of mcap-ros2-support makes
-    (tested equal), some 40 times faster: every transform stamped (sec, nanosec), each item (frame_id,
-    child_frame_id, [tx, ty, tz, qx, qy, qz, qw])."""
-    b = bytearray(b"\x00\x01\x00\x00")  # CDR_LE; alignment counts from after these four bytes
+class _Cdr:
+    """Little-endian CDR as mcap-ros2-support encodes it (the 4-byte encapsulation header, then every value aligned
+    to its size counted from after it), for the messages written every step: their bytes are the generic
+    encoder's (tested equal), some 10-40 times faster."""
 
-    def pad(n: int) -> None:
-        k = (len(b) - 4) % n
+    def __init__(self) -> None:
+        self.b = bytearray(b"\x00\x01\x00\x00")  # CDR_LE
+
+    def _pad(self, n: int) -> None:
+        k = (len(self.b) - 4) % n
         if k:
-            b.extend(bytes(n - k))
+            self.b.extend(bytes(n - k))
 
-    b += struct.pack("<I", len(items))
+    def u32(self, *v: int) -> None:
+        self._pad(4)
+        self.b += struct.pack(f"<{len(v)}I", *v)
+
+    def stamp(self, sec: int, nanosec: int) -> None:
+        self._pad(4)
+        self.b += struct.pack("<iI", sec, nanosec)
+
+    def i32(self, *v: int) -> None:
+        self._pad(4)
+        self.b += struct.pack(f"<{len(v)}i", *v)
+
+    def f32(self, *v: float) -> None:
+        self._pad(4)
+        self.b += struct.pack(f"<{len(v)}f", *v)
+
+    def f64(self, *v: float) -> None:
+        if v:
+            self._pad(8)
+            self.b += struct.pack(f"<{len(v)}d", *v)
+
+    def boolean(self, v: bool) -> None:
+        self.b.append(1 if v else 0)
+
+    def string(self, text: str) -> None:
+        e = text.encode("utf-8")
+        self.u32(len(e) + 1)
+        self.b += e + b"\0"
+
+    def header(self, sec: int, nanosec: int, frame_id: str) -> None:
+        self.stamp(sec, nanosec)
+        self.string(frame_id)
+
+    def bytes(self) -> bytes:
+        return bytes(self.b)
+
+
+def _tf_cdr(sec: int, nanosec: int, items: Sequence[tuple[str, str, Sequence[float]]]) -> bytes:
+    """A ``tf2_msgs/msg/TFMessage``: every transform stamped (sec, nanosec), each item (frame_id,
+    child_frame_id, [tx, ty, tz, qx, qy, qz, qw])."""
+    c = _Cdr()
+    c.u32(len(items))
     for parent, child, v in items:
-        pad(4)
-        b += struct.pack("<iI", sec, nanosec)
-        for name in (parent, child):
-            e = name.encode("utf-8")
-            pad(4)
-            b += struct.pack("<I", len(e) + 1) + e + b"\0"
-        pad(8)
-        b += struct.pack("<7d", *v)
-    return bytes(b)
+        c.header(sec, nanosec, parent)
+        c.string(child)
+        c.f64(*v)
+    return c.bytes()
+
+
+def _point_markers_cdr(sec: int, nanosec: int, frame_id: str, markers: Sequence[dict[str, Any]]) -> bytes:
+    """A ``visualization_msgs/msg/MarkerArray`` of the markers :meth:`EpisodeMcapWriter._marker` makes with
+    points (the skeleton's): pose, scale, color and points given, every other field its default."""
+    c = _Cdr()
+    c.u32(len(markers))
+    for m in markers:
+        c.header(sec, nanosec, frame_id)
+        c.string(m["ns"])
+        c.i32(m["id"], m["type"], m["action"])
+        pos, ori, sc = m["pose"]["position"], m["pose"]["orientation"], m["scale"]
+        c.f64(pos["x"], pos["y"], pos["z"], ori.get("x", 0.0), ori.get("y", 0.0), ori.get("z", 0.0), ori.get("w", 1.0))
+        c.f64(sc["x"], sc["y"], sc["z"])
+        col = m["color"]
+        c.f32(col["r"], col["g"], col["b"], col["a"])
+        c.stamp(0, 0)  # lifetime
+        c.boolean(False)  # frame_locked
+        c.u32(len(m["points"]))
+        c.f64(*(v for pt in m["points"] for v in (pt["x"], pt["y"], pt["z"])))
+        c.u32(0)  # colors
+        c.string("")  # texture_resource
+        c.header(0, 0, "")  # texture: header, format, data
+        c.string("")
+        c.u32(0)
+        c.u32(0)  # uv_coordinates
+        c.string("")  # text
+        c.string("")  # mesh_resource
+        c.string("")  # mesh_file: filename, data
+        c.u32(0)
+        c.boolean(False)  # mesh_use_embedded_materials
+    return c.bytes()
+
+
+def _joint_state_cdr(sec: int, nanosec: int, names: Sequence[str], position: Sequence[float],
+                     velocity: Sequence[float]) -> bytes:  # fmt: skip
+    """A ``sensor_msgs/msg/JointState`` with an empty frame id and no effort."""
+    c = _Cdr()
+    c.header(sec, nanosec, "")
+    c.u32(len(names))
+    for n in names:
+        c.string(n)
+    for values in (position, velocity, ()):
+        c.u32(len(values))
+        c.f64(*values)
+    return c.bytes()
 
 
 def _quat_z_to(d: FloatArray) -> dict[str, float]:
@@ -309,8 +393,8 @@ class EpisodeMcapWriter:
         ns, names = self._begin(t), [str(n) for n in names]
         q = _rows("joint_state position", position, len(names), None)
         qd = [] if velocity is None else _rows("joint_state velocity", velocity, len(names), None).tolist()
-        msg = {"header": {"stamp": self._stamp(ns), "frame_id": ""}, "name": names, "position": q.tolist()}
-        self._write("/robot/joint_states", "sensor_msgs/msg/JointState", ns, {**msg, "velocity": qd, "effort": []})
+        data = _joint_state_cdr(ns // 10**9, ns % 10**9, names, q.tolist(), qd)
+        self._write("/robot/joint_states", "sensor_msgs/msg/JointState", ns, data)
 
     def skeleton(
         self, t: float, joints: Sequence[str], xyz: ArrayLike, valid: ArrayLike | None = None, ns: str = "human"
@@ -331,7 +415,8 @@ class EpisodeMcapWriter:
             self._marker(stamp, ns, 0, _SPHERE_LIST, scale=_xyz([_JOINT_DIAMETER] * 3), points=list(seen.values())),
             self._marker(stamp, ns, 1, _LINE_LIST, scale=_xyz((_BONE_WIDTH, 0, 0)), points=bones),
         ]
-        self._write("/human/skeleton", "visualization_msgs/msg/MarkerArray", stamp, {"markers": markers})
+        data = _point_markers_cdr(stamp // 10**9, stamp % 10**9, self.robot_frame, markers)
+        self._write("/human/skeleton", "visualization_msgs/msg/MarkerArray", stamp, data)
 
     def capsules(
         self,
