@@ -277,22 +277,25 @@ def test_hedge_waits_only_when_no_tool_is_needed_by_every_plausible_plan() -> No
 
 
 # -- properties ---------------------------------------------------------------------------------------------
-@settings(max_examples=300, deadline=None)
-@given(
-    weights=st.lists(st.floats(0.0, 1.0), min_size=N, max_size=N).filter(lambda w: sum(w) > 1e-3),
-    positions=st.lists(st.integers(0, 8), min_size=N, max_size=N),
-    done=st.lists(st.sampled_from(ROBOT), unique=True, max_size=3),
-    current=st.one_of(st.none(), st.sampled_from(ROBOT)),
-    threshold=st.floats(0.05, 1.0),
-)
-def test_any_decision_is_consistent(
-    weights: list[float], positions: list[int], done: list[str], current: str | None, threshold: float
-) -> None:
-    if current in done:
-        current = None
+@st.composite
+def situations(draw: st.DrawFn) -> tuple[Belief, list[str], str | None, float]:
+    """A random plan belief (its best two by probability), the robot actions done, the one under way (not done)
+    and Algorithm 1's threshold."""
+    weights = draw(st.lists(st.floats(0.0, 1.0), min_size=N, max_size=N).filter(lambda w: sum(w) > 1e-3))
+    positions = draw(st.lists(st.integers(0, 8), min_size=N, max_size=N))
+    done = draw(st.lists(st.sampled_from(ROBOT), unique=True, max_size=3))
+    current = draw(st.one_of(st.none(), st.sampled_from(ROBOT)))
     p = np.array(weights) / sum(weights)
     order = np.argsort(-p, kind="stable")
     b = Belief(p, np.array(positions), int(order[0]), int(order[1]))
+    return b, done, None if current in done else current, draw(st.floats(0.05, 1.0))
+
+
+@settings(max_examples=300, deadline=None)
+@given(situation=situations())
+def test_any_decision_is_consistent(situation: tuple[Belief, list[str], str | None, float]) -> None:
+    b, done, current, threshold = situation
+    p = b.posterior
     d = alg1(threshold=threshold).step(0.0, b, done=done, current=current)
     check(d, done, current)
     assert d.execute is None or d.execute in d.buffer
@@ -321,23 +324,11 @@ def as_candidates(b: Belief) -> Candidates:
 
 
 @settings(max_examples=300)
-@given(
-    weights=st.lists(st.floats(0.0, 1.0), min_size=N, max_size=N).filter(lambda w: sum(w) > 1e-3),
-    positions=st.lists(st.integers(0, 8), min_size=N, max_size=N),
-    done=st.lists(st.sampled_from(ROBOT), unique=True, max_size=3),
-    current=st.one_of(st.none(), st.sampled_from(ROBOT)),
-    threshold=st.floats(0.05, 1.0),
-)
-def test_candidates_decide_as_the_plans_they_stand_for(
-    weights: list[float], positions: list[int], done: list[str], current: str | None, threshold: float
-) -> None:
+@given(situation=situations())
+def test_candidates_decide_as_the_plans_they_stand_for(situation: tuple[Belief, list[str], str | None, float]) -> None:
     """Both rules run on Candidates as on the plans of a Belief: told the same hypotheses (each plan's
     probability and remaining robot actions), the planner of a lattice task decides the same."""
-    if current in done:
-        current = None
-    p = np.array(weights) / sum(weights)
-    order = np.argsort(-p, kind="stable")
-    b = Belief(p, np.array(positions), int(order[0]), int(order[1]))
+    b, done, current, threshold = situation
     lattice_task = dataclasses.replace(DESKTOP, inference="lattice")
     for config in (PlannerConfig(), PlannerConfig(policy="algorithm1", threshold=threshold)):
         want = Planner(DESKTOP, config).step(0.0, b, done=done, current=current)

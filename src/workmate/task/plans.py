@@ -212,8 +212,9 @@ def _sizes(task: Task, rate_hz: float | None) -> list[int]:
 
 
 #: Most chunks the lattice is built with. Building is Python: 16 unordered subtasks (524,288 chunks) took 3.6 s
-#: and 474 MB of resident memory (AMD EPYC, one core; about 7 us and 650 bytes a chunk), so a million about 7 s
-#: and 1 GB. 17 unordered subtasks have 1.1 million.
+#: and 474 MB of resident memory (AMD EPYC, one core, a one-off measurement of ``ReferenceLattice.build`` on
+#: benchmarks/run.py's ``assembly_task(16)``; about 7 us and 650 bytes a chunk), so a million about 7 s and 1 GB.
+#: 17 unordered subtasks have 1.1 million.
 MAX_LATTICE_CHUNKS = 1_000_000
 #: Most robot actions a lattice task may have (the robot actions a chunk's completions can need first are one
 #: 64-bit mask).
