@@ -432,14 +432,10 @@ class LatticeInference:
     def _completions(self, slot: int) -> int:
         """The completions of the node behind a candidate that need it next (all of them when its subtask
         still needs it)."""
-        lat = self.lattice
-        node = int(self._dist_node[slot])
-        chunk = int(np.searchsorted(lat.start, node, side="right")) - 1
-        s = int(lat.sub[chunk])
-        counts = lat.first_need_counts(int(lat.done[chunk]) | 1 << s)
-        if lat.elem_next[int(lat.sub_off[s]) + node - int(lat.start[chunk])] >= 0:
+        counts = self.lattice.first_need_counts(self._after(slot))
+        if self._inside(slot):
             return sum(counts.values())
-        return counts.get(slot if slot < len(lat.robot_actions) else -1, 0)
+        return counts.get(slot if slot < len(self.lattice.robot_actions) else -1, 0)
 
     def _node(self, slot: int) -> tuple[int, int, int]:
         """The node behind a candidate: its chunk, subtask and step."""
