@@ -822,7 +822,7 @@ def test_a_lattice_past_its_budgets_is_refused_naming_the_figures() -> None:
     with pytest.raises(TaskFileError) as info:
         unordered_task(20)  # 20 x 2^19 chunks
     msg = str(info.value)
-    assert "more than 1,114,112 chunks, past the 1,000,000 it builds at most" in msg  # counted up to 17 of them
+    assert "at least 1,114,112 chunks, past the 1,000,000 it builds at most" in msg  # bounded up to 17 of them
     assert "2,432,902,008,176,640,000 plans, more than the limit of 100,000" in msg and len(msg) < 450
 
 
@@ -869,6 +869,29 @@ def test_the_lattice_is_counted_as_built(rate: float | None) -> None:
         if lat.n_chunks > 4:
             cut = lattice_size(task, rate, limit=4)
             assert not cut.exact and cut.chunks > 4
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(1, 10), st.sets(st.tuples(st.integers(0, 9), st.integers(0, 9)), max_size=20))
+def test_the_lattice_bound_never_passes_the_count(n: int, edges: set[tuple[int, int]]) -> None:
+    """The antichain bound that refuses a task far past the chunk budget without a walk is below the lattice's
+    true chunk count, for any precedence (any DAG, any independent groups)."""
+    from workmate.task.plans import _chunks_bound, _components, _levels
+
+    succ: list[list[int]] = [[] for _ in range(n)]
+    pred: list[list[int]] = [[] for _ in range(n)]
+    for a, b in sorted({(min(a, b), max(a, b)) for a, b in edges if a != b and max(a, b) < n}):
+        succ[a].append(b)
+        pred[b].append(a)
+    groups = _components(n, succ)
+    sets, chunks = 1, 0
+    for comp in groups:
+        levels = list(_levels(comp, succ, pred))
+        c_sets = sum(len(level) for level in levels)
+        c_chunks = sum(len(avail) for level in levels for _, avail in level.values())  # type: ignore[arg-type]
+        chunks, sets = chunks * c_sets + c_chunks * sets, sets * c_sets
+    assert 0 < _chunks_bound(groups, pred, 10**9) <= chunks
+    assert _chunks_bound(groups, pred, 0) <= chunks  # stopping early still bounds from below
 
 
 def test_max_plans_must_be_positive(tmp_path: Path) -> None:

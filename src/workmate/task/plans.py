@@ -109,6 +109,7 @@ def _levels(
     that; the caller sees fewer than ``len(members) + 1`` levels."""
     level: dict[int, list[object]] = {0: [1, tuple(i for i in members if not pred[i])]}
     yield level
+    need = {s: sum(1 << p for p in pred[s]) for i in members for s in succ[i]}  # predecessors of s as a mask
     steps = 0
     for _ in range(len(members)):
         nxt: dict[int, list[object]] = {}
@@ -121,8 +122,8 @@ def _levels(
                 after = done | 1 << i
                 entry = nxt.get(after)
                 if entry is None:
-                    new = [s for s in succ[i] if all(after >> p & 1 for p in pred[s])]
-                    nxt[after] = [paths, tuple(sorted([a for a in avail if a != i] + new))]
+                    new = tuple(s for s in succ[i] if need[s] & ~after == 0)
+                    nxt[after] = [paths, tuple(a for a in avail if a != i) + new]
                 else:
                     entry[0] = int(entry[0]) + paths  # type: ignore[call-overload]
         level = nxt
@@ -185,9 +186,14 @@ def lattice_size(task: Task, rate_hz: float | None, limit: int | None = None) ->
     ``unordered_10000`` subtasks are counted at once. With ``limit``, counting stops once the chunks pass it."""
     size = _sizes(task, rate_hz)
     succ, pred = _graph(task)
+    components = _components(len(size), succ)
+    if limit is not None:  # a lower bound first, so that a task far past the limit is refused without a walk
+        bound = _chunks_bound(components, pred, limit)
+        if bound > limit:
+            return LatticeSize(bound, 0, False)
     sets = 1
     chunks = nodes = 0
-    for comp in _components(len(size), succ):
+    for comp in components:
         c_sets = c_chunks = c_nodes = levels = 0
         for level in _levels(comp, succ, pred, limit):  # a step of the walk is a chunk
             levels += 1
@@ -203,6 +209,40 @@ def lattice_size(task: Task, rate_hz: float | None, limit: int | None = None) ->
         if limit is not None and chunks > limit:
             return LatticeSize(chunks, nodes, False)
     return LatticeSize(chunks, nodes)
+
+
+def _chunks_bound(components: list[list[int]], pred: list[list[int]], limit: int) -> int:
+    """A lower bound on the lattice's chunks from an antichain of every group: the subtasks of one depth (longest
+    precedence path to them). With ``B`` everything strictly before an antichain ``A`` of ``w`` subtasks, every
+    ``B | S`` (``S`` a subset of ``A``) is a done set in which the rest of ``A`` can start, so the group has at
+    least ``2^w`` done sets and ``w 2^(w-1)`` chunks whose subtask under way is in ``A``; the groups combine as :func:`lattice_size` combines them.
+    Stops once past ``limit``."""
+    depth: dict[int, int] = {}
+
+    def depth_of(i: int) -> int:
+        stack = [i]
+        while stack:  # iterative: a precedence chain may be longer than Python's recursion limit
+            j = stack[-1]
+            todo = [p for p in pred[j] if p not in depth]
+            if todo:
+                stack.extend(todo)
+            else:
+                depth[j] = 1 + max((depth[p] for p in pred[j]), default=-1)
+                stack.pop()
+        return depth[i]
+
+    sets, chunks = 1, 0
+    for comp in components:
+        widths: dict[int, int] = {}
+        for i in comp:
+            d = depth_of(i)
+            widths[d] = widths.get(d, 0) + 1
+        # the chunks of different depths differ in the subtask under way, so they add up; the done sets may not
+        c_sets, c_chunks = 1 << max(widths.values()), sum(w << (w - 1) for w in widths.values())
+        chunks, sets = chunks * c_sets + c_chunks * sets, sets * c_sets
+        if chunks > limit:
+            break
+    return chunks
 
 
 def _sizes(task: Task, rate_hz: float | None) -> list[int]:
@@ -229,7 +269,7 @@ def lattice_error(task: Task, rate_hz: float | None) -> str | None:
         return f"it has {len(task.robot_actions)} robot actions, more than {MAX_LATTICE_ROBOT_ACTIONS}"
     size = lattice_size(task, rate_hz, MAX_LATTICE_CHUNKS)
     if size.chunks > MAX_LATTICE_CHUNKS:
-        more = "" if size.exact else "more than "
+        more = "" if size.exact else "at least "
         return f"it would have {more}{size.chunks:,} chunks, past the {MAX_LATTICE_CHUNKS:,} it builds at most"
     if size.nodes > task.max_reference_cells:
         return f"it would have {size.nodes:,} nodes, past the budget of {task.max_reference_cells:,} cells"
