@@ -215,8 +215,8 @@ def _chunks_bound(components: list[list[int]], pred: list[list[int]], limit: int
     """A lower bound on the lattice's chunks from an antichain of every group: the subtasks of one depth (longest
     precedence path to them). With ``B`` everything strictly before an antichain ``A`` of ``w`` subtasks, every
     ``B | S`` (``S`` a subset of ``A``) is a done set in which the rest of ``A`` can start, so the group has at
-    least ``2^w`` done sets and ``w 2^(w-1)`` chunks whose subtask under way is in ``A``; the groups combine as :func:`lattice_size` combines them.
-    Stops once past ``limit``."""
+    least ``2^w`` done sets and ``w 2^(w-1)`` chunks whose subtask under way is in ``A``; the groups combine as
+    :func:`lattice_size` combines them. Stops once past ``limit``."""
     depth: dict[int, int] = {}
 
     def depth_of(i: int) -> int:
