@@ -317,7 +317,8 @@ class DtwResult:
     repeats: int  # every total is the best of this many runs
     ours_s: float  # PlanInference.step over all frames, all plans
     ours_per_frame_us: float
-    dtw_only_s: float  # TrieOpenEndDTW.step alone over the precomputed per-code costs (the comparison)
+    dtw_only_s: float  # TrieOpenEndDTW.step_trusted alone over the precomputed per-code costs (the comparison)
+    copied_s: float  # TrieOpenEndDTW.step: the same with its input checks and the match copied out
     dense_only_s: float  # IncrementalOpenEndDTW.step (the dense numpy form) over the precomputed cost rows
     dtw_python_s: float  # dtw.dtw(C[:k]) for every k and plan (estimated when stride > 1)
     dtw_python_stride: int  # 1: every frame timed; s > 1: every s-th k timed, total scaled by s
@@ -325,6 +326,7 @@ class DtwResult:
     ratio: float  # dtw_python_s / ours_s (whole PlanInference.step, context)
     ratio_dtw_only: float  # dtw_python_s / dtw_only_s
     ratio_dense_only: float  # dtw_python_s / dense_only_s
+    ratio_copied: float  # dtw_python_s / copied_s
     max_abs_diff: float  # largest |our normalized D_OE - dtw-python's| over the checked frames and plans
     checked_frames: int
 
@@ -363,22 +365,22 @@ def bench_dtw(task: Task, n_frames: int, rng: np.random.Generator, *, stride: in
     code_cost = [np.array(pi._cost_of(task.encode(obs))) for obs in stream]  # per trie code
     cell_cost = [np.ascontiguousarray(row) for row in cost]
     inc = IncrementalOpenEndDTW((n_plans, ref_len), "asymmetric")
-    dtw_only_s = dense_only_s = np.inf
+    took_s = {"trusted": np.inf, "copied": np.inf, "dense": np.inf}
     trie.step_trusted(code_cost[0])  # warm-up (the kernel's specialization for these arrays)
     for _ in range(repeats):
-        for engine, rows in ((trie, code_cost), (inc, cell_cost)):
+        for name, engine, step, rows in (
+            ("trusted", trie, trie.step_trusted, code_cost),
+            ("copied", trie, trie.step, code_cost),
+            ("dense", inc, inc.step_trusted, cell_cost),
+        ):
             engine.reset()
             gc.collect()
-            step = engine.step_trusted
             t0 = clock()
             for row in rows:
                 match = step(row)
-            took = clock() - t0
+            took_s[name] = min(took_s[name], clock() - t0)
             assert np.array_equal(match.normalized_distance, ours_dist[-1])
-            if engine is trie:
-                dtw_only_s = min(dtw_only_s, took)
-            else:
-                dense_only_s = min(dense_only_s, took)
+    dtw_only_s, copied_s, dense_only_s = took_s["trusted"], took_s["copied"], took_s["dense"]
 
     # dtw-python: recompute from scratch at every frame k (1-based: the query is C[:k]) for every plan
     ks = list(range(n_frames, 0, -stride))[::-1]  # always includes k = n_frames
@@ -413,6 +415,7 @@ def bench_dtw(task: Task, n_frames: int, rng: np.random.Generator, *, stride: in
         ours_s=ours_s,
         ours_per_frame_us=ours_s / n_frames * 1e6,
         dtw_only_s=dtw_only_s,
+        copied_s=copied_s,
         dense_only_s=dense_only_s,
         dtw_python_s=dtw_python_s,
         dtw_python_stride=stride,
@@ -420,6 +423,7 @@ def bench_dtw(task: Task, n_frames: int, rng: np.random.Generator, *, stride: in
         ratio=dtw_python_s / ours_s,
         ratio_dtw_only=dtw_python_s / dtw_only_s,
         ratio_dense_only=dtw_python_s / dense_only_s,
+        ratio_copied=dtw_python_s / copied_s,
         max_abs_diff=max_diff,
         checked_frames=len(ks),
     )
@@ -529,6 +533,8 @@ def print_dtw(results: Sequence[DtwResult]) -> None:
                 "calls",
                 "DTW ours",
                 "ratio",
+                "step()",
+                "ratio",
                 "dense numpy",
                 "ratio",
                 "whole step",
@@ -543,6 +549,8 @@ def print_dtw(results: Sequence[DtwResult]) -> None:
                     f"{r.dtw_python_timed_calls:,}",
                     f"{r.dtw_only_s:.4f}",
                     f"{r.ratio_dtw_only:,.1f}x",
+                    f"{r.copied_s:.4f}",
+                    f"{r.ratio_copied:,.1f}x",
                     f"{r.dense_only_s:.4f}",
                     f"{r.ratio_dense_only:,.1f}x",
                     f"{r.ours_s:.4f}",
@@ -559,8 +567,10 @@ def print_dtw(results: Sequence[DtwResult]) -> None:
     print(
         "   dtw-python: dtw.dtw(C[:k], step_pattern='asymmetric', open_end=True, distance_only=True) for every\n"
         "   frame k and plan, C (frames x reference actions, 0/1) precomputed with PlanInference.local_cost.\n"
-        "   DTW ours: TrieOpenEndDTW.step_trusted (the trie engine's compiled row) over the per-code costs of the\n"
-        "   same frames, all plans at once; dense numpy: IncrementalOpenEndDTW.step_trusted over the cost rows.\n"
+        "   DTW ours: TrieOpenEndDTW.step_trusted (the trie engine's compiled row; its match views the engine's\n"
+        "   outputs, as plan inference reads them) over the per-code costs of the same frames, all plans at once;\n"
+        "   step(): TrieOpenEndDTW.step, the same with its input checks and the match copied out; dense numpy:\n"
+        "   IncrementalOpenEndDTW.step_trusted over the cost rows.\n"
         "   whole step: PlanInference.step (local cost, DTW row, posterior, estimate), for context.\n"
         "   Normalized distances and best reference positions were checked equal at every timed frame."
     )

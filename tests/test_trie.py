@@ -115,6 +115,23 @@ def test_raw_costs_with_ties_and_inf_match_the_dense_rows(
             assert np.array_equal(ours.g_of(g), g_dense[g, : int(ref.lengths[g])])
 
 
+def test_step_returns_copies_and_step_trusted_the_engines_own_outputs() -> None:
+    """step's match is the caller's to keep; step_trusted's (the path plan inference takes, no copies) is the
+    engine's outputs, the same arrays at every step, overwritten by the next one."""
+    t = library_trie(load_task("desktop_assembly").library)
+    a, b = TrieOpenEndDTW(t), TrieOpenEndDTW(t)
+    rng = np.random.default_rng(3)
+    costs = [rng.random(len(t.codes)) for _ in range(5)]
+    kept = [a.step(c) for c in costs]
+    views = [b.step_trusted(c) for c in costs[:-1]]
+    last = b.step_trusted(costs[-1])
+    assert all(v is last for v in views)  # one match of views, made once
+    for field in range(3):
+        assert np.array_equal(last[field], kept[-1][field])
+        assert not np.shares_memory(kept[-1][field], kept[-2][field])
+    assert not np.array_equal(kept[0].distance, kept[-1].distance)  # copies keep their step's values
+
+
 @settings(max_examples=40, deadline=None)
 @given(task=tasks(), rate=st.sampled_from([None, 10.0]))
 def test_the_trie_holds_each_plans_reference_and_its_size_is_counted(task: Task, rate: float | None) -> None:

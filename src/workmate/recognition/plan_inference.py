@@ -293,12 +293,14 @@ class PlanInference:
         else:
             cost = self._expected_cost(int(m), np.asarray(object_posterior, dtype=np.float64))
         if self._trie is not None:
-            match = self._trie.step_trusted(cost)
+            match = self._trie.step_trusted(cost)  # views of the engine's outputs: what the estimate keeps is copied
             position = self._trie.steps.copy()
+            distance = match.normalized_distance.copy()
         else:
             match = self._dtw.step_trusted(cost)  # type: ignore[union-attr]
             position = self.reference.step[self._rows, match.jmin]
-        posterior, log_evidence = _posterior_and_evidence(match.normalized_distance, self._beta, self._log_prior)
+            distance = match.normalized_distance
+        posterior, log_evidence = _posterior_and_evidence(distance, self._beta, self._log_prior)
         # best and second best; ties go to the lower plan index (argmax takes the first maximum)
         best = int(np.argmax(posterior))
         second: int | None = None
@@ -314,7 +316,7 @@ class PlanInference:
         return PlanEstimate(
             k=self.k,
             posterior=posterior,
-            distance=match.normalized_distance,
+            distance=distance,
             position=position,
             best=best,
             second=second,

@@ -187,9 +187,9 @@ class TrieOpenEndDTW:
         self._iw[1:_HEADER] = (sym, n_nodes, n_chunks, n_subs, n_elems, n_plans, depth)
         out = n_nodes + 2 * n_chunks + 2 * depth  # where the float outputs begin in _fw: distance, normalized
         self._out_i = _HEADER + 2 * depth  # and the int outputs in _iw: position j, plan step, element
-        # views of the outputs, made once: distance, normalized distance, position
-        self._views = (self._fw[out : out + n_plans], self._fw[out + n_plans : out + 2 * n_plans],
-                       self._iw[self._out_i : self._out_i + n_plans])  # fmt: skip
+        # the outputs as one match of views, made once: distance, normalized distance, position
+        self._match = OpenEndMatch(self._fw[out : out + n_plans], self._fw[out + n_plans : out + 2 * n_plans],
+                                   self._iw[self._out_i : self._out_i + n_plans])  # fmt: skip
 
     @property
     def n(self) -> int:
@@ -224,13 +224,14 @@ class TrieOpenEndDTW:
             raise ArrayInputError(f"local cost per code must have shape ({len(self.trie.codes)},), got {c.shape}")
         if np.isnan(c).any():
             raise ArrayInputError("local cost contains NaN; costs must be numbers (inf allowed)")
-        return self.step_trusted(np.ascontiguousarray(c))
+        return OpenEndMatch(*(a.copy() for a in self.step_trusted(np.ascontiguousarray(c))))
 
     def step_trusted(self, cost: FloatArray) -> OpenEndMatch:
-        """:meth:`step` without the input checks (``cost`` float64, contiguous, one entry per code)."""
+        """:meth:`step` without the input checks (``cost`` float64, contiguous, one entry per code) and without
+        copies: the match's arrays are views of the engine's own outputs, overwritten by the next step (copy
+        what you keep; :meth:`step` returns copies)."""
         _row(self._fw, self._iw, cost)  # counts the row in the header
-        views = self._views
-        return tuple.__new__(OpenEndMatch, (views[0].copy(), views[1].copy(), views[2].copy()))
+        return self._match
 
 
 #: Int work header: rows done (the kernel counts them), symmetric2, then the sizes (nodes, chunks, subtasks,
