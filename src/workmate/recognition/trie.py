@@ -224,7 +224,8 @@ class TrieOpenEndDTW:
             raise ArrayInputError(f"local cost per code must have shape ({len(self.trie.codes)},), got {c.shape}")
         if np.isnan(c).any():
             raise ArrayInputError("local cost contains NaN; costs must be numbers (inf allowed)")
-        return OpenEndMatch(*(a.copy() for a in self.step_trusted(np.ascontiguousarray(c))))
+        m = self.step_trusted(np.ascontiguousarray(c))
+        return OpenEndMatch(m.distance.copy(), m.normalized_distance.copy(), m.jmin.copy())
 
     def step_trusted(self, cost: FloatArray) -> OpenEndMatch:
         """:meth:`step` without the input checks (``cost`` float64, contiguous, one entry per code) and without
