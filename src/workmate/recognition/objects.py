@@ -144,10 +144,11 @@ class ObjectEstimate:
 
 def _normalized(x: FloatArray) -> FloatArray | None:
     """``x / sum(x)`` computed without overflow, or None if ``x`` is not finite, non-negative and non-zero."""
-    if x.size == 0 or not np.all(np.isfinite(x)) or np.any(x < 0):
+    if x.size == 0:
         return None
     top = x.max()
-    if top <= 0:
+    # finite and non-negative: the minimum at least 0 and the maximum below inf (NaN fails both comparisons)
+    if not (x.min() >= 0.0 and top < np.inf) or top <= 0:
         return None
     y = x / top
     return np.asarray(y / y.sum(), dtype=np.float64)
@@ -253,7 +254,7 @@ def boltzmann_likelihood(values: FloatArray, beta: float, observed: BoolArray) -
     with np.errstate(invalid="ignore", over="ignore"):
         logit = beta * values
     ok = observed[None, :] & ~np.isnan(logit)
-    logit = np.where(ok, np.clip(logit, -_LOGIT_MAX, _LOGIT_MAX), -np.inf)
+    logit = np.where(ok, np.minimum(np.maximum(logit, -_LOGIT_MAX), _LOGIT_MAX), -np.inf)  # clip, without its wrapper
     top = np.max(logit, axis=1, keepdims=True)
     top = np.where(np.isfinite(top), top, 0.0)
     # softmax in log space: exp(beta V - max) / Σ exp(beta V - max), over the n_ok observed objects of the row
@@ -270,7 +271,7 @@ def _vector3(x: npt.ArrayLike | None, what: str) -> FloatArray | None:
     v = np.asarray(x, dtype=np.float64)
     if v.shape != (3,):
         raise ArrayInputError(f"{what} must have shape (3,) (x, y, z in metres), got {v.shape}")
-    return v if bool(np.all(np.isfinite(v))) else None
+    return v if bool(np.isfinite(v).all()) else None
 
 
 class ObjectFilter:
@@ -378,7 +379,7 @@ class ObjectFilter:
         p_objects = self._positions(object_positions)
         observed = np.all(np.isfinite(p_objects), axis=1)
         ignored = tuple(sorted(n for n in object_positions if n not in self.task.object_index))
-        unobserved = tuple(o for o, seen in zip(objects, observed, strict=True) if not seen)
+        unobserved = tuple(o for o, seen in zip(objects, observed.tolist(), strict=True) if not seen)
 
         # Σ_o' P(o_k | m_k-1, o') P(o' | h_1:k-1, m_1:k-1)
         if self._models_of is not cfg:  # the config was replaced

@@ -170,10 +170,12 @@ def expected_local_cost(
     not (``c`` the partial cost)."""
     p = np.asarray(object_posterior, dtype=np.float64)
     n_o = n_objects
-    if p.shape != (n_o,) or not np.all(np.isfinite(p)) or np.any(p < 0) or p.sum() <= 0:
+    # finite and >= 0: the minimum at least 0 and the maximum below inf (NaN fails both)
+    total = p.sum() if p.shape == (n_o,) and n_o > 0 and p.min() >= 0.0 and p.max() < np.inf else 0.0
+    if not total > 0:
         raise ConfigError(f"object_posterior: {n_o} finite probabilities >= 0 expected, got {p.tolist()}")
-    p = p / p.sum()
-    P = np.where(ref_object >= 0, p[np.clip(ref_object, 0, n_o - 1)], 0.0)
+    p = p / total
+    P = np.where(ref_object >= 0, p[np.minimum(np.maximum(ref_object, 0), n_o - 1)], 0.0)
     c = partial_cost
     cost: FloatArray = np.where(ref_motion == motion, (1.0 - P) * c, P * c + (1.0 - P))
     return cost
