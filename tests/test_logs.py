@@ -5,6 +5,7 @@ from __future__ import annotations
 import io
 import math
 import os
+import struct
 import subprocess
 import sys
 import tempfile
@@ -628,3 +629,46 @@ def test_the_hand_encoded_joint_state_is_the_generic_encoders_bytes(
     msg = {"header": {"stamp": {"sec": sec, "nanosec": nanosec}, "frame_id": ""}, "name": names, "position": q,
            "velocity": qd, "effort": []}  # fmt: skip
     assert _joint_state_cdr(sec, nanosec, names, q, qd) == bytes(encode(msg))
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    label=st.text(max_size=9),
+    data=st.lists(st.floats(width=64), max_size=8),
+    value=st.floats(allow_nan=False, width=64),
+)
+def test_the_hand_encoded_posterior_and_scalar_are_the_generic_encoders_bytes(
+    label: str, data: list[float], value: float
+) -> None:
+    """/plan/posterior and the scalars are encoded by hand as well: the same bytes as the generic encoder, for
+    any label length (alignment) and any number of values, none included."""
+    from mcap_ros2._dynamic import serialize_dynamic
+
+    from workmate.logs import _CDR_LE, _float64_multiarray_cdr, _msgdef
+
+    def encoder(schema: str) -> Any:
+        return serialize_dynamic(schema, _msgdef(schema))[schema]
+
+    layout = {"dim": [{"label": label, "size": len(data), "stride": len(data)}], "data_offset": 0}
+    generic = encoder("std_msgs/msg/Float64MultiArray")({"layout": layout, "data": data})
+    assert _float64_multiarray_cdr(label, np.array(data, dtype=np.float64)) == bytes(generic)
+    scalar = encoder("std_msgs/msg/Float64")({"data": value})
+    assert _CDR_LE + struct.pack("<d", value) == bytes(scalar)
+
+
+def test_unchecked_transforms_write_the_same_and_still_refuse_a_wrong_shape(tmp_path: Path) -> None:
+    """checked=False (the system's own URDF transforms, every step) leaves out only the rigid-transform checks:
+    the same bytes for rigid transforms, and a matrix of another shape is still refused."""
+    rng = np.random.default_rng(5)
+    frames = []
+    for i in range(4):
+        q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = q * np.sign(np.linalg.det(q)), rng.normal(size=3)
+        frames.append((f"link_{i}", f"link_{i + 1}", T))
+    for checked in (True, False):
+        with EpisodeMcapWriter(tmp_path / f"{checked}.mcap") as w:
+            w.transforms(0.5, frames, checked=checked)
+            with pytest.raises(EpisodeLogError, match="4x4"):
+                w.transforms(0.6, [("world", "a", np.eye(3))], checked=checked)
+    assert (tmp_path / "True.mcap").read_bytes() == (tmp_path / "False.mcap").read_bytes()

@@ -39,9 +39,10 @@ import warnings
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 from types import TracebackType
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -165,13 +166,23 @@ def _quat_from_rotation(R: FloatArray) -> tuple[float, float, float, float]:
     return (x / n, y / n, z / n, w / n)
 
 
+_CDR_LE = b"\x00\x01\x00\x00"  # the encapsulation header: little-endian CDR
+
+
+@lru_cache(maxsize=4096)
+def _cdr_string(text: str) -> bytes:
+    """A CDR string after its alignment: its length with the terminating NUL (u32), the UTF-8 bytes, the NUL."""
+    e = text.encode("utf-8")
+    return struct.pack("<I", len(e) + 1) + e + b"\0"
+
+
 class _Cdr:
     """Little-endian CDR as mcap-ros2-support encodes it (the 4-byte encapsulation header, then every value aligned
     to its size counted from after it), for the messages written every step: their bytes are the generic
     encoder's (tested equal), some 10-40 times faster."""
 
     def __init__(self) -> None:
-        self.b = bytearray(b"\x00\x01\x00\x00")  # CDR_LE
+        self.b = bytearray(_CDR_LE)
 
     def _pad(self, n: int) -> None:
         k = (len(self.b) - 4) % n
@@ -203,9 +214,14 @@ class _Cdr:
         self.b.append(1 if v else 0)
 
     def string(self, text: str) -> None:
-        e = text.encode("utf-8")
-        self.u32(len(e) + 1)
-        self.b += e + b"\0"
+        self._pad(4)
+        self.b += _cdr_string(text)
+
+    def f64_array(self, a: FloatArray) -> None:
+        """A float64 sequence's values (not its length), as :meth:`f64` writes them: nothing for none."""
+        if a.size:
+            self._pad(8)
+            self.b += np.ascontiguousarray(a, dtype="<f8").tobytes()
 
     def header(self, sec: int, nanosec: int, frame_id: str) -> None:
         self.stamp(sec, nanosec)
@@ -227,24 +243,49 @@ def _tf_cdr(sec: int, nanosec: int, items: Sequence[tuple[str, str, Sequence[flo
     return c.bytes()
 
 
+class _PointMarker(NamedTuple):
+    """What a marker with points (the skeleton's) says; every other field its default."""
+
+    ns: str
+    id: int
+    type: int
+    action: int
+    pose: tuple[float, ...]  # position x, y, z, orientation x, y, z, w
+    scale: tuple[float, float, float]
+    rgba: tuple[float, float, float, float]
+    points: FloatArray  # (n, 3)
+
+
 def _point_markers_cdr(sec: int, nanosec: int, frame_id: str, markers: Sequence[dict[str, Any]]) -> bytes:
     """A ``visualization_msgs/msg/MarkerArray`` of the markers :meth:`EpisodeMcapWriter._marker` makes with
-    points (the skeleton's): pose, scale, color and points given, every other field its default."""
+    points: pose, scale, color and points given, every other field its default (the dict form of
+    :func:`_point_marker_array_cdr`)."""
+    out = []
+    for m in markers:
+        pos, ori, sc, col = m["pose"]["position"], m["pose"]["orientation"], m["scale"], m["color"]
+        rot = tuple(ori.get(k, 0.0) for k in "xyz") + (ori.get("w", 1.0),)
+        pose = (pos["x"], pos["y"], pos["z"], *rot)
+        points = np.array([(pt["x"], pt["y"], pt["z"]) for pt in m["points"]], dtype=np.float64).reshape(-1, 3)
+        out.append(_PointMarker(m["ns"], m["id"], m["type"], m["action"], pose, (sc["x"], sc["y"], sc["z"]),
+                                (col["r"], col["g"], col["b"], col["a"]), points))  # fmt: skip
+    return _point_marker_array_cdr(sec, nanosec, frame_id, out)
+
+
+def _point_marker_array_cdr(sec: int, nanosec: int, frame_id: str, markers: Sequence[_PointMarker]) -> bytes:
+    """The ``visualization_msgs/msg/MarkerArray`` of :func:`_point_markers_cdr`, from its fields."""
     c = _Cdr()
     c.u32(len(markers))
     for m in markers:
         c.header(sec, nanosec, frame_id)
-        c.string(m["ns"])
-        c.i32(m["id"], m["type"], m["action"])
-        pos, ori, sc = m["pose"]["position"], m["pose"]["orientation"], m["scale"]
-        c.f64(pos["x"], pos["y"], pos["z"], ori.get("x", 0.0), ori.get("y", 0.0), ori.get("z", 0.0), ori.get("w", 1.0))
-        c.f64(sc["x"], sc["y"], sc["z"])
-        col = m["color"]
-        c.f32(col["r"], col["g"], col["b"], col["a"])
+        c.string(m.ns)
+        c.i32(m.id, m.type, m.action)
+        c.f64(*m.pose)
+        c.f64(*m.scale)
+        c.f32(*m.rgba)
         c.stamp(0, 0)  # lifetime
         c.boolean(False)  # frame_locked
-        c.u32(len(m["points"]))
-        c.f64(*(v for pt in m["points"] for v in (pt["x"], pt["y"], pt["z"])))
+        c.u32(len(m.points))
+        c.f64_array(m.points)
         c.u32(0)  # colors
         c.string("")  # texture_resource
         c.header(0, 0, "")  # texture: header, format, data
@@ -270,6 +311,33 @@ def _joint_state_cdr(sec: int, nanosec: int, names: Sequence[str], position: Seq
     for values in (position, velocity, ()):
         c.u32(len(values))
         c.f64(*values)
+    return c.bytes()
+
+
+_POSE0 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)  # a marker's default pose: at the origin, not rotated
+
+
+@lru_cache(maxsize=64)
+def _bone_rows(joints: tuple[str, ...]) -> npt.NDArray[np.intp]:
+    """The rows of ``joints`` that each of :data:`KINECT_BONES` joins, for the bones whose joints are both there
+    (shape (bones, 2)); an error when a joint name appears twice."""
+    if len(set(joints)) != len(joints):
+        raise EpisodeLogError(f"skeleton joints {list(joints)}: a joint name appears twice")
+    row = {j: i for i, j in enumerate(joints)}
+    out = np.array([(row[a], row[b]) for a, b in KINECT_BONES if a in row and b in row], dtype=np.intp)
+    out = out.reshape(-1, 2)
+    out.setflags(write=False)
+    return out
+
+
+def _float64_multiarray_cdr(label: str, data: FloatArray) -> bytes:
+    """A ``std_msgs/msg/Float64MultiArray`` of one dimension named ``label``, offset 0."""
+    c = _Cdr()
+    c.u32(1)  # one dimension: label, size, stride
+    c.string(label)
+    c.u32(len(data), len(data), 0)  # ... and the layout's data_offset
+    c.u32(len(data))
+    c.f64_array(data)
     return c.bytes()
 
 
@@ -338,10 +406,13 @@ class EpisodeMcapWriter:
 
     def _write(self, topic: str, datatype: str, ns: int, msg: dict[str, Any] | bytes) -> None:
         """Write ``msg``, a message as a dict (encoded by mcap-ros2-support) or already encoded CDR bytes."""
-        if not _TOPIC.match(topic):
-            raise EpisodeLogError(f"topic {topic!r}: must be a ROS 2 name like '/safety/min_distance'")
-        if self._topics.setdefault(topic, datatype) != datatype:
-            raise EpisodeLogError(f"topic {topic!r} carries {self._topics[topic]}; cannot write {datatype} to it")
+        known = self._topics.get(topic)
+        if known is None:
+            if not _TOPIC.match(topic):
+                raise EpisodeLogError(f"topic {topic!r}: must be a ROS 2 name like '/safety/min_distance'")
+            self._topics[topic] = known = datatype
+        if known != datatype:
+            raise EpisodeLogError(f"topic {topic!r} carries {known}; cannot write {datatype} to it")
         if datatype not in self._schemas:
             self._schemas[datatype] = self._writer.register_msgdef(datatype, _msgdef(datatype))
         schema = self._schemas[datatype]
@@ -402,20 +473,18 @@ class EpisodeMcapWriter:
         """``/human/skeleton``: a SPHERE_LIST of the valid joints (id 0), a LINE_LIST of the bones between them (id 1).
 
         ``xyz`` (J, 3) in metres, in ``robot_frame``; joints that are invalid or have NaN are left out."""
-        stamp, joints = self._begin(t), [str(j) for j in joints]
-        p = _rows("skeleton xyz", xyz, len(joints), 3)
+        stamp, names = self._begin(t), tuple(str(j) for j in joints)
+        p = _rows("skeleton xyz", xyz, len(names), 3)
         ok: npt.NDArray[np.bool_] = np.isfinite(p).all(axis=1)
         if valid is not None:
-            ok &= _rows("skeleton valid", valid, len(joints), None, bool)
-        if len(set(joints)) != len(joints):
-            raise EpisodeLogError(f"skeleton joints {joints}: a joint name appears twice")
-        seen = {j: _xyz(p[i]) for i, j in enumerate(joints) if ok[i]}
-        bones = [seen[j] for a, b in KINECT_BONES if a in seen and b in seen for j in (a, b)]
-        markers = [
-            self._marker(stamp, ns, 0, _SPHERE_LIST, scale=_xyz([_JOINT_DIAMETER] * 3), points=list(seen.values())),
-            self._marker(stamp, ns, 1, _LINE_LIST, scale=_xyz((_BONE_WIDTH, 0, 0)), points=bones),
-        ]
-        data = _point_markers_cdr(stamp // 10**9, stamp % 10**9, self.robot_frame, markers)
+            ok &= _rows("skeleton valid", valid, len(names), None, bool)
+        bones = _bone_rows(names)  # (bones, 2) joint rows, in KINECT_BONES order
+        bones = bones[ok[bones].all(axis=1)]
+        markers = (
+            _PointMarker(ns, 0, _SPHERE_LIST, _ADD, _POSE0, (_JOINT_DIAMETER,) * 3, _HUMAN_RGBA, p[ok]),
+            _PointMarker(ns, 1, _LINE_LIST, _ADD, _POSE0, (_BONE_WIDTH, 0.0, 0.0), _HUMAN_RGBA, p[bones.ravel()]),
+        )
+        data = _point_marker_array_cdr(stamp // 10**9, stamp % 10**9, self.robot_frame, markers)
         self._write("/human/skeleton", "visualization_msgs/msg/MarkerArray", stamp, data)
 
     def capsules(
@@ -457,16 +526,19 @@ class EpisodeMcapWriter:
             markers.append(self._marker(stamp, ns, i, kind, pose=pose, scale=scale, rgba=_CAPSULE_RGBA, **extra))
         self._write(f"/{ns}/capsules", "visualization_msgs/msg/MarkerArray", stamp, {"markers": markers})
 
-    def transforms(self, t: float, frames: Sequence[tuple[str, str, ArrayLike]], *, static: bool = False) -> None:
+    def transforms(
+        self, t: float, frames: Sequence[tuple[str, str, ArrayLike]], *, static: bool = False, checked: bool = True
+    ) -> None:
         """``/tf``: each (parent, child, T) with T the 4x4 pose of child in parent (metres); ``static``: on
         ``/tf_static`` instead, for transforms that never change (published once, as a robot_state_publisher
-        does for fixed joints)."""
+        does for fixed joints). ``checked=False`` leaves out the checks that every T is a finite rigid transform
+        (for a robot's own URDF transforms, written every step); a T of another shape is refused all the same."""
         ns, out = self._begin(t), []
         Ms = [np.asarray(T, dtype=np.float64) for _, _, T in frames]
         for (parent, child, _), M in zip(frames, Ms, strict=True):
             if M.shape != (4, 4):
                 raise EpisodeLogError(f"transform {parent!r} -> {child!r}: T must be a finite 4x4 homogeneous matrix")
-        if Ms:  # every matrix checked at once: finite, homogeneous, its rotation orthonormal and right-handed
+        if Ms and checked:  # every matrix checked at once: finite, homogeneous, its rotation orthonormal, right-handed
             A = np.stack(Ms)
             R3 = A[:, :3, :3]
             with np.errstate(invalid="ignore"):
@@ -498,8 +570,8 @@ class EpisodeMcapWriter:
         if names != self._plans:
             self._write("/plan/names", "std_msgs/msg/String", ns, {"data": ",".join(names)})
             self._plans = names
-        layout = {"dim": [{"label": "plans", "size": len(names), "stride": len(names)}], "data_offset": 0}
-        self._write("/plan/posterior", "std_msgs/msg/Float64MultiArray", ns, {"layout": layout, "data": post.tolist()})
+        data = _float64_multiarray_cdr("plans", post)
+        self._write("/plan/posterior", "std_msgs/msg/Float64MultiArray", ns, data)
 
     def event(self, t: float, text: str, topic: str = "/episode/decisions") -> None:
         """A text event (a decision, a phase change) on ``topic``."""
@@ -511,7 +583,7 @@ class EpisodeMcapWriter:
         ns, v = self._begin(t), float(value)
         if math.isnan(v):
             raise EpisodeLogError(f"scalar {topic}: value {value!r} is NaN")
-        self._write(topic, "std_msgs/msg/Float64", ns, {"data": v})
+        self._write(topic, "std_msgs/msg/Float64", ns, _CDR_LE + struct.pack("<d", v))
 
     def close(self) -> None:
         """Finishes the file (summary section and footer) and closes it; a second call does nothing."""

@@ -62,7 +62,7 @@ from workmate.control.geometry import CapsuleArray, capsule_distance_matrix, hum
 from workmate.control.phases import Phase
 from workmate.control.robot import RobotModel
 from workmate.control.safety import SafetyCommand
-from workmate.control.urdf import URDF_LINKS, UrdfTransforms
+from workmate.control.urdf import URDF_JOINTS, URDF_LINKS, UrdfTransforms
 from workmate.errors import ConfigError
 from workmate.perception.files import MAX_COORDINATE_M
 from workmate.perception.frame import PoseFrame, finite_rows
@@ -674,10 +674,10 @@ class CollaborativeSystem:
     def _write_mcap(self, t: float, q: FloatArray, sc: SafetyCommand) -> None:
         w = self._mcap
         assert w is not None
-        w.joint_state(t, [f"joint_{i + 1}" for i in range(6)], q)
+        w.joint_state(t, URDF_JOINTS, q)
         assert self._tf is not None  # set with the log
-        tfs = self._tf(q)  # along the URDF's tree, as robot_state_publisher
-        w.transforms(t, [tfs[i] for i in self._tf_moving])
+        tfs = self._tf(q)  # along the URDF's tree, as robot_state_publisher: rigid transforms by construction
+        w.transforms(t, [tfs[i] for i in self._tf_moving], checked=False)
         if math.isfinite(sc.min_distance):
             w.scalar(t, "/safety/sensed_min_distance", sc.min_distance)
 

@@ -264,13 +264,14 @@ class UrdfTransforms:
                 ]
         self.fixed = tuple(f for _, _, f in names)
         self._names = [(a, b) for a, b, _ in names]
+        self._identity = [bool(np.array_equal(T, np.eye(4))) for T in self._fixed]
 
     def __call__(self, q: ArrayLike) -> list[tuple[str, str, FloatArray]]:
         F = self.model.fk(q)  # checks q's shape
         mats: list[FloatArray] = [np.array(self.model.base)]
         for i, T_fixed in enumerate(self._fixed, start=1):
             T_rel = _inverse(F[i - 1]) @ F[i]
-            if np.array_equal(T_fixed, np.eye(4)):
+            if self._identity[i - 1]:
                 mats.append(T_rel)
             else:
                 mats += [T_rel @ self._fixed_inv[i - 1], T_fixed]
