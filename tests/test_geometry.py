@@ -358,6 +358,15 @@ def test_human_capsule_array_matches_human_capsules() -> None:
         ref = stack_capsules(human_capsules({n: xyz[k] for k, n in enumerate(tr.joints)}))
         got = human_capsule_array(tr.joints, xyz)
         assert got.names == ref.names and np.array_equal(got.q, ref.q)
+    # built without the constructor's checks (the loop's every step): equal to a checked one, and as read-only
+    got = human_capsule_array(tr.joints, tr.xyz[40])
+    checked = CapsuleArray(got.p, got.q, got.radius, got.names)  # the constructor's checks pass on it
+    assert all(np.array_equal(getattr(got, f), getattr(checked, f)) for f in ("p", "q", "radius"))
+    for a in (got.p, got.q, got.radius):
+        assert not a.flags.writeable and a.dtype == np.float64 and np.isfinite(a).all()
+    assert got.p.shape == got.q.shape == (len(got), 3) and (got.radius >= 0).all()
+    with pytest.raises(ConfigError, match=r"xyz must be \(15, 3\) for 15 joints, got \(15, 2\)"):
+        human_capsule_array(tr.joints, tr.xyz[40][:, :2])
 
 
 def test_the_pairwise_kernel_gives_the_vectorized_distances() -> None:

@@ -205,6 +205,19 @@ class CapsuleArray:
             object.__setattr__(self, fld, v)
         object.__setattr__(self, "names", tuple(self.names))
 
+    @classmethod
+    def _checked_by_caller(
+        cls, p: FloatArray, q: FloatArray, radius: FloatArray, names: tuple[str, ...]
+    ) -> CapsuleArray:
+        """A capsule array of arrays the caller has made and checked as ``__post_init__`` checks them (float64,
+        the shapes, finite, radii >= 0), taken as they are (read-only from now on): for the loop's every step."""
+        out = object.__new__(cls)
+        for fld, v in (("p", p), ("q", q), ("radius", radius)):
+            v.setflags(write=False)
+            object.__setattr__(out, fld, v)
+        object.__setattr__(out, "names", names)
+        return out
+
     def __len__(self) -> int:
         return len(self.names)
 
@@ -427,8 +440,13 @@ def human_capsule_array(joint_names: Sequence[str], xyz: npt.ArrayLike) -> Capsu
     :class:`CapsuleArray`; the same capsules, built by indexing (for a control loop's every step)."""
     names_t = tuple(joint_names)
     P = np.asarray(xyz, dtype=np.float64)
+    if P.shape != (len(names_t), 3):
+        raise ConfigError(
+            f"human_capsule_array: xyz must be ({len(names_t)}, 3) for {len(names_t)} joints, got {P.shape}"
+        )
     names, ia, ib, r = _layout_arrays(names_t)
     p, q = P[ia], P[ib]
     if not (np.isfinite(p).all() and np.isfinite(q).all()):  # a lost joint: the per-joint rules decide
         return stack_capsules(human_capsules({n: P[k] for k, n in enumerate(names_t)}))
-    return CapsuleArray(p=p, q=q, radius=r.copy(), names=names)
+    # p and q are new (J, 3) float64 arrays (indexed), finite; the layout's radii are finite and >= 0
+    return CapsuleArray._checked_by_caller(p, q, r.copy(), names)

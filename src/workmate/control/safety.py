@@ -582,7 +582,9 @@ def _predicted_capsules(pred: Prediction, horizon: float = math.inf) -> CapsuleA
         return CapsuleArray(
             p=p[ok], q=q[ok], radius=radius[ok], names=tuple(n for n, k in zip(names, ok, strict=True) if k)
         )
-    return CapsuleArray(p=p, q=q, radius=radius, names=names)
+    if (radius < 0.0).any():
+        return CapsuleArray(p=p, q=q, radius=radius, names=names)  # refused there, naming what is allowed
+    return CapsuleArray._checked_by_caller(p, q, radius, names)  # new arrays, finite, radii >= 0
 
 
 @lru_cache(maxsize=16)

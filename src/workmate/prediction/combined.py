@@ -467,9 +467,10 @@ class CombinedPredictor:
         if self._buffer.counters.frames - self._buffer.counters.frames_ignored != n_ok:
             self._cache_valid = False
         valid = np.asarray(np.isfinite(P).all(axis=1))  # once for every component that keeps a history
+        some_all = (bool(valid.any()), bool(valid.all()))
         for c in self._all():
             if isinstance(c, HistoryPredictor) and c._J == self._J:
-                c._observe_valid(t, P, valid, motion, obj)
+                c._observe_valid(t, P, valid, motion, obj, some_all)
             else:
                 c.observe(t, P, motion, obj)
 

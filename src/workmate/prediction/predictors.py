@@ -210,11 +210,20 @@ class HistoryPredictor(ABC):
         P = np.asarray(positions, dtype=np.float64)
         if P.shape != (self._J, 3):
             raise PredictionError(f"positions: shape {P.shape} given, ({self._J}, 3) for the joints {self.joints}")
-        self._observe_valid(t, P, np.asarray(np.isfinite(P).all(axis=1)), motion, obj)
+        valid = np.asarray(np.isfinite(P).all(axis=1))
+        self._observe_valid(t, P, valid, motion, obj, (bool(valid.any()), bool(valid.all())))
 
-    def _observe_valid(self, t: float, P: FloatArray, valid: BoolArray, motion: str | None, obj: str | None) -> None:
-        """:meth:`observe` with the shape checked and each joint's validity (J,) given (a combination checks a
-        frame once for all its predictors)."""
+    def _observe_valid(
+        self,
+        t: float,
+        P: FloatArray,
+        valid: BoolArray,
+        motion: str | None,
+        obj: str | None,
+        some_all: tuple[bool, bool],
+    ) -> None:
+        """:meth:`observe` with the shape checked and each joint's validity (J,) given, with whether some joint
+        is valid and whether all are (a combination checks a frame once for all its predictors)."""
         self._stats.frames += 1
         t = float(t)
         if not math.isfinite(t) or t <= self._t_last:
@@ -222,7 +231,7 @@ class HistoryPredictor(ABC):
             return
         self._t_last = t
         self._cache_valid = False
-        if not valid.any():  # nothing to interpolate from: only the time counts (staleness)
+        if not some_all[0]:  # nothing to interpolate from: only the time counts (staleness)
             self._after_observe()
             return
         if self._n == self._capacity:
@@ -233,7 +242,7 @@ class HistoryPredictor(ABC):
         self._v[k] = valid
         self._n = k + 1
         self._stored += 1
-        if bool(valid.all()):
+        if some_all[1]:
             self._anchor = (k, t, motion, obj)
         self._after_observe()
 
