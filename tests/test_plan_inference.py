@@ -221,3 +221,23 @@ def test_expected_object_cost(partial: float) -> None:
     np.testing.assert_allclose(pi._expected_cost(m, mix), expected)
     with pytest.raises(ConfigError, match="object_posterior"):
         pi.step_code((m, a), np.full(n_o, np.nan))
+
+
+def test_the_posterior_of_a_large_library_is_the_plain_formulas() -> None:
+    """Past 1,024 plans the posterior sets exp of the logits below -746 to 0.0 directly (numpy's exp is slow on
+    them): the same posterior and evidence, bit for bit, as the plain formulas; and exp is 0.0 there."""
+    from workmate.recognition.plan_inference import _EXP_ZERO_BELOW, _posterior_and_evidence
+
+    x = np.linspace(-800.0, -700.0, 400_001)
+    assert (np.exp(x[x <= _EXP_ZERO_BELOW]) == 0.0).all()
+    rng = np.random.default_rng(11)
+    for n, spread in ((6, 5.0), (2000, 0.01), (5000, 0.2), (40_320, 0.19), (40_320, 2.0)):
+        distance = rng.random(n) * spread
+        log_prior = np.log(rng.dirichlet(np.ones(n)))
+        beta = 6400.0
+        logit = -beta * distance + log_prior
+        top = float(np.max(logit))
+        w = np.exp(logit - top)
+        total = float(w.sum())
+        post, evidence = _posterior_and_evidence(distance, beta, log_prior)
+        assert np.array_equal(post, w / total) and evidence == top + float(np.log(total))

@@ -125,13 +125,30 @@ def plan_posterior(distance: FloatArray, beta: float, log_prior: FloatArray) -> 
     return _posterior_and_evidence(distance, beta, log_prior)[0]
 
 
+#: exp(x) is 0.0 for every x at or below this (tested), and :func:`_posterior_and_evidence` sets those directly
+#: for libraries of at least ``_SPARSE_EXP_MIN`` plans.
+_EXP_ZERO_BELOW = -746.0
+_SPARSE_EXP_MIN = 1024
+
+
 def _posterior_and_evidence(distance: FloatArray, beta: float, log_prior: FloatArray) -> tuple[FloatArray, float]:
-    # log P(g | a_1:k) = -beta * D_OE + log P(g) - log sum_g' exp(-beta * D_OE(g')) P(g')
-    logit = -beta * distance + log_prior
-    top = float(np.max(logit))
-    w = np.exp(logit - top)
+    # log P(g | a_1:k) = -beta * D_OE + log P(g) - log sum_g' exp(-beta * D_OE(g')) P(g'); in one work array (a
+    # frame of 40,320 plans made five before)
+    w = np.multiply(distance, -beta)
+    np.add(w, log_prior, out=w)
+    top = float(np.max(w))
+    np.subtract(w, top, out=w)
+    if w.size >= _SPARSE_EXP_MIN and float(np.min(w)) <= _EXP_ZERO_BELOW:
+        # exp is 0.0 exactly below -746 (under half the smallest subnormal), where numpy's exp takes a slow path
+        # lane by lane: half the plans at 40,320 (159 -> 87 us); the others get the same exp
+        live = np.flatnonzero(w > _EXP_ZERO_BELOW)
+        e = np.exp(w[live])
+        w.fill(0.0)
+        w[live] = e
+    else:
+        np.exp(w, out=w)
     total = float(w.sum())
-    return np.asarray(w / total, dtype=np.float64), top + float(np.log(total))
+    return np.divide(w, total, out=w), top + float(np.log(total))
 
 
 def action_local_cost(
@@ -306,10 +323,11 @@ class PlanInference:
         # best and second best; ties go to the lower plan index (argmax takes the first maximum)
         best = int(np.argmax(posterior))
         second: int | None = None
-        if len(posterior) > 1:
-            rest = posterior.copy()
-            rest[best] = -1.0
-            second = int(np.argmax(rest))
+        if len(posterior) > 1:  # the best left out for a moment (no copy of a large library's posterior)
+            kept = posterior[best]
+            posterior[best] = -1.0
+            second = int(np.argmax(posterior))
+            posterior[best] = kept
         if self._trie is not None:
             m_ref, o_ref = self._trie.trie.codes[self._trie.matched_codes[best]]
         else:
