@@ -48,8 +48,6 @@ from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
-from scipy.ndimage import gaussian_filter1d
-from scipy.signal import fftconvolve
 
 from workmate.errors import ConfigError
 from workmate.perception.frame import JOINTS, PoseFrame
@@ -420,6 +418,8 @@ def _smooth_noise(rng: np.random.Generator, n: int, channels: int, tau_samples: 
     k = np.exp(-0.5 * (np.arange(-half, half + 1) / sig) ** 2)
     k /= np.sqrt(np.sum(k * k))
     white = rng.standard_normal((n + 2 * half, channels))
+    from scipy.signal import fftconvolve  # here: scipy.signal takes 0.7 s to import, and a refusal never needs it
+
     out = fftconvolve(white, k[:, None], mode="valid", axes=0)
     return np.asarray(out[:n], dtype=np.float64)
 
@@ -960,6 +960,8 @@ def _skeleton(
 
     # posture: the trunk turns about the vertical toward the hand, and leans forward about the hips, a rest
     # lean (more for a worker tall for the bench) plus more when the reach gets long
+    from scipy.ndimage import gaussian_filter1d  # here, as fftconvolve (0.25 s to import)
+
     W_slow = gaussian_filter1d(W, POSTURE.smoothing_time / dt, axis=0, mode="nearest")  # posture follows the slow path
     rel = W_slow - H
     psi = POSTURE.twist_max * np.tanh(POSTURE.twist_share * np.arctan2(-(rel @ r), rel @ f) / POSTURE.twist_max)
