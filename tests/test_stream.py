@@ -563,6 +563,36 @@ def test_any_glitched_stream_never_raises_and_every_frame_is_accepted_or_counted
     check_stream(apply_glitches(build_clean(rate, items, policy), todo), policy)
 
 
+class _PerJointOnly(StreamCleaner):
+    """The cleaner with its whole-frame path off: every frame through the per-joint rules."""
+
+    def step(self, frame: object) -> CleanedFrame | None:
+        self._last_known()  # forget the last whole frame (written into the per-joint state)
+        return super().step(frame)
+
+
+@settings(max_examples=200, deadline=None)
+@given(clean_streams, glitches, st.sampled_from([GapPolicy(), GapPolicy(max_joint_speed=math.inf)]))
+def test_the_whole_frame_path_is_the_per_joint_rules(
+    stream_: tuple[float, list[Any]], todo: list[tuple[int, int, int]], policy: GapPolicy
+) -> None:
+    """Frames whose every joint was seen in the last one are checked at once (the loop's common case): the same
+    cleaned frames, holds, staleness and counters as the per-joint rules give, on any glitched stream."""
+    rate, items = stream_
+    frames = apply_glitches(build_clean(rate, items, GapPolicy()), todo)
+    fast, slow = StreamCleaner(policy), _PerJointOnly(policy)
+    for f in frames:
+        a, b = fast.step(f), slow.step(f)
+        assert (a is None) == (b is None)
+        if a is not None and b is not None:
+            assert a.frame.t == b.frame.t and a.stale == b.stale and a.gap_s == b.gap_s
+            assert np.array_equal(a.frame.xyz, b.frame.xyz, equal_nan=True) and np.array_equal(a.held, b.held)
+            assert np.array_equal(a.frame.valid, b.frame.valid)
+        t = f.t + 0.2 if isinstance(f, PoseFrame) and isinstance(f.t, float) else 0.0
+        assert fast.is_stale(t) == slow.is_stale(t)
+        assert fast.stats == slow.stats
+
+
 @settings(max_examples=200, deadline=None)
 @given(clean_streams, st.tuples(st.integers(0, 59), st.integers(0, 10), st.integers(0, 9)))
 def test_one_glitch_of_any_kind_costs_at_most_three_frames(

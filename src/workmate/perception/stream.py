@@ -243,6 +243,9 @@ class StreamCleaner:
         self._offset = 0.0  # stream time = stamp + offset (s); 0 until a clock goes back
         self._gaps: deque[float] = deque(maxlen=RATE_WINDOW)  # the last accepted gaps (s)
         self._time_candidate: _TimeCandidate | None = None
+        # (joints, positions (J, 3), time): the last frame, every joint of it accepted as it came, not yet written
+        # into _last (the common case, checked for all joints at once; see _last_known)
+        self._whole: tuple[tuple[str, ...], FloatArray, float] | None = None
 
     @property
     def stats(self) -> StreamStats:
@@ -307,8 +310,21 @@ class StreamCleaner:
         if self._t_last is not None:
             self._gaps.append(gap_s)
         self._t_last, self._t_in_last = t, t_in
-        xyz = np.full_like(frame.xyz, np.nan)
         held = np.zeros(len(frame.joints), dtype=bool)
+        whole = self._whole
+        if whole is not None and whole[0] == frame.joints and not self._joint_candidate and frame.valid.all():
+            # every joint seen in the last frame, none pending: the tracking-jump test of _accept_position for all
+            # at once (the same sum of squares, in order); all pass in the common case
+            with np.errstate(over="ignore", invalid="ignore"):
+                d = frame.xyz - whole[1]
+                dist = np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2])
+            if bool((dist <= pol.max_joint_speed * (t - whole[2])).all()):
+                xyz = frame.xyz.copy()
+                self._whole = (frame.joints, xyz.copy(), t)
+                return self._accepted(t, frame, xyz, held, gap_s)
+        self._last_known()
+        xyz = np.full_like(frame.xyz, np.nan)
+        fresh = 0
         with np.errstate(over="ignore", invalid="ignore"):
             for i, name in enumerate(frame.joints):
                 last = self._last.get(name)
@@ -318,6 +334,7 @@ class StreamCleaner:
                         xyz[i] = p
                         self._last[name] = (p.copy(), t)
                         self._expired.discard(name)
+                        fresh += 1
                         continue
                     s.jumps_rejected += 1
                 if last is not None and t - last[1] <= pol.hold_s:
@@ -326,6 +343,21 @@ class StreamCleaner:
                 elif last is not None and name not in self._expired:
                     self._expired.add(name)
                     s.joints_expired += 1
+        if fresh == len(frame.joints) and not self._joint_candidate:
+            self._whole = (frame.joints, xyz.copy(), t)  # written into _last already
+        return self._accepted(t, frame, xyz, held, gap_s)
+
+    def _last_known(self) -> None:
+        """Write the last whole frame's positions into ``_last`` (per joint, as the per-joint rules keep them)."""
+        whole, self._whole = self._whole, None
+        if whole is not None:
+            joints, xyz, t = whole
+            for i, name in enumerate(joints):
+                self._last[name] = (xyz[i], t)
+            self._expired.difference_update(joints)
+
+    def _accepted(self, t: float, frame: PoseFrame, xyz: FloatArray, held: BoolArray, gap_s: float) -> CleanedFrame:
+        s, pol = self._stats, self.policy
         cleaned = PoseFrame(t=t, joints=frame.joints, xyz=xyz, valid=finite_rows(xyz))
         stale = gap_s > pol.stale_after_s or any(cleaned.position(j) is None for j in pol.required_joints)
         s.accepted += 1
@@ -396,6 +428,7 @@ class StreamCleaner:
         tt = _finite_time(t)
         if self._t_last is None or tt is None or tt - self._t_last > self.policy.stale_after_s:
             return True
+        self._last_known()
         for j in self.policy.required_joints:
             last = self._last.get(j)
             if last is None or tt - last[1] > self.policy.hold_s:
