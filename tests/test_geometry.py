@@ -397,3 +397,16 @@ def test_the_pairwise_kernel_gives_the_vectorized_distances() -> None:
         for f in ("s", "t"):
             np.testing.assert_allclose(getattr(got, f)[clear], getattr(want, f)[clear], rtol=0, atol=1e-9)
         np.testing.assert_allclose(got.c1[clear], want.c1[clear], rtol=0, atol=1e-9)
+
+
+def test_concat_capsules_keeps_the_order_and_makes_a_read_only_array() -> None:
+    from workmate.control.geometry import concat_capsules
+
+    a = CapsuleArray(np.zeros((2, 3)), np.ones((2, 3)), np.array([0.1, 0.2]), ("a0", "a1"))
+    b = CapsuleArray(np.full((1, 3), 2.0), np.full((1, 3), 3.0), np.array([0.3]), ("b0",))
+    c = concat_capsules((a, b))
+    assert c.names == ("a0", "a1", "b0") and c.radius.tolist() == [0.1, 0.2, 0.3]
+    np.testing.assert_array_equal(c.p, np.vstack([a.p, b.p]))
+    np.testing.assert_array_equal(c.q, np.vstack([a.q, b.q]))
+    assert not (c.p.flags.writeable or c.q.flags.writeable or c.radius.flags.writeable)
+    assert len(concat_capsules((a,))) == 2

@@ -58,7 +58,7 @@ from workmate.control import (
     robot_urdf,
 )
 from workmate.control.efficiency import EfficiencyCommand
-from workmate.control.geometry import CapsuleArray, capsule_distance_matrix, human_capsule_array
+from workmate.control.geometry import CapsuleArray, capsule_distance_matrix, concat_capsules, human_capsule_array
 from workmate.control.phases import Phase
 from workmate.control.robot import RobotModel
 from workmate.control.safety import SafetyCommand
@@ -525,7 +525,7 @@ class CollaborativeSystem:
             if body != worker:
                 c = CapsuleArray(c.p, c.q, c.radius, tuple(f"body{body}/{n}" for n in c.names))
             caps.append(c)
-        humans = caps[0] if len(caps) == 1 else _concat(caps)
+        humans = caps[0] if len(caps) == 1 else concat_capsules(caps)
         stale = t - self._latest[worker][1] > self.config.stale_after
         captured = float(self._latest[worker][0].t)
         return humans, stale, captured if math.isfinite(captured) else None
@@ -699,12 +699,3 @@ def _select(frame: PoseFrame, joints: Sequence[str]) -> FloatArray:
         if name in frame.joints:
             out[i] = xyz[frame.joints.index(name)]
     return out
-
-
-def _concat(caps: Sequence[CapsuleArray]) -> CapsuleArray:
-    return CapsuleArray(
-        p=np.concatenate([c.p for c in caps]),
-        q=np.concatenate([c.q for c in caps]),
-        radius=np.concatenate([c.radius for c in caps]),
-        names=tuple(n for c in caps for n in c.names),
-    )

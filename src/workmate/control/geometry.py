@@ -225,6 +225,16 @@ class CapsuleArray:
         return Capsule(p=self.p[i], q=self.q[i], radius=float(self.radius[i]), name=self.names[i])
 
 
+def concat_capsules(arrays: Sequence[CapsuleArray]) -> CapsuleArray:
+    """Capsule arrays one after another (order kept); checked arrays make a checked one, not checked again."""
+    return CapsuleArray._checked_by_caller(
+        np.concatenate([a.p for a in arrays]),
+        np.concatenate([a.q for a in arrays]),
+        np.concatenate([a.radius for a in arrays]),
+        tuple(n for a in arrays for n in a.names),
+    )
+
+
 def stack_capsules(capsules: Iterable[Capsule]) -> CapsuleArray:
     """Stack capsules into one :class:`CapsuleArray` (order kept)."""
     caps = list(capsules)

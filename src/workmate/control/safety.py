@@ -75,6 +75,7 @@ from workmate.control.geometry import (
     CapsuleArray,
     _layout_arrays,
     capsule_distance_matrix,
+    concat_capsules,
     stack_capsules,
 )
 from workmate.control.robot import N_JOINTS, RobotModel, ToolCapsule, robot_capsules
@@ -286,7 +287,7 @@ class SafetyController:
         D_cur = P.d_min + P.margin
         robot, spec = robot_capsules(self.model, q, P.tool)
         n_cur = len(humans)
-        all_h = humans if predicted is None or len(predicted) == 0 else _concat(humans, predicted)
+        all_h = humans if predicted is None or len(predicted) == 0 else concat_capsules((humans, predicted))
         if len(all_h) == 0:
             return _zero_constraints(math.inf)
         vp = np.zeros((len(all_h), 3))
@@ -558,15 +559,6 @@ def _as_caps(humans: CapsuleArray | Sequence[Capsule] | None) -> CapsuleArray:
     if humans is None:
         return CapsuleArray(p=np.zeros((0, 3)), q=np.zeros((0, 3)), radius=np.zeros(0), names=())
     return humans if isinstance(humans, CapsuleArray) else stack_capsules(humans)
-
-
-def _concat(a: CapsuleArray, b: CapsuleArray) -> CapsuleArray:
-    return CapsuleArray(
-        p=np.concatenate([a.p, b.p]),
-        q=np.concatenate([a.q, b.q]),
-        radius=np.concatenate([a.radius, b.radius]),
-        names=a.names + b.names,
-    )
 
 
 def _predicted_capsules(pred: Prediction, horizon: float = math.inf) -> CapsuleArray:
