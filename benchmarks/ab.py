@@ -88,8 +88,10 @@ def main(argv: list[str] | None = None) -> int:
                     trees[label] = ROOT / "src"
                     continue
                 wt = Path(tmp) / label
-                subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "-f", "--detach", "-q", str(wt), rev],
-                               check=True)  # fmt: skip
+                add = ["git", "-C", str(ROOT), "worktree", "add", "-f", "--detach", "-q", str(wt), rev]
+                done = subprocess.run(add, capture_output=True, text=True, check=False)
+                if done.returncode != 0:
+                    raise SystemExit(f"benchmarks/ab.py: no worktree of {rev!r}: {done.stderr.strip()}")
                 trees[label] = wt / "src"
             runs: dict[str, list[dict[str, float]]] = {"before": [], "after": []}
             for k in range(args.pairs):
